@@ -1,0 +1,333 @@
+//! `ModelConfig`: the single truth about a model's sizes and variants, stored as JSON in the
+//! model file's `mfp.config` metadata. Validation refuses absurd sizes before anything is allocated.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{MfpError, Result};
+
+/// Current version of the on-disk config.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Largest layer width, step count and mode count a config may ask for; far above any real MFP,
+/// low enough that a hostile file cannot make us allocate gigabytes.
+const MAX_WIDTH: usize = 4096;
+const MAX_STEPS: usize = 1000;
+const MAX_MODES: usize = 64;
+const MAX_LAYERS: usize = 8;
+
+/// How a neighbour's key is matched against the learned slot keys.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RbfKernel {
+    /// Reference code: `exp(-scale * ||key - slot||)`, the plain L2 norm.
+    L2,
+    /// Paper: `exp(-||key - slot||^2 / temperature)`.
+    Squared,
+}
+
+/// The point-of-view transform applied to each agent before encoding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PointOfView {
+    /// Reference code: translate so the last history position is the origin.
+    Translate,
+    /// Paper: translate and rotate so +x is the agent's heading.
+    Rotate,
+}
+
+/// What `exp(raw)` of the sigma outputs means.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SigmaConvention {
+    /// Reference (conv-social-pooling lineage): `exp(raw)` is 1/std.
+    InverseStd,
+    /// `exp(raw)` is the standard deviation.
+    Std,
+}
+
+/// Which agents are each agent's neighbours when the scene gives no lists.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "policy", rename_all = "snake_case")]
+pub enum NeighborPolicy {
+    /// Every other agent of the scene.
+    All,
+    /// Nobody.
+    None,
+    /// Other agents whose current position lies within `radius` (model units).
+    Radius { radius: f64 },
+}
+
+fn default_slope() -> f32 {
+    0.1
+}
+fn default_one() -> f32 {
+    1.0
+}
+fn default_units() -> String {
+    "m".to_string()
+}
+fn default_policy() -> NeighborPolicy {
+    NeighborPolicy::All
+}
+fn default_layers() -> usize {
+    2
+}
+fn default_slots() -> usize {
+    8
+}
+fn default_key_dim() -> usize {
+    8
+}
+fn default_hidden32() -> usize {
+    32
+}
+
+/// A model's configuration. Field names follow `docs/model-format.md`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    pub format_version: u32,
+    pub name: String,
+    /// Number of history positions (oldest first, the last one is "now").
+    pub hist_steps: usize,
+    /// Number of predicted future steps.
+    pub fut_steps: usize,
+    /// Seconds between steps.
+    pub dt: f64,
+    /// K, the number of latent modes.
+    pub modes: usize,
+    pub input_embedding_size: usize,
+    pub encoder_size: usize,
+    #[serde(default = "default_layers")]
+    pub encoder_layers: usize,
+    pub dyn_embedding_size: usize,
+    pub nbr_atten_embedding_size: usize,
+    pub dec_nbr_enc_size: usize,
+    pub decoder_size: usize,
+    #[serde(default = "default_layers")]
+    pub decoder_layers: usize,
+    pub bidirectional: bool,
+    #[serde(default = "default_slots")]
+    pub num_slots: usize,
+    #[serde(default = "default_key_dim")]
+    pub key_dim: usize,
+    #[serde(default = "default_hidden32")]
+    pub key_hidden_size: usize,
+    #[serde(default = "default_hidden32")]
+    pub slot_hidden_size: usize,
+    #[serde(default = "default_slope")]
+    pub leaky_relu_slope: f32,
+    pub rbf_kernel: RbfKernel,
+    #[serde(default = "default_one")]
+    pub rbf_scale: f32,
+    #[serde(default = "default_one")]
+    pub rbf_temperature: f32,
+    pub point_of_view: PointOfView,
+    pub sigma: SigmaConvention,
+    pub remove_y_mean: bool,
+    #[serde(default)]
+    pub use_context: bool,
+    #[serde(default = "default_units")]
+    pub units: String,
+    #[serde(default = "default_policy")]
+    pub neighbors: NeighborPolicy,
+}
+
+impl ModelConfig {
+    /// The reference NGSIM architecture (REFERENCE.md) with `modes` latent modes.
+    pub fn reference(modes: usize) -> Self {
+        ModelConfig {
+            format_version: FORMAT_VERSION,
+            name: format!("reference-k{modes}"),
+            hist_steps: 16,
+            fut_steps: 25,
+            dt: 0.2,
+            modes,
+            input_embedding_size: 32,
+            encoder_size: 64,
+            encoder_layers: 2,
+            dyn_embedding_size: 32,
+            nbr_atten_embedding_size: 80,
+            dec_nbr_enc_size: 8,
+            decoder_size: 128,
+            decoder_layers: 2,
+            bidirectional: true,
+            num_slots: 8,
+            key_dim: 8,
+            key_hidden_size: 32,
+            slot_hidden_size: 32,
+            leaky_relu_slope: 0.1,
+            rbf_kernel: RbfKernel::L2,
+            rbf_scale: 1.0,
+            rbf_temperature: 1.0,
+            point_of_view: PointOfView::Translate,
+            sigma: SigmaConvention::InverseStd,
+            remove_y_mean: true,
+            use_context: false,
+            units: default_units(),
+            neighbors: NeighborPolicy::All,
+        }
+    }
+
+    /// Parse and validate the JSON stored under `mfp.config`.
+    pub fn from_json(json: &str) -> Result<Self> {
+        let config: ModelConfig = serde_json::from_str(json)
+            .map_err(|e| MfpError::config(format!("`mfp.config` is not a valid config: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn to_json(&self) -> String {
+        // Serialising plain data with string keys cannot fail.
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    /// Check every field for consistency and sane bounds.
+    pub fn validate(&self) -> Result<()> {
+        if self.format_version != FORMAT_VERSION {
+            return Err(MfpError::config(format!(
+                "format_version {} is not supported (this build reads {FORMAT_VERSION})",
+                self.format_version
+            )));
+        }
+        let widths = [
+            ("input_embedding_size", self.input_embedding_size),
+            ("encoder_size", self.encoder_size),
+            ("dyn_embedding_size", self.dyn_embedding_size),
+            ("nbr_atten_embedding_size", self.nbr_atten_embedding_size),
+            ("dec_nbr_enc_size", self.dec_nbr_enc_size),
+            ("decoder_size", self.decoder_size),
+            ("num_slots", self.num_slots),
+            ("key_dim", self.key_dim),
+            ("key_hidden_size", self.key_hidden_size),
+            ("slot_hidden_size", self.slot_hidden_size),
+        ];
+        for (name, v) in widths {
+            if v == 0 || v > MAX_WIDTH {
+                return Err(MfpError::config(format!(
+                    "{name} = {v} is outside 1..={MAX_WIDTH}"
+                )));
+            }
+        }
+        for (name, v) in [
+            ("hist_steps", self.hist_steps),
+            ("fut_steps", self.fut_steps),
+        ] {
+            if v == 0 || v > MAX_STEPS {
+                return Err(MfpError::config(format!(
+                    "{name} = {v} is outside 1..={MAX_STEPS}"
+                )));
+            }
+        }
+        if self.hist_steps < 2 && self.point_of_view == PointOfView::Rotate {
+            return Err(MfpError::config(
+                "point_of_view `rotate` needs hist_steps >= 2 to estimate headings",
+            ));
+        }
+        if self.modes == 0 || self.modes > MAX_MODES {
+            return Err(MfpError::config(format!(
+                "modes = {} is outside 1..={MAX_MODES}",
+                self.modes
+            )));
+        }
+        for (name, v) in [
+            ("encoder_layers", self.encoder_layers),
+            ("decoder_layers", self.decoder_layers),
+        ] {
+            if v == 0 || v > MAX_LAYERS {
+                return Err(MfpError::config(format!(
+                    "{name} = {v} is outside 1..={MAX_LAYERS}"
+                )));
+            }
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(MfpError::config(format!(
+                "dt = {} must be a positive number of seconds",
+                self.dt
+            )));
+        }
+        if !(self.leaky_relu_slope.is_finite()) {
+            return Err(MfpError::config("leaky_relu_slope must be finite"));
+        }
+        if !(self.rbf_scale.is_finite() && self.rbf_scale > 0.0) {
+            return Err(MfpError::config("rbf_scale must be positive"));
+        }
+        if !(self.rbf_temperature.is_finite() && self.rbf_temperature > 0.0) {
+            return Err(MfpError::config("rbf_temperature must be positive"));
+        }
+        if self.use_context {
+            return Err(MfpError::config(
+                "use_context = true (raster context) is not supported yet",
+            ));
+        }
+        if let NeighborPolicy::Radius { radius } = self.neighbors {
+            if !(radius.is_finite() && radius >= 0.0) {
+                return Err(MfpError::config(format!(
+                    "neighbor radius {radius} must be a non-negative number"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Width of the raw history encoding: final hidden state of every encoder layer.
+    pub fn raw_enc_size(&self) -> usize {
+        self.encoder_layers * self.encoder_size
+    }
+    /// Width of `enc = [nbr_atten_enc; hist_enc]`, the input of the mode head.
+    pub fn enc_size(&self) -> usize {
+        self.nbr_atten_embedding_size + self.dyn_embedding_size
+    }
+    /// Width of the decoder input `[enc; pos_enc; ego]`.
+    pub fn dec_input_size(&self) -> usize {
+        self.enc_size() + self.dec_nbr_enc_size + 2
+    }
+    pub fn directions(&self) -> usize {
+        if self.bidirectional {
+            2
+        } else {
+            1
+        }
+    }
+    /// Width of a decoder layer's output.
+    pub fn dec_output_size(&self) -> usize {
+        self.directions() * self.decoder_size
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_round_trips_through_json() {
+        let c = ModelConfig::reference(3);
+        let back = ModelConfig::from_json(&c.to_json()).unwrap();
+        assert_eq!(c, back);
+        assert_eq!(c.dec_input_size(), 122);
+        assert_eq!(c.enc_size(), 112);
+    }
+
+    #[test]
+    fn absurd_sizes_are_refused() {
+        let mut c = ModelConfig::reference(3);
+        c.decoder_size = 1 << 40;
+        let err = ModelConfig::from_json(&c.to_json()).unwrap_err();
+        assert!(err.to_string().contains("decoder_size"), "{err}");
+        let mut c = ModelConfig::reference(0);
+        c.name = "x".into();
+        assert!(c.validate().unwrap_err().to_string().contains("modes"));
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_variants_are_refused() {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+        v["rbf_kernel"] = "cosine".into();
+        assert!(ModelConfig::from_json(&v.to_string()).is_err());
+        let mut v: serde_json::Value =
+            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+        v["bogus"] = 1.into();
+        assert!(ModelConfig::from_json(&v.to_string()).is_err());
+    }
+}

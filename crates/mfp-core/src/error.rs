@@ -1,0 +1,60 @@
+//! Typed errors: every variant names what was at fault (file, tensor, agent, argument).
+
+use thiserror::Error;
+
+/// Everything `mfp-core` can refuse, with enough context to find the culprit.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum MfpError {
+    #[error("model file is not valid safetensors: {0}")]
+    Format(String),
+    #[error("model file has no `mfp.config` metadata (export it with training/export.py or `mfp-cli import`)")]
+    MissingConfig,
+    #[error("model config: {0}")]
+    Config(String),
+    #[error("tensor `{name}` is missing from the model file")]
+    MissingTensor { name: String },
+    #[error("tensor `{name}` has shape {found:?}, expected {expected:?}")]
+    Shape {
+        name: String,
+        expected: Vec<usize>,
+        found: Vec<usize>,
+    },
+    #[error("tensor `{name}` has unsupported dtype {dtype} (f32, f16, bf16 or f64 expected)")]
+    Dtype { name: String, dtype: String },
+    #[error("tensor `{name}` holds a non-finite value at flat index {index}")]
+    NonFiniteWeight { name: String, index: usize },
+    #[error("tensor `{name}` is not in the reference layout for this config")]
+    UnexpectedTensor { name: String },
+    #[error("scene has no agents")]
+    EmptyScene,
+    #[error("agent {agent}: {reason}")]
+    Agent { agent: usize, reason: String },
+    #[error("neighbors of agent {agent}: {reason}")]
+    Neighbor { agent: usize, reason: String },
+    #[error("invalid argument `{argument}`: {reason}")]
+    Argument { argument: String, reason: String },
+    #[error("{path}: {error}")]
+    InFile { path: String, error: Box<MfpError> },
+    #[error("io error on {path}: {message}")]
+    Io { path: String, message: String },
+}
+
+pub type Result<T> = std::result::Result<T, MfpError>;
+
+impl MfpError {
+    pub(crate) fn agent(agent: usize, reason: impl Into<String>) -> Self {
+        MfpError::Agent {
+            agent,
+            reason: reason.into(),
+        }
+    }
+    pub(crate) fn argument(argument: &str, reason: impl Into<String>) -> Self {
+        MfpError::Argument {
+            argument: argument.to_string(),
+            reason: reason.into(),
+        }
+    }
+    pub(crate) fn config(reason: impl Into<String>) -> Self {
+        MfpError::Config(reason.into())
+    }
+}

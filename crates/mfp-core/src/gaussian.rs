@@ -1,0 +1,171 @@
+//! The per-step bivariate normal of the output head, kept in its local parameterisation
+//! (log standard deviations and the pre-tanh correlation) so that log-densities stay finite and
+//! accurate as |ρ| → 1 or σ under/overflows. All probability math is f64.
+
+use nalgebra::{Matrix2, Vector2};
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+use crate::config::SigmaConvention;
+
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+const LN_2: f64 = std::f64::consts::LN_2;
+
+/// One step's Gaussian in the agent's point-of-view frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalGaussian {
+    /// Mean in the local frame (network mean plus `y_mean`).
+    pub mean: Vector2<f64>,
+    pub log_sigma_x: f64,
+    pub log_sigma_y: f64,
+    /// Correlation before `tanh`, so `1 − ρ²` can be formed without cancellation.
+    pub rho_raw: f64,
+}
+
+/// `ln cosh(x)` without overflow.
+fn ln_cosh(x: f64) -> f64 {
+    let a = x.abs();
+    a + (-2.0 * a).exp().ln_1p() - LN_2
+}
+
+impl LocalGaussian {
+    /// From the output layer's raw 5-vector (before exp/tanh) and the step's `y_mean`.
+    pub fn from_raw(raw: &[f32], y_mean: [f32; 2], sigma: SigmaConvention) -> Self {
+        let sign = match sigma {
+            SigmaConvention::InverseStd => -1.0,
+            SigmaConvention::Std => 1.0,
+        };
+        LocalGaussian {
+            mean: Vector2::new(
+                raw[0] as f64 + y_mean[0] as f64,
+                raw[1] as f64 + y_mean[1] as f64,
+            ),
+            log_sigma_x: sign * raw[2] as f64,
+            log_sigma_y: sign * raw[3] as f64,
+            rho_raw: raw[4] as f64,
+        }
+    }
+
+    pub fn sigma(&self) -> (f64, f64) {
+        (self.log_sigma_x.exp(), self.log_sigma_y.exp())
+    }
+    pub fn rho(&self) -> f64 {
+        self.rho_raw.tanh()
+    }
+
+    pub fn covariance(&self) -> Matrix2<f64> {
+        let (sx, sy) = self.sigma();
+        let c = self.rho() * sx * sy;
+        Matrix2::new(sx * sx, c, c, sy * sy)
+    }
+
+    /// Exact log-density (nats) of a point given in the same local frame.
+    pub fn log_density(&self, local: Vector2<f64>) -> f64 {
+        let u = (local.x - self.mean.x) * (-self.log_sigma_x).exp();
+        let v = (local.y - self.mean.y) * (-self.log_sigma_y).exp();
+        let rho = self.rho();
+        // 1/(1 − ρ²) = cosh²(raw); ln(1 − ρ²) = −2 ln cosh(raw).
+        let lc = ln_cosh(self.rho_raw);
+        let q = u * u + v * v - 2.0 * rho * u * v;
+        let inv_one_minus = (2.0 * lc).exp();
+        -LN_2PI - self.log_sigma_x - self.log_sigma_y + lc - 0.5 * q * inv_one_minus
+    }
+
+    /// A draw in the local frame.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Vector2<f64> {
+        let z1: f64 = rng.sample(StandardNormal);
+        let z2: f64 = rng.sample(StandardNormal);
+        let (sx, sy) = self.sigma();
+        let rho = self.rho();
+        let sech = (-ln_cosh(self.rho_raw)).exp();
+        self.mean + Vector2::new(sx * z1, sy * (rho * z1 + sech * z2))
+    }
+}
+
+/// `ln Σ exp(x)`, stable; `-inf` for an empty or all `-inf` input.
+pub fn log_sum_exp(xs: &[f64]) -> f64 {
+    let m = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if m == f64::NEG_INFINITY || m.is_nan() {
+        return m;
+    }
+    if m == f64::INFINITY {
+        return m;
+    }
+    m + xs.iter().map(|x| (x - m).exp()).sum::<f64>().ln()
+}
+
+/// `ln softmax(logits)` in f64.
+pub fn log_softmax(logits: &[f32]) -> Vec<f64> {
+    let l: Vec<f64> = logits.iter().map(|&x| x as f64).collect();
+    let z = log_sum_exp(&l);
+    l.iter().map(|x| x - z).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn g(rho_raw: f64) -> LocalGaussian {
+        LocalGaussian {
+            mean: Vector2::new(1.0, -2.0),
+            log_sigma_x: 0.3f64.ln(),
+            log_sigma_y: 2.0f64.ln(),
+            rho_raw,
+        }
+    }
+
+    /// Closed form: log N(y; μ, Σ) = −ln 2π − ½ ln|Σ| − ½ dᵀ Σ⁻¹ d.
+    #[test]
+    fn log_density_matches_the_closed_form() {
+        for rho_raw in [-1.5, 0.0, 0.4, 2.0] {
+            let gg = g(rho_raw);
+            let s = gg.covariance();
+            let y = Vector2::new(1.4, -0.5);
+            let d = y - gg.mean;
+            let inv = s.try_inverse().unwrap();
+            let want = -LN_2PI - 0.5 * s.determinant().ln() - 0.5 * (d.transpose() * inv * d)[0];
+            assert!(
+                (gg.log_density(y) - want).abs() < 1e-10,
+                "rho_raw {rho_raw}"
+            );
+        }
+    }
+
+    #[test]
+    fn near_degenerate_correlation_stays_finite_on_the_line() {
+        // ρ = tanh(30) rounds to 1 in f64, yet the density on the correlation line is finite.
+        let gg = LocalGaussian {
+            mean: Vector2::zeros(),
+            log_sigma_x: 0.0,
+            log_sigma_y: 0.0,
+            rho_raw: 30.0,
+        };
+        let v = gg.log_density(Vector2::zeros());
+        assert!(v.is_finite() && v > 20.0, "{v}");
+    }
+
+    #[test]
+    fn samples_have_the_model_covariance() {
+        let gg = g(0.8);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = 200_000;
+        let xs: Vec<Vector2<f64>> = (0..n).map(|_| gg.sample(&mut rng)).collect();
+        let mean = xs.iter().sum::<Vector2<f64>>() / n as f64;
+        let cov = xs
+            .iter()
+            .map(|x| (x - mean) * (x - mean).transpose())
+            .sum::<Matrix2<f64>>()
+            / n as f64;
+        assert!((mean - gg.mean).norm() < 0.02);
+        assert!((cov - gg.covariance()).norm() < 0.03 * gg.covariance().norm());
+    }
+
+    #[test]
+    fn log_sum_exp_is_stable() {
+        assert!((log_sum_exp(&[1000.0, 1000.0]) - (1000.0 + LN_2)).abs() < 1e-12);
+        assert_eq!(log_sum_exp(&[]), f64::NEG_INFINITY);
+        let p: f64 = log_softmax(&[1.0, 2.0, 3.0]).iter().map(|x| x.exp()).sum();
+        assert!((p - 1.0).abs() < 1e-12);
+    }
+}

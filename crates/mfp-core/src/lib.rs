@@ -1,0 +1,46 @@
+//! # mfp-core
+//!
+//! Multiple Futures Prediction (Tang & Salakhutdinov, NeurIPS 2019) over weights exported from
+//! PyTorch: for every agent of a scene, a mixture of K futures — a probability per latent mode
+//! and, per mode, a Gaussian path — rolled out interactively, with exact likelihoods and
+//! hypothetical ("what if I drive this plan") rollouts.
+//!
+//! ```
+//! use mfp_core::{Agent, Model, ModelConfig, Rollout, Scene};
+//!
+//! // A real model comes from `Model::load("weights/….safetensors")`; here random weights.
+//! let mut config = ModelConfig::reference(3);
+//! config.hist_steps = 4;
+//! config.fut_steps = 5;
+//! let model = Model::random(&config, 7)?;
+//! let walk = |y: f64| Agent::new(&[[0.0, y], [0.4, y], [0.8, y], [1.2, y]]);
+//! let scene = Scene::new(vec![walk(0.0), walk(2.0)]);
+//! let pred = model.predict(&scene, Rollout::Interactive)?;
+//! let p: f64 = (0..3).map(|k| pred.mode_prob(0, k)).sum();
+//! assert!((p - 1.0).abs() < 1e-9);
+//! let last = pred.mean(1, 0, 4); // agent 1, mode 0, step 5, world frame
+//! # let _ = last;
+//! # Ok::<(), mfp_core::MfpError>(())
+//! ```
+
+pub mod attention;
+pub mod config;
+pub mod encoder;
+pub mod error;
+pub mod gaussian;
+pub mod model;
+pub mod nn;
+pub mod pov;
+pub mod prediction;
+pub mod rollout;
+pub mod scene;
+pub mod weights;
+
+pub use config::{ModelConfig, NeighborPolicy, PointOfView, RbfKernel, SigmaConvention};
+pub use error::{MfpError, Result};
+pub use model::{Encoding, Model, Path2, Rollout};
+pub use prediction::{Likelihood, Prediction};
+pub use scene::{Agent, Neighbors, Scene};
+
+/// Version of this crate.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,10 @@
+//! Neural building blocks over row-major f32 buffers: one batch row per agent.
+
+pub mod activation;
+pub mod gru;
+pub mod linear;
+pub mod mlp;
+
+pub use gru::{Gru, GruCell};
+pub use linear::Linear;
+pub use mlp::Mlp;

@@ -1,0 +1,177 @@
+//! What a rollout returns: per agent a mixture over K modes of per-step Gaussians, in the world
+//! frame on the outside and kept in each agent's local frame inside, plus the exact probability
+//! computations over it (f64, log-space).
+
+use nalgebra::{Matrix2, Vector2};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::gaussian::{log_sum_exp, LocalGaussian};
+use crate::pov::Frame;
+
+/// A mixture of K Gaussian paths per agent.
+#[derive(Debug, Clone)]
+pub struct Prediction {
+    pub(crate) n_agents: usize,
+    pub(crate) modes: usize,
+    pub(crate) fut_steps: usize,
+    /// `[N, K]` natural logs of the mode probabilities.
+    pub(crate) log_mode_probs: Vec<f64>,
+    /// `[N, K, T]`.
+    pub(crate) gaussians: Vec<LocalGaussian>,
+    pub(crate) frames: Vec<Frame>,
+    /// Agents whose future was fixed to a plan (hypothetical rollout): world-frame plan.
+    pub(crate) plans: Vec<Option<Vec<Vector2<f64>>>>,
+    /// `[K, T, N, 5]` raw output-layer values, for parity checks against the reference.
+    pub(crate) raw: Vec<f32>,
+    /// `[K, T, N, dec_nbr_enc_size]` position features of step-wise rollouts.
+    pub(crate) pos_enc: Option<Vec<f32>>,
+}
+
+/// Likelihoods of given futures under a prediction, in nats.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Likelihood {
+    /// `[N]`: log Σ_k π_k Π_t N(y_t | μ_kt, Σ_kt), the exact trajectory log-likelihood.
+    pub trajectory: Vec<f64>,
+    /// `[N, T]`: log Σ_k π_k N(y_t | μ_kt, Σ_kt), the marginal density at each horizon
+    /// (the reference's per-step test metric).
+    pub marginal: Vec<f64>,
+    /// `[N, K]`: posterior over modes given the whole future.
+    pub posterior: Vec<f64>,
+    /// `[N]`: false for agents whose future was fixed (their entries are NaN).
+    pub evaluated: Vec<bool>,
+}
+
+impl Prediction {
+    pub fn n_agents(&self) -> usize {
+        self.n_agents
+    }
+    pub fn modes(&self) -> usize {
+        self.modes
+    }
+    pub fn fut_steps(&self) -> usize {
+        self.fut_steps
+    }
+    /// Probability of mode k for agent n.
+    pub fn mode_prob(&self, n: usize, k: usize) -> f64 {
+        self.log_mode_probs[n * self.modes + k].exp()
+    }
+    pub fn log_mode_probs(&self, n: usize) -> &[f64] {
+        &self.log_mode_probs[n * self.modes..(n + 1) * self.modes]
+    }
+    /// Whether agent n's future was fixed to a plan.
+    pub fn is_fixed(&self, n: usize) -> bool {
+        self.plans[n].is_some()
+    }
+    pub fn frame(&self, n: usize) -> &Frame {
+        &self.frames[n]
+    }
+    /// The step-t Gaussian of agent n in mode k, in n's point of view.
+    pub fn local(&self, n: usize, k: usize, t: usize) -> &LocalGaussian {
+        &self.gaussians[(n * self.modes + k) * self.fut_steps + t]
+    }
+    /// World-frame mean; a fixed agent's plan.
+    pub fn mean(&self, n: usize, k: usize, t: usize) -> Vector2<f64> {
+        match &self.plans[n] {
+            Some(plan) => plan[t],
+            None => self.frames[n].to_world(self.local(n, k, t).mean),
+        }
+    }
+    /// World-frame covariance; zero for a fixed agent.
+    pub fn cov(&self, n: usize, k: usize, t: usize) -> Matrix2<f64> {
+        match &self.plans[n] {
+            Some(_) => Matrix2::zeros(),
+            None => self.frames[n].cov_to_world(&self.local(n, k, t).covariance()),
+        }
+    }
+    /// Raw output values `[K, T, N, 5]` before exp/tanh.
+    pub fn raw(&self) -> &[f32] {
+        &self.raw
+    }
+    /// Position features `[K, T, N, dec_nbr_enc_size]` of a step-wise rollout.
+    pub fn pos_enc(&self) -> Option<&[f32]> {
+        self.pos_enc.as_deref()
+    }
+
+    /// Per-mode summed log-density of agent n's world-frame future `[T]`.
+    fn mode_log_liks(&self, n: usize, future: &[[f64; 2]]) -> (Vec<f64>, Vec<f64>) {
+        let (k_n, t_n) = (self.modes, self.fut_steps);
+        let frame = &self.frames[n];
+        let mut per_step = vec![0.0; k_n * t_n];
+        for k in 0..k_n {
+            for (t, y) in future.iter().enumerate().take(t_n) {
+                let local = frame.to_local(Vector2::new(y[0], y[1]));
+                per_step[k * t_n + t] = self.local(n, k, t).log_density(local);
+            }
+        }
+        let sums = (0..k_n)
+            .map(|k| per_step[k * t_n..(k + 1) * t_n].iter().sum())
+            .collect();
+        (sums, per_step)
+    }
+
+    /// Exact likelihoods of `futures` (`[N][T]` world positions). The caller checks shapes.
+    pub fn likelihood(&self, futures: &[Vec<[f64; 2]>]) -> Likelihood {
+        let (n_a, k_n, t_n) = (self.n_agents, self.modes, self.fut_steps);
+        let mut out = Likelihood {
+            trajectory: vec![f64::NAN; n_a],
+            marginal: vec![f64::NAN; n_a * t_n],
+            posterior: vec![f64::NAN; n_a * k_n],
+            evaluated: vec![false; n_a],
+        };
+        let mut buf = vec![0.0; k_n];
+        for (n, fut) in futures.iter().enumerate().take(n_a) {
+            if self.is_fixed(n) {
+                continue;
+            }
+            let (sums, per_step) = self.mode_log_liks(n, fut);
+            let lp = self.log_mode_probs(n);
+            for k in 0..k_n {
+                buf[k] = lp[k] + sums[k];
+            }
+            let total = log_sum_exp(&buf);
+            out.trajectory[n] = total;
+            for k in 0..k_n {
+                out.posterior[n * k_n + k] = (buf[k] - total).exp();
+            }
+            for t in 0..t_n {
+                for k in 0..k_n {
+                    buf[k] = lp[k] + per_step[k * t_n + t];
+                }
+                out.marginal[n * t_n + t] = log_sum_exp(&buf);
+            }
+            out.evaluated[n] = true;
+        }
+        out
+    }
+
+    /// `num` joint samples `[num][N][T]` (world frame): per draw and agent a mode from its
+    /// mode probabilities, then independent Gaussian noise at every step. Deterministic in `seed`.
+    pub fn sample(&self, num: usize, seed: u64) -> Vec<Vector2<f64>> {
+        let (n_a, k_n, t_n) = (self.n_agents, self.modes, self.fut_steps);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut out = Vec::with_capacity(num * n_a * t_n);
+        for _ in 0..num {
+            for n in 0..n_a {
+                let u: f64 = rng.gen();
+                let mut k = k_n - 1;
+                let mut acc = 0.0;
+                for kk in 0..k_n {
+                    acc += self.mode_prob(n, kk);
+                    if u < acc {
+                        k = kk;
+                        break;
+                    }
+                }
+                for t in 0..t_n {
+                    let p = match &self.plans[n] {
+                        Some(plan) => plan[t],
+                        None => self.frames[n].to_world(self.local(n, k, t).sample(&mut rng)),
+                    };
+                    out.push(p);
+                }
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,531 @@
+"""Check the parity fixtures and the GRU plumbing.
+
+    /work/venv/bin/python training/check_fixtures.py [--dir DIR]
+
+1. Structure: model config keys exactly as docs/model-format.md, every fixture tensor present with
+   the documented shape and dtype, CSR consistent, total size.
+2. Self-consistency: reload each model file into MFPNet, recompute everything in float64 and compare
+   with the stored tensors; report the float32 module's deviation as well.
+3. Independent re-implementation: a plain loop-per-agent float64 numpy version of the network
+   (hand-written GRU, MLPs, attention, rollouts) and of the bivariate normal density; compared
+   with the stored tensors and with the stored torch.distributions likelihoods.
+4. Quirks: exact zeros without any edge, sec_hist_net(0)/sec_pos_net(0) for an agent without
+   neighbours, K = 1 mode probability 1, t = 0 inputs zero for interactive/causal/hypothetical.
+5. GRU sanity: hand GRU vs torch.nn.GRU (2 layers, bidirectional, whole sequence, final hidden
+   order); step-by-step (sequence length 1, hidden carried) vs whole sequence for a forward GRU;
+   the teacher rollout of a no-neighbour unidirectional model with futures equal to ref + y_mean
+   (residual inputs zero) reproduces the independent rollout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import torch
+from safetensors import safe_open
+from safetensors.torch import load_file
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from mfp_train.reference import (  # noqa: E402
+    HEADING_EPS, ROLLOUT_KINDS, MFPNet, exact_step_loglik, params_from_config, world_gaussians,
+)
+
+DEFAULT_DIR = os.path.join(HERE, "..", "crates", "mfp-core", "tests", "fixtures")
+
+CONFIG_KEYS = {
+    "format_version", "name", "hist_steps", "fut_steps", "dt", "modes", "input_embedding_size",
+    "encoder_size", "encoder_layers", "dyn_embedding_size", "nbr_atten_embedding_size",
+    "dec_nbr_enc_size", "decoder_size", "decoder_layers", "bidirectional", "num_slots", "key_dim",
+    "key_hidden_size", "slot_hidden_size", "leaky_relu_slope", "rbf_kernel", "rbf_scale",
+    "rbf_temperature", "point_of_view", "sigma", "remove_y_mean", "use_context", "units", "neighbors",
+}
+
+FAILURES = []
+
+
+def check(cond, msg):
+    if not cond:
+        FAILURES.append(msg)
+        print("   FAIL:", msg)
+
+
+def close(name, got, want, atol, rtol=1e-5):
+    got = np.asarray(got, dtype=np.float64)
+    want = np.asarray(want, dtype=np.float64)
+    if got.shape != want.shape:
+        check(False, f"{name}: shape {got.shape} != {want.shape}")
+        return float("inf")
+    if got.size == 0:
+        return 0.0
+    err = np.abs(got - want)
+    ok = np.all(err <= atol + rtol * np.abs(want))
+    check(bool(ok), f"{name}: max abs err {err.max():.3e}")
+    return float(err.max())
+
+
+# ------------------------------------------------------------------------------------ loading
+def load_model(path):
+    with safe_open(path, "pt") as f:
+        meta = f.metadata()
+    config = json.loads(meta["mfp.config"])
+    tensors = load_file(path)
+    y_mean = tensors.pop("y_mean", None)
+    net = MFPNet(params_from_config(config))
+    net.load_state_dict(tensors, strict=True)
+    return config, net, tensors, y_mean
+
+
+def load_case(path):
+    with safe_open(path, "pt") as f:
+        meta = json.loads(f.metadata()["mfp.case"])
+    return meta, load_file(path)
+
+
+# ------------------------------------------------------------------------------------ naive numpy
+def sigmoid(x):
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+class NaiveMFP:
+    """Loop-per-agent float64 numpy reading of REFERENCE.md / docs/model-format.md."""
+
+    def __init__(self, config, state, y_mean):
+        self.c = config
+        self.w = {k: v.double().numpy() for k, v in state.items()}
+        T = config["fut_steps"]
+        self.ym = (y_mean.double().numpy() if (config["remove_y_mean"] and y_mean is not None)
+                   else np.zeros((T, 2)))
+        self.dirs = 2 if config["bidirectional"] else 1
+
+    def lin(self, name, x):
+        return self.w[name + ".weight"] @ x + self.w[name + ".bias"]
+
+    def mlp(self, name, x):
+        idx = sorted({int(k.split(".")[1]) for k in self.w if k.startswith(name + ".")})
+        for j, i in enumerate(idx):
+            if j > 0:
+                x = np.maximum(x, 0.0)
+            x = self.lin(f"{name}.{i}", x)
+        return x
+
+    @staticmethod
+    def leaky(x):
+        return np.where(x >= 0, x, 0.1 * x)
+
+    def cell(self, prefix, suffix, x, h):
+        wi, wh = self.w[f"{prefix}.weight_ih_{suffix}"], self.w[f"{prefix}.weight_hh_{suffix}"]
+        bi, bh = self.w[f"{prefix}.bias_ih_{suffix}"], self.w[f"{prefix}.bias_hh_{suffix}"]
+        H = h.shape[0]
+        gi, gh = wi @ x + bi, wh @ h + bh
+        r = sigmoid(gi[:H] + gh[:H])
+        z = sigmoid(gi[H:2 * H] + gh[H:2 * H])
+        n = np.tanh(gi[2 * H:] + r * gh[2 * H:])
+        return (1.0 - z) * n + z * h
+
+    def gru(self, prefix, xs, hidden_size, dirs, h0=None):
+        """Multi-layer GRU over a list of inputs. Returns (outputs per step, final hiddens)."""
+        T = len(xs)
+        inputs = xs
+        finals = []
+        for layer in range(2):
+            per_dir = []
+            for d in range(dirs):
+                suffix = f"l{layer}" + ("_reverse" if d == 1 else "")
+                h = h0[layer * dirs + d] if h0 is not None else np.zeros(hidden_size)
+                out = [None] * T
+                for t in (range(T) if d == 0 else range(T - 1, -1, -1)):
+                    h = self.cell(prefix, suffix, inputs[t], h)
+                    out[t] = h
+                per_dir.append(out)
+                finals.append(h)
+            inputs = [np.concatenate([per_dir[d][t] for d in range(dirs)]) for t in range(T)]
+        return inputs, finals
+
+    @staticmethod
+    def heading_estimate(h):
+        for i in range(h.shape[0] - 2, -1, -1):
+            d = h[i + 1] - h[i]
+            if math.hypot(d[0], d[1]) > HEADING_EPS:
+                return math.atan2(d[1], d[0])
+        return 0.0
+
+    @staticmethod
+    def rot(theta):
+        return np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+
+    def encode(self, hist, nbrs, headings):
+        c = self.c
+        N = hist.shape[0]
+        self.N, self.nbrs = N, nbrs
+        self.ref = hist[:, -1, :].copy()
+        if c["point_of_view"] == "rotate":
+            if headings is None:
+                headings = np.array([self.heading_estimate(hist[n]) for n in range(N)])
+            self.R = [self.rot(headings[n]) for n in range(N)]
+        else:
+            headings = np.zeros(N)
+            self.R = [np.eye(2) for _ in range(N)]
+        self.headings = headings
+        raw = []
+        for n in range(N):
+            xs = [self.leaky(self.lin("ip_emb", self.R[n].T @ (hist[n, t] - self.ref[n])))
+                  for t in range(hist.shape[1])]
+            _, fin = self.gru("enc_lstm", xs, c["encoder_size"], 1)
+            raw.append(np.concatenate(fin))
+        raw = np.array(raw)
+        hist_enc = np.array([self.leaky(self.lin("dyn_emb", r)) for r in raw])
+        slots = [self.w[f"slot_keys.{s}"][:, 0] for s in range(c["num_slots"])]
+        self.any_edges = any(len(l) > 0 for l in nbrs)
+        self.att = []   # per agent: [S, len(nbrs[n])]
+        nae = []
+        for n in range(N):
+            a = np.zeros((c["num_slots"], len(nbrs[n])))
+            agg = np.zeros((c["num_slots"], raw.shape[1]))
+            for j, m in enumerate(nbrs[n]):
+                key = self.mlp("sec_key_net", np.concatenate([raw[m], self.R[n].T @ (self.ref[m] - self.ref[n])]))
+                for s in range(c["num_slots"]):
+                    dist = np.linalg.norm(key - slots[s])
+                    if c["rbf_kernel"] == "l2":
+                        a[s, j] = math.exp(-c["rbf_scale"] * dist)
+                    else:
+                        a[s, j] = math.exp(-dist * dist / c["rbf_temperature"])
+                agg += a[:, j:j + 1] * raw[m][None, :]
+            self.att.append(a)
+            nae.append(self.mlp("sec_hist_net", agg.reshape(-1)) if self.any_edges
+                       else np.zeros(c["nbr_atten_embedding_size"]))
+        nae = np.array(nae)
+        self.enc = np.concatenate([nae, hist_enc], 1)
+        logits = np.array([self.lin("op_modes", e) for e in self.enc])
+        logits -= logits.max(1, keepdims=True)
+        probs = np.exp(logits) / np.exp(logits).sum(1, keepdims=True)
+        atten = (np.concatenate(self.att, 1) if sum(len(l) for l in nbrs) > 0
+                 else np.zeros((c["num_slots"], 0)))
+        return dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nae, enc=self.enc,
+                    mode_probs=probs)
+
+    def out(self, k, h):
+        raw = self.lin(f"op.{k}", h)
+        return np.array([raw[0], raw[1], math.exp(raw[2]), math.exp(raw[3]), math.tanh(raw[4])])
+
+    def residual(self, n, t, p):
+        return self.R[n].T @ (p - self.ref[n]) - self.ym[t]
+
+    def pos_enc(self, n, q):
+        c = self.c
+        if not self.any_edges:
+            return np.zeros(c["dec_nbr_enc_size"])
+        agg = np.zeros((c["num_slots"], 2))
+        for j, m in enumerate(self.nbrs[n]):
+            v = self.R[n].T @ (self.R[m] @ q[m] + self.ref[m] - self.ref[n])
+            agg += self.att[n][:, j:j + 1] * v[None, :]
+        return self.mlp("sec_pos_net", agg.reshape(-1))
+
+    def rollout(self, kind, fut=None, given=()):
+        c = self.c
+        K, T, N, D = c["modes"], c["fut_steps"], self.N, c["decoder_size"]
+        P = c["dec_nbr_enc_size"]
+        params = np.zeros((K, T, N, 5))
+        pos = np.zeros((K, T, N, P))
+        if kind == "independent":
+            for k in range(K):
+                for n in range(N):
+                    x = np.concatenate([self.enc[n], np.zeros(P + 2)])
+                    outs, _ = self.gru(f"dec_lstm.{k}", [x] * T, D, self.dirs)
+                    for t in range(T):
+                        params[k, t, n] = self.out(k, outs[t])
+            return params, None
+        res = None
+        if fut is not None:
+            res = np.array([[self.residual(n, t, fut[n, t]) for t in range(T)] for n in range(N)])
+        for k in range(K):
+            hidden = [[np.zeros(D) for _ in range(2 * self.dirs)] for _ in range(N)]
+            prev = np.zeros((N, 2))
+            for t in range(T):
+                if kind == "interactive":
+                    q, ego = prev, prev
+                elif kind == "teacher":
+                    q, ego = res[:, t], res[:, t]
+                elif kind == "classmates":
+                    q, ego = res[:, t], prev
+                elif kind == "causal":
+                    q = ego = res[:, t - 1] if t > 0 else np.zeros((N, 2))
+                elif kind == "hypothetical":
+                    q = prev.copy()
+                    for g in given:
+                        q[g] = res[g, t - 1] if t > 0 else 0.0
+                    ego = q
+                else:
+                    raise ValueError(kind)
+                new_prev = np.zeros((N, 2))
+                for n in range(N):
+                    pe = self.pos_enc(n, q)
+                    x = np.concatenate([self.enc[n], pe, ego[n]])
+                    outs, hidden[n] = self.gru(f"dec_lstm.{k}", [x], D, self.dirs, hidden[n])
+                    params[k, t, n] = self.out(k, outs[0])
+                    pos[k, t, n] = pe
+                    new_prev[n] = params[k, t, n, :2]
+                prev = new_prev
+        return params, pos
+
+    def world(self, params):
+        K, T, N, _ = params.shape
+        mean = np.zeros((N, K, T, 2))
+        cov = np.zeros((N, K, T, 2, 2))
+        for n in range(N):
+            R = self.R[n]
+            for k in range(K):
+                for t in range(T):
+                    mx, my, a, b, rho = params[k, t, n]
+                    sx, sy = (1.0 / a, 1.0 / b) if self.c["sigma"] == "inverse_std" else (a, b)
+                    mean[n, k, t] = self.ref[n] + R @ (np.array([mx, my]) + self.ym[t])
+                    S = np.array([[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]])
+                    cov[n, k, t] = R @ S @ R.T
+        return mean, cov
+
+    @staticmethod
+    def likelihoods(mean, cov, probs, fut):
+        N, K, T, _ = mean.shape
+        lp = np.zeros((N, K, T))
+        for n in range(N):
+            for k in range(K):
+                for t in range(T):
+                    S = cov[n, k, t]
+                    det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+                    inv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+                    d = fut[n, t] - mean[n, k, t]
+                    lp[n, k, t] = -math.log(2 * math.pi) - 0.5 * math.log(det) - 0.5 * d @ inv @ d
+        lse = lambda a, ax: np.log(np.exp(a - a.max(ax, keepdims=True)).sum(ax)) + a.max(ax)  # noqa: E731
+        joint = np.log(probs) + lp.sum(2)
+        traj = lse(joint, 1)
+        marg = lse(np.log(probs)[:, :, None] + lp, 1)
+        post = np.exp(joint - traj[:, None])
+        return traj, marg, post
+
+
+# ------------------------------------------------------------------------------------ per case
+def lists_from_csr(index, offsets):
+    return [index[offsets[n]:offsets[n + 1]].tolist() for n in range(len(offsets) - 1)]
+
+
+def check_case(case_path, fdir):
+    name = os.path.basename(case_path)[: -len(".case.safetensors")]
+    meta, t = load_case(case_path)
+    config, net, state, y_mean = load_model(os.path.join(fdir, meta["model"]))
+    print(f"{name}: N={meta['n_agents']} given={meta['given']}  ({config['modes']} modes, "
+          f"{'bi' if config['bidirectional'] else 'uni'}, {config['point_of_view']}, {config['rbf_kernel']}, "
+          f"{config['sigma']})")
+    # ---- structure
+    check(set(config) == CONFIG_KEYS, f"{name}: config keys {set(config) ^ CONFIG_KEYS}")
+    check(config["name"] == name, f"{name}: config name")
+    check((y_mean is not None) == bool(config["remove_y_mean"]), f"{name}: y_mean presence")
+    if y_mean is not None:
+        check(tuple(y_mean.shape) == (config["fut_steps"], 2), f"{name}: y_mean shape")
+        check(float(y_mean.abs().max()) > 0, f"{name}: y_mean all zero")
+    N, H, T, K = meta["n_agents"], config["hist_steps"], config["fut_steps"], config["modes"]
+    S, P = config["num_slots"], config["dec_nbr_enc_size"]
+    E = int(t["nbr_index"].numel())
+    expect = {
+        "hist": (N, H, 2), "fut": (N, T, 2), "nbr_index": (E,), "nbr_offsets": (N + 1,),
+        "raw_enc": (N, 2 * config["encoder_size"]), "hist_enc": (N, config["dyn_embedding_size"]),
+        "atten": (S, E), "nbr_atten_enc": (N, config["nbr_atten_embedding_size"]),
+        "enc": (N, config["nbr_atten_embedding_size"] + config["dyn_embedding_size"]),
+        "mode_probs": (N, K),
+    }
+    rot = config["point_of_view"] == "rotate"
+    if rot:
+        expect["headings" if "headings" in t else "headings_est"] = (N,)
+    kinds = [k for k in ROLLOUT_KINDS if k != "hypothetical" or meta["given"]]
+    for r in kinds:
+        expect[f"{r}.params"] = (K, T, N, 5)
+        if r != "independent":
+            expect[f"{r}.pos_enc"] = (K, T, N, P)
+        expect[f"{r}.mean"] = (N, K, T, 2)
+        expect[f"{r}.cov"] = (N, K, T, 2, 2)
+        expect[f"{r}.traj_loglik"] = (N,)
+        expect[f"{r}.marginal"] = (N, T)
+        expect[f"{r}.posterior"] = (N, K)
+    check(set(t) == set(expect), f"{name}: tensor names differ: {set(t) ^ set(expect)}")
+    for k, shp in expect.items():
+        if k in t:
+            check(tuple(t[k].shape) == shp, f"{name}: {k} shape {tuple(t[k].shape)} != {shp}")
+            want = (torch.int64 if k in ("nbr_index", "nbr_offsets") else
+                    torch.float64 if k.split(".")[-1] in ("traj_loglik", "marginal", "posterior") else torch.float32)
+            check(t[k].dtype == want, f"{name}: {k} dtype {t[k].dtype}")
+    nbrs = lists_from_csr(t["nbr_index"], t["nbr_offsets"])
+    check(all(l == sorted(l) and n not in l for n, l in enumerate(nbrs)), f"{name}: lists not ascending/self")
+
+    hist64, fut64 = t["hist"].double(), t["fut"].double()
+    headings = t["headings"].double() if "headings" in t else None
+
+    # ---- module, float64 and float32
+    net64 = MFPNet(params_from_config(config)).double()
+    net64.load_state_dict({k: v.double() for k, v in state.items()})
+    ym64 = y_mean.double() if y_mean is not None else None
+    errs32 = {}
+    with torch.no_grad():
+        for dtype, m in ((torch.float64, net64), (torch.float32, net)):
+            enc = m(hist64.to(dtype), nbrs, None if headings is None else headings.to(dtype),
+                    None if y_mean is None else y_mean.to(dtype))
+            tag = "f64" if dtype == torch.float64 else "f32"
+            tol = 2e-5 if dtype == torch.float64 else None
+            def cmp(key, got):
+                if tol is not None:
+                    close(f"{name} module {key}", got, t[key], tol)
+                else:
+                    errs32[key.split(".")[-1]] = max(errs32.get(key.split(".")[-1], 0.0),
+                                                     float((got.double() - t[key].double()).abs().max()) if got.numel() else 0.0)
+            for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "enc", "mode_probs"):
+                cmp(key, enc[key])
+            if rot and headings is None:
+                cmp("headings_est", enc.headings)
+            for r in kinds:
+                out = enc.rollout(r, fut=fut64.to(dtype), given=meta["given"])
+                cmp(f"{r}.params", out["params"])
+                if "pos_enc" in out:
+                    cmp(f"{r}.pos_enc", out["pos_enc"])
+                mean, cov = world_gaussians(out["params"], enc.ref, enc.rot, enc.y_mean, config["sigma"])
+                cmp(f"{r}.mean", mean)
+                cmp(f"{r}.cov", cov)
+                if dtype == torch.float64:
+                    # the module's own (residual-frame) density vs stored torch.distributions values
+                    lp = exact_step_loglik(out["params"], enc.residual(fut64), config["sigma"])  # [K,T,N]
+                    log_pi = torch.log(enc["mode_probs"]).t()                                    # [K,N]
+                    traj = torch.logsumexp(log_pi + lp.sum(1), 0)
+                    marg = torch.logsumexp(log_pi[:, None, :] + lp, 0).t()
+                    close(f"{name} module-loss {r}.traj_loglik", traj, t[f"{r}.traj_loglik"], 1e-6, 1e-9)
+                    close(f"{name} module-loss {r}.marginal", marg, t[f"{r}.marginal"], 1e-6, 1e-9)
+    print("   f32 module max abs dev: " + ", ".join(f"{k} {v:.1e}" for k, v in errs32.items()))
+
+    # ---- naive numpy
+    nv = NaiveMFP(config, state, y_mean)
+    enc_n = nv.encode(hist64.numpy(), nbrs, None if headings is None else headings.numpy())
+    for key, v in enc_n.items():
+        close(f"{name} naive {key}", v, t[key], 2e-5)
+    if rot and headings is None:
+        close(f"{name} naive headings_est", nv.headings, t["headings_est"], 1e-6)
+    for r in kinds:
+        par, pos = nv.rollout(r, fut64.numpy(), meta["given"])
+        close(f"{name} naive {r}.params", par, t[f"{r}.params"], 2e-5)
+        if pos is not None:
+            close(f"{name} naive {r}.pos_enc", pos, t[f"{r}.pos_enc"], 2e-5)
+        mean, cov = nv.world(par)
+        close(f"{name} naive {r}.mean", mean, t[f"{r}.mean"], 1e-4)
+        close(f"{name} naive {r}.cov", cov, t[f"{r}.cov"], 1e-4)
+        tr, mg, po = nv.likelihoods(mean, cov, enc_n["mode_probs"], fut64.numpy())
+        close(f"{name} naive {r}.traj_loglik", tr, t[f"{r}.traj_loglik"], 1e-6, 1e-9)
+        close(f"{name} naive {r}.marginal", mg, t[f"{r}.marginal"], 1e-6, 1e-9)
+        close(f"{name} naive {r}.posterior", po, t[f"{r}.posterior"], 1e-8, 1e-7)
+        for key in ("traj_loglik", "marginal", "posterior"):
+            check(bool(torch.isfinite(t[f"{r}.{key}"]).all()), f"{name}: {r}.{key} not finite")
+
+    # ---- quirks and invariants
+    if E == 0:
+        check(float(t["nbr_atten_enc"].abs().max()) == 0.0, f"{name}: nbr_atten_enc not exact zeros")
+        for r in kinds:
+            if r != "independent":
+                check(float(t[f"{r}.pos_enc"].abs().max()) == 0.0, f"{name}: {r}.pos_enc not exact zeros")
+    else:
+        lonely = [n for n, l in enumerate(nbrs) if not l]
+        with torch.no_grad():
+            h0 = net64.sec_hist_net(torch.zeros(1, S * 2 * config["encoder_size"], dtype=torch.float64))[0]
+            p0 = net64.sec_pos_net(torch.zeros(1, S * 2, dtype=torch.float64))[0]
+        for n in lonely:
+            close(f"{name} lonely {n} nbr_atten_enc", t["nbr_atten_enc"][n], h0, 1e-6)
+            for r in kinds:
+                if r != "independent":
+                    close(f"{name} lonely {n} {r}.pos_enc", t[f"{r}.pos_enc"][:, :, n],
+                          p0.expand(K, T, P), 1e-6)
+    if K == 1:
+        check(bool((t["mode_probs"] == 1.0).all()), f"{name}: K=1 mode_probs != 1")
+    for r in ("causal", "hypothetical"):
+        if r in kinds:
+            close(f"{name} t0 {r} == interactive", t[f"{r}.params"][:, 0], t["interactive.params"][:, 0], 0, 0)
+    a = t["atten"]
+    if a.numel():
+        check(float(a.min()) >= 1e-4 and float(a.max()) <= 1.0, f"{name}: atten range")
+
+
+# ------------------------------------------------------------------------------------ GRU sanity
+def gru_sanity():
+    print("GRU sanity")
+    g = torch.Generator().manual_seed(5)
+    gru = torch.nn.GRU(7, 6, num_layers=2, bidirectional=True).double()
+    with torch.no_grad():
+        for p in gru.parameters():
+            p.copy_(torch.randn(p.shape, generator=g, dtype=torch.float64) * 0.5)
+    x = torch.randn(9, 3, 7, generator=g, dtype=torch.float64)
+    h0 = torch.randn(4, 3, 6, generator=g, dtype=torch.float64)
+    with torch.no_grad():
+        y, hn = gru(x, h0)
+    nv = NaiveMFP.__new__(NaiveMFP)
+    nv.w = {f"g.{k}": v.detach().numpy() for k, v in gru.state_dict().items()}
+    for b in range(3):
+        outs, fins = nv.gru("g", [x[t, b].numpy() for t in range(9)], 6, 2, [h0[i, b].numpy() for i in range(4)])
+        close(f"gru outputs batch {b}", np.array(outs), y[:, b], 1e-12)
+        close(f"gru final hidden [l0f,l0r,l1f,l1r] batch {b}", np.array(fins), hn[:, b], 1e-12)
+    # step-by-step with hidden carried == whole sequence, forward direction
+    fw = torch.nn.GRU(7, 6, num_layers=2).double()
+    h = torch.zeros(2, 3, 6, dtype=torch.float64)
+    steps = []
+    with torch.no_grad():
+        whole, hw = fw(x)
+        for t in range(9):
+            o, h = fw(x[t:t + 1], h)
+            steps.append(o[0])
+    close("gru step-by-step vs whole sequence", torch.stack(steps), whole, 1e-12)
+    close("gru step-by-step final hidden", h, hw, 1e-12)
+    print("   hand GRU == nn.GRU (2 layers, bidirectional); step-by-step == whole sequence")
+
+
+def teacher_equals_independent(fdir):
+    """No neighbours + unidirectional + zero residual inputs: teacher rollout == independent."""
+    path = os.path.join(fdir, "small_k3_uni_noneighbors.case.safetensors")
+    if not os.path.exists(path):
+        return
+    meta, t = load_case(path)
+    config, net, state, y_mean = load_model(os.path.join(fdir, meta["model"]))
+    net = net.double()
+    hist = t["hist"].double()
+    nbrs = lists_from_csr(t["nbr_index"], t["nbr_offsets"])
+    with torch.no_grad():
+        enc = net(hist, nbrs, None, y_mean.double())
+        fut = hist[:, -1:, :] + y_mean.double()[None]          # residual exactly zero
+        teach = enc.rollout("teacher", fut=fut)["params"]
+        indep = enc.rollout("independent")["params"]
+    err = close("teacher(res=0) == independent (uni, no neighbours)", teach, indep, 1e-12)
+    print(f"   teacher rollout with zero residual inputs == independent rollout (max err {err:.1e})")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dir", default=DEFAULT_DIR)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    fdir = os.path.abspath(args.dir)
+    cases = sorted(glob.glob(os.path.join(fdir, "*.case.safetensors")))
+    check(len(cases) > 0, "no fixtures found")
+    for c in cases:
+        before = len(FAILURES)
+        check_case(c, fdir)
+        print("   ok" if len(FAILURES) == before else "   FAILED")
+    gru_sanity()
+    teacher_equals_independent(fdir)
+    total = sum(os.path.getsize(p) for p in glob.glob(os.path.join(fdir, "*.safetensors")))
+    print(f"total fixture size {total / 1e6:.2f} MB")
+    check(total < 25e6, "fixtures exceed 25 MB")
+    if FAILURES:
+        print(f"{len(FAILURES)} FAILURES")
+        sys.exit(1)
+    print("all checks passed")
+
+
+if __name__ == "__main__":
+    main()

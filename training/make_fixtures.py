@@ -1,0 +1,323 @@
+"""Generate the parity fixtures of crates/mfp-core/tests/fixtures/ (see docs/model-format.md).
+
+    /work/venv/bin/python training/make_fixtures.py [--out DIR]
+
+Every case is seeded: a random-weight model (default PyTorch init, then rescaled so that the
+outputs are not degenerate) and a random but plausible scene. Models are written in f32; all
+outputs are computed with the same weights in float64 and stored as f32 (likelihoods as f64),
+so the stored numbers are the exact answer for the stored f32 weights and inputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import torch
+from safetensors.torch import save_file
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from export import export_model  # noqa: E402
+from mfp_train.reference import (  # noqa: E402
+    ROLLOUT_KINDS, MFPNet, estimate_headings, neighbours_to_csr, resolve_params, world_gaussians,
+)
+
+DEFAULT_OUT = os.path.join(HERE, "..", "crates", "mfp-core", "tests", "fixtures")
+
+REF_SIZES = dict(
+    encoder_size=64, decoder_size=128, hist_len_orig_hz=30, fut_len_orig_hz=50, subsampling=2,
+    dyn_embedding_size=32, input_embedding_size=32, nbr_atten_embedding_size=80,
+    dec_nbr_enc_size=8, use_gru=True, use_context=False,
+)
+# hist 8 positions (14 // 2 + 1), fut 12 steps (24 // 2), dt 0.2 s.
+SMALL_SIZES = dict(
+    encoder_size=16, decoder_size=24, hist_len_orig_hz=14, fut_len_orig_hz=24, subsampling=2,
+    dyn_embedding_size=8, input_embedding_size=8, nbr_atten_embedding_size=12,
+    dec_nbr_enc_size=4, use_gru=True, use_context=False,
+)
+
+
+# ---------------------------------------------------------------------------- scenes
+def simulate(rng, n, hist_steps, fut_steps, dt, heading_spread, special=None, speeds=(1.0, 15.0),
+             yaw_rate_std=0.12):
+    """Unicycle trajectories (world frame, float64): speeds in ``speeds`` m/s, gentle turns.
+
+    heading_spread: None → initial headings uniform on the circle, else N(0, spread) around +x.
+    special: {agent: 'stationary' | 'stopped'} for heading-estimation edge cases.
+    Returns hist [N, H, 2], fut [N, T, 2] and the true heading at the last history point [N].
+    """
+    special = special or {}
+    total = hist_steps + fut_steps
+    pos = np.zeros((n, total, 2))
+    yaw_now = np.zeros(n)
+    for a in range(n):
+        theta = rng.uniform(-math.pi, math.pi) if heading_spread is None else rng.normal(0, heading_spread)
+        speed = rng.uniform(*speeds)
+        yaw_rate = rng.normal(0.0, yaw_rate_std)
+        accel = rng.normal(0.0, 0.6)
+        kind = special.get(a)
+        p = np.zeros(2)
+        traj = []
+        for t in range(total):
+            traj.append(p.copy())
+            if kind == "stationary":
+                v = 0.0
+            elif kind == "stopped":
+                # moving, then standing still from two steps before the present on
+                v = 0.0 if t >= hist_steps - 3 else speed
+            else:
+                v = max(0.5, speed + accel * t * dt)
+            if t == hist_steps - 1:
+                yaw_now[a] = theta
+            p = p + v * dt * np.array([math.cos(theta), math.sin(theta)])
+            theta += yaw_rate * dt
+        traj = np.array(traj)
+        # place the present position inside a +-35 m box
+        now = rng.uniform(-35.0, 35.0, size=2)
+        pos[a] = traj - traj[hist_steps - 1] + now
+    return pos[:, :hist_steps], pos[:, hist_steps:], yaw_now
+
+
+def radius_lists(present, radius, drop=()):
+    n = present.shape[0]
+    out = []
+    for a in range(n):
+        if a in drop:
+            out.append([])
+            continue
+        d = np.linalg.norm(present - present[a], axis=1)
+        out.append([m for m in range(n) if m != a and d[m] <= radius])
+    return out
+
+
+def all_lists(n):
+    return [[m for m in range(n) if m != a] for a in range(n)]
+
+
+# ---------------------------------------------------------------------------- weights
+@torch.no_grad()
+def condition_weights(net: MFPNet, hist, nbrs, headings, gen: torch.Generator):
+    """Rescale a default-initialised network so that its outputs are in useful ranges.
+
+    Positions are metres (tens of them); the default init would saturate every gate. Slot keys are
+    placed around the scene's own edge keys so that attention weights spread over ~1e-3..1.
+    """
+    p = net.p
+    net.ip_emb.weight.mul_(0.08)
+    net.sec_key_net[0].weight[:, -2:].mul_(0.05)
+    net.sec_pos_net[0].weight.mul_(0.05)
+    net.op_modes.weight.mul_(6.0)
+    net.op_modes.bias.copy_(torch.randn(net.modes, generator=gen) * 0.5)
+    log_std = 1.3 if p["fut_steps"] <= 12 else 1.6           # ~3.7 m / ~5 m
+    sig_sign = -1.0 if p["sigma"] == "inverse_std" else 1.0   # raw = log(1/std) or log(std)
+    for k in range(net.modes):
+        net.dec_lstm[k].weight_ih_l0[:, -2:].mul_(0.1)
+        op = net.op[k]
+        op.weight[:2].mul_(6.0)
+        op.bias[:2].copy_(torch.randn(2, generator=gen) * 1.5)
+        op.weight[2:4].mul_(1.5)
+        op.bias[2:4].copy_(sig_sign * (log_std + 0.3 * torch.randn(2, generator=gen)))
+        op.weight[4].mul_(1.5)
+    # Slot keys around the keys of this scene's edges.
+    enc = net(hist, nbrs, headings)
+    if enc.nbr_index.numel() > 0:
+        rel = torch.einsum("ei,eij->ej", enc.ref[enc.nbr_index] - enc.ref[enc.owner], enc.rot[enc.owner])
+        keys = net.sec_key_net(torch.cat([enc["raw_enc"][enc.nbr_index], rel], 1))
+        centre = keys.mean(0)
+        spread = keys.std(0).clamp(min=1e-3) if keys.shape[0] > 1 else torch.ones_like(centre) * 0.3
+    else:
+        centre = torch.zeros(net.slots().shape[1])
+        spread = torch.ones_like(centre) * 0.3
+    for s, slot in enumerate(net.slot_keys):
+        # slot s sits at a distance giving attention ~exp(-(0.15 + s)) for a typical key
+        alpha = 0.15 + s
+        if p["rbf_kernel"] == "l2":
+            dist = alpha / float(p["rbf_scale"])
+        else:
+            dist = math.sqrt(alpha * float(p["rbf_temperature"]))
+        offset = torch.randn(centre.shape[0], generator=gen)
+        offset = offset / offset.norm() * dist
+        slot.copy_((centre + spread * 0.5 * torch.randn(centre.shape[0], generator=gen) + offset)[:, None])
+
+
+# ---------------------------------------------------------------------------- likelihoods
+def likelihoods(mean, cov, probs, fut):
+    """Exact likelihoods via torch.distributions (float64).
+
+    mean [N, K, T, 2], cov [N, K, T, 2, 2], probs [N, K], fut [N, T, 2].
+    """
+    mvn = torch.distributions.MultivariateNormal(mean.double(), covariance_matrix=cov.double())
+    lp = mvn.log_prob(fut.double()[:, None, :, :])              # [N, K, T]
+    log_pi = torch.log(probs.double())                           # [N, K]
+    joint = log_pi + lp.sum(-1)                                  # [N, K]
+    traj = torch.logsumexp(joint, dim=1)
+    marginal = torch.logsumexp(log_pi[:, :, None] + lp, dim=1)   # [N, T]
+    posterior = torch.exp(joint - traj[:, None])
+    return traj, marginal, posterior
+
+
+# ---------------------------------------------------------------------------- cases
+def case_specs():
+    ym = "scene"   # y_mean = mean local future displacement of the scene (like the reference's get_mean)
+    return [
+        dict(name="ref_k3_bi", seed=101, sizes=REF_SIZES, modes=3, bi=True, n=16, nbrs="radius30_drop7",
+             given=[0], y_mean=ym, heading_spread=0.08, speeds=(7.0, 14.0), yaw_rate_std=0.05,
+             description="reference sizes, K=3, bidirectional decoder, 16 agents with partial neighbour "
+                         "lists (agent 7 has none), remove_y_mean with a non-zero y_mean"),
+        dict(name="ref_k1_uni_single", seed=102, sizes=REF_SIZES, modes=1, bi=False, n=1, nbrs="none",
+             given=[], y_mean=ym, heading_spread=0.08, speeds=(7.0, 14.0), yaw_rate_std=0.05,
+             description="reference sizes, K=1, unidirectional decoder, a single agent without neighbours"),
+        dict(name="small_k5_bi_two", seed=201, sizes=SMALL_SIZES, modes=5, bi=True, n=2, nbrs="all",
+             given=[1], y_mean=ym, heading_spread=0.4,
+             description="small sizes, K=5, bidirectional, two agents that are each other's neighbour"),
+        dict(name="small_k3_uni_noneighbors", seed=202, sizes=SMALL_SIZES, modes=3, bi=False, n=4,
+             nbrs="none", given=[], y_mean=ym, heading_spread=0.4,
+             description="small sizes, K=3, unidirectional, 4 agents, nobody has neighbours "
+                         "(nbr_atten_enc and pos_enc are exact zeros)"),
+        dict(name="small_k3_bi_squared", seed=203, sizes=SMALL_SIZES, modes=3, bi=True, n=5, nbrs="all",
+             given=[0, 2], y_mean=ym, heading_spread=0.4,
+             extra=dict(rbf_kernel="squared", rbf_temperature=2.0),
+             description="small sizes, K=3, bidirectional, squared RBF kernel with temperature 2.0, "
+                         "5 agents, all neighbours"),
+        dict(name="small_k2_bi_rotate", seed=204, sizes=SMALL_SIZES, modes=2, bi=True, n=5,
+             nbrs="radius40_drop2", given=[3], y_mean=None, heading_spread=None, headings="given",
+             extra=dict(point_of_view="rotate", sigma="std", remove_y_mean=False),
+             description="small sizes, K=2, bidirectional, rotate point of view with given headings, "
+                         "sigma = std, remove_y_mean false, partial lists (agent 2 has none)"),
+        dict(name="small_k3_bi_rotate_est", seed=205, sizes=SMALL_SIZES, modes=3, bi=True, n=6, nbrs="all",
+             given=[1], y_mean=ym, heading_spread=None, headings="estimated",
+             special={4: "stationary", 5: "stopped"},
+             extra=dict(point_of_view="rotate"),
+             description="small sizes, K=3, bidirectional, rotate point of view with headings estimated "
+                         "from the histories (agent 4 stationary -> 0, agent 5 stopped -> last moving "
+                         "displacement); headings_est holds the estimates"),
+        dict(name="small_k1_uni_16", seed=206, sizes=SMALL_SIZES, modes=1, bi=False, n=16,
+             nbrs="radius25_drop0", given=[2, 5, 11], y_mean=ym, heading_spread=0.3,
+             description="small sizes, K=1, unidirectional, 16 agents with partial lists (agent 0 has none)"),
+    ]
+
+
+def build_lists(kind, present):
+    n = present.shape[0]
+    if kind == "none":
+        return [[] for _ in range(n)]
+    if kind == "all":
+        return all_lists(n)
+    # radiusR_dropA
+    r, d = kind[len("radius"):].split("_drop")
+    return radius_lists(present, float(r), drop=(int(d),))
+
+
+def f32(x):
+    return torch.as_tensor(x).to(torch.float32).contiguous()
+
+
+def make_case(spec, out_dir, verbose=True):
+    name = spec["name"]
+    torch.manual_seed(spec["seed"])
+    gen = torch.Generator().manual_seed(spec["seed"] + 7)
+    rng = np.random.default_rng(spec["seed"])
+    params = dict(spec["sizes"])
+    params.update(modes=spec["modes"], bi_direc=spec["bi"], remove_y_mean=True)
+    params.update(spec.get("extra", {}))
+    params["name"] = name
+    p = resolve_params(params)
+    dt = 0.1 * p["subsampling"]
+    H, T, n = p["hist_steps"], p["fut_steps"], spec["n"]
+
+    hist64, fut64, yaw = simulate(rng, n, H, T, dt, spec["heading_spread"], spec.get("special"),
+                                  spec.get("speeds", (1.0, 15.0)), spec.get("yaw_rate_std", 0.12))
+    # The stored (f32) inputs are what everyone computes from.
+    hist = f32(hist64).double()
+    fut = f32(fut64).double()
+    rotate = p["point_of_view"] == "rotate"
+    headings_in = None
+    if rotate and spec.get("headings") == "given":
+        headings_in = f32(yaw).double()
+    heads = headings_in if headings_in is not None else (estimate_headings(hist) if rotate else torch.zeros(n, dtype=torch.float64))
+    nbrs = build_lists(spec["nbrs"], hist64[:, -1])
+
+    y_mean = None
+    if p["remove_y_mean"]:
+        c, s = torch.cos(heads), torch.sin(heads)
+        rel = fut - hist[:, -1:, :]
+        local = torch.stack([c[:, None] * rel[..., 0] + s[:, None] * rel[..., 1],
+                             -s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]], -1)
+        y_mean = f32(local.mean(0))                                  # [T, 2], non-zero
+
+    net = MFPNet(params)
+    condition_weights(net, hist.float(), nbrs, None if headings_in is None else headings_in.float(), gen)
+    model_file = f"{name}.model.safetensors"
+    config = export_model(net, params, y_mean, os.path.join(out_dir, model_file), name)
+
+    net64 = copy.deepcopy(net).double()
+    ym64 = y_mean.double() if y_mean is not None else None
+    with torch.no_grad():
+        enc = net64(hist, nbrs, headings_in, ym64)
+        nbr_index, nbr_offsets = neighbours_to_csr(nbrs)
+        tensors = {
+            "hist": f32(hist), "fut": f32(fut),
+            "nbr_index": nbr_index, "nbr_offsets": nbr_offsets,
+        }
+        if rotate:
+            if headings_in is not None:
+                tensors["headings"] = f32(headings_in)
+            else:
+                tensors["headings_est"] = f32(enc.headings)
+        for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "enc", "mode_probs"):
+            tensors[key] = f32(enc[key])
+        stats = {}
+        for kind in ROLLOUT_KINDS:
+            if kind == "hypothetical" and not spec["given"]:
+                continue
+            r = enc.rollout(kind, fut=fut, given=spec["given"])
+            mean, cov = world_gaussians(r["params"], enc.ref, enc.rot, enc.y_mean, p["sigma"])
+            traj, marg, post = likelihoods(mean, cov, enc["mode_probs"], fut)
+            tensors[f"{kind}.params"] = f32(r["params"])
+            if "pos_enc" in r:
+                tensors[f"{kind}.pos_enc"] = f32(r["pos_enc"])
+            tensors[f"{kind}.mean"] = f32(mean)
+            tensors[f"{kind}.cov"] = f32(cov)
+            tensors[f"{kind}.traj_loglik"] = traj.to(torch.float64).contiguous()
+            tensors[f"{kind}.marginal"] = marg.to(torch.float64).contiguous()
+            tensors[f"{kind}.posterior"] = post.to(torch.float64).contiguous()
+            stats[kind] = (traj.min().item(), traj.max().item(), marg.mean().item())
+    meta = {"model": model_file, "n_agents": n, "given": list(spec["given"]),
+            "description": spec["description"]}
+    save_file(tensors, os.path.join(out_dir, f"{name}.case.safetensors"),
+              metadata={"mfp.case": json.dumps(meta)})
+    if verbose:
+        a = tensors["atten"]
+        att = f"atten [{a.min():.2e}, {a.max():.2e}] med {a.median():.2e}" if a.numel() else "atten: no edges"
+        print(f"{name}: N={n} E={nbr_index.numel()} {att}; mode_probs [{enc['mode_probs'].min():.3f}, "
+              f"{enc['mode_probs'].max():.3f}]")
+        for kind, (lo, hi, mm) in stats.items():
+            post = tensors[f"{kind}.posterior"]
+            print(f"   {kind:12s} traj_loglik [{lo:8.1f}, {hi:8.1f}]  mean step marginal {mm:6.2f}  "
+                  f"max posterior mean {post.max(1).values.mean():.3f}")
+    return config
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=DEFAULT_OUT)
+    ap.add_argument("--only", nargs="*", default=None, help="case names to regenerate")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    os.makedirs(args.out, exist_ok=True)
+    for spec in case_specs():
+        if args.only and spec["name"] not in args.only:
+            continue
+        make_case(spec, args.out, verbose=not args.quiet)
+
+
+if __name__ == "__main__":
+    main()
