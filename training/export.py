@@ -15,6 +15,7 @@ import os
 import sys
 from typing import Optional
 
+import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
@@ -35,7 +36,7 @@ def make_config(params: dict, name: str) -> dict:
         "name": str(name),
         "hist_steps": int(p["hist_steps"]),
         "fut_steps": int(p["fut_steps"]),
-        "dt": float(p.get("dt", 0.1 * p["subsampling"])),
+        "dt": float(p.get("dt", round(0.1 * p["subsampling"], 9))),
         "modes": int(p["modes"]),
         "input_embedding_size": int(p["input_embedding_size"]),
         "encoder_size": int(p["encoder_size"]),
@@ -84,7 +85,9 @@ def export_state_dict(state_dict: dict, params: dict, y_mean, path: str, name: O
             raise ValueError(f"y_mean has {ym.shape[0]} rows, expected fut_steps = {p['fut_steps']}")
         tensors["y_mean"] = ym.contiguous()
     config = make_config(p, name)
-    save_file(tensors, path, metadata={"mfp.config": json.dumps(config), "mfp.name": str(name)})
+    # Only one metadata key: safetensors orders several keys unpredictably, and byte-identical
+    # regenerated fixtures are worth more than the optional `mfp.name`.
+    save_file(tensors, path, metadata={"mfp.config": json.dumps(config)})
     return config
 
 
@@ -104,17 +107,33 @@ def load_state_dict_file(path: str) -> dict:
     return obj
 
 
+def load_y_mean(path: str):
+    if path.endswith(".npy"):
+        return np.load(path, allow_pickle=False).astype(np.float32)
+    if path.endswith(".json"):
+        with open(path) as f:
+            return np.asarray(json.load(f), dtype=np.float32)
+    import pickle
+    with open(path, "rb") as f:
+        return np.asarray(pickle.load(f), dtype=np.float32)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--state-dict", required=True, help=".pth (torch.save of a state_dict) or .safetensors")
     ap.add_argument("--params", required=True, help="PARAMS.json")
     ap.add_argument("--out", required=True, help="output MODEL.safetensors")
     ap.add_argument("--name", default=None, help="model name (default: params 'name' or file stem)")
+    ap.add_argument("--y-mean", default=None,
+                    help="optional y_mean file overriding PARAMS.json: .npy, .json, or the training "
+                         "script's y_mean.pkl (unpickled: only use files you trust)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     with open(args.params) as f:
         params = json.load(f)
     y_mean = params.pop("y_mean", None)
+    if args.y_mean:
+        y_mean = load_y_mean(args.y_mean)
     sd = load_state_dict_file(args.state_dict)
     config = export_state_dict(sd, params, y_mean, args.out, args.name or params.get("name"))
     print(json.dumps(config, indent=2))

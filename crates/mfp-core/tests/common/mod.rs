@@ -1,0 +1,172 @@
+//! Reading the parity fixtures written by `training/make_fixtures.py`.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use mfp_core::{Agent, Model, Scene};
+use safetensors::{Dtype, SafeTensors};
+
+pub fn fixture_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
+/// Every `NAME.case.safetensors`, sorted.
+pub fn case_names() -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(fixture_dir())
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .filter_map(|e| {
+                    let n = e.file_name().to_string_lossy().to_string();
+                    n.strip_suffix(".case.safetensors").map(str::to_string)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    names
+}
+
+pub struct Case {
+    pub name: String,
+    bytes: Vec<u8>,
+    pub meta: serde_json::Value,
+}
+
+impl Case {
+    pub fn load(name: &str) -> Case {
+        let path = fixture_dir().join(format!("{name}.case.safetensors"));
+        let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let (_, meta) = SafeTensors::read_metadata(&bytes).expect("fixture header");
+        let json = meta
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get("mfp.case").cloned())
+            .expect("mfp.case metadata");
+        Case {
+            name: name.to_string(),
+            meta: serde_json::from_str(&json).expect("mfp.case json"),
+            bytes,
+        }
+    }
+
+    pub fn model(&self) -> Model {
+        let file = self.meta["model"].as_str().expect("model name");
+        Model::load(fixture_dir().join(file)).expect("fixture model loads")
+    }
+
+    fn st(&self) -> SafeTensors<'_> {
+        SafeTensors::deserialize(&self.bytes).expect("fixture tensors")
+    }
+
+    pub fn has(&self, name: &str) -> bool {
+        self.st().tensor(name).is_ok()
+    }
+
+    pub fn shape(&self, name: &str) -> Vec<usize> {
+        self.st().tensor(name).expect(name).shape().to_vec()
+    }
+
+    /// Any float tensor as f64.
+    pub fn f64s(&self, name: &str) -> Vec<f64> {
+        let st = self.st();
+        let v = st
+            .tensor(name)
+            .unwrap_or_else(|_| panic!("{}: no tensor {name}", self.name));
+        match v.dtype() {
+            Dtype::F32 => v
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+            Dtype::F64 => v
+                .data()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect(),
+            d => panic!("{name}: dtype {d:?}"),
+        }
+    }
+
+    pub fn i64s(&self, name: &str) -> Vec<i64> {
+        let st = self.st();
+        let v = st.tensor(name).expect(name);
+        assert_eq!(v.dtype(), Dtype::I64, "{name}");
+        v.data()
+            .chunks_exact(8)
+            .map(|c| i64::from_le_bytes(c.try_into().unwrap()))
+            .collect()
+    }
+
+    pub fn n_agents(&self) -> usize {
+        self.shape("hist")[0]
+    }
+
+    pub fn given(&self) -> Vec<usize> {
+        self.meta["given"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_u64())
+                    .map(|v| v as usize)
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    pub fn scene(&self) -> Scene {
+        let shape = self.shape("hist");
+        let (n, h) = (shape[0], shape[1]);
+        let hist = self.f64s("hist");
+        let headings = self.has("headings").then(|| self.f64s("headings"));
+        let agents = (0..n)
+            .map(|a| {
+                let pts: Vec<[f64; 2]> = (0..h)
+                    .map(|t| [hist[(a * h + t) * 2], hist[(a * h + t) * 2 + 1]])
+                    .collect();
+                let agent = Agent::new(&pts);
+                match &headings {
+                    Some(hd) => agent.with_heading(hd[a]),
+                    None => agent,
+                }
+            })
+            .collect();
+        let offsets = self.i64s("nbr_offsets");
+        let index = self.i64s("nbr_index");
+        let lists = (0..n)
+            .map(|a| {
+                index[offsets[a] as usize..offsets[a + 1] as usize]
+                    .iter()
+                    .map(|&m| m as usize)
+                    .collect()
+            })
+            .collect();
+        Scene::new(agents).with_neighbors(lists)
+    }
+
+    /// `fut` as per-agent world paths.
+    pub fn futures(&self) -> Vec<Vec<[f64; 2]>> {
+        let shape = self.shape("fut");
+        let (n, t) = (shape[0], shape[1]);
+        let f = self.f64s("fut");
+        (0..n)
+            .map(|a| {
+                (0..t)
+                    .map(|s| [f[(a * t + s) * 2], f[(a * t + s) * 2 + 1]])
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// Largest |a − b| and where it is.
+pub fn max_abs_diff(a: &[f64], b: &[f64]) -> (f64, usize) {
+    assert_eq!(a.len(), b.len(), "length mismatch");
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .enumerate()
+        .fold(
+            (0.0, 0),
+            |(m, i), (j, d)| if d > m || d.is_nan() { (d, j) } else { (m, i) },
+        )
+}

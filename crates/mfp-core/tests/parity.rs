@@ -1,0 +1,253 @@
+//! The engine against the PyTorch reference module, number for number, on every committed
+//! fixture (`training/make_fixtures.py`; regenerating needs torch, these tests do not).
+
+mod common;
+
+use common::{case_names, max_abs_diff, Case};
+use mfp_core::{Model, Prediction, Rollout};
+
+const ENC_TOL: f64 = 1e-5;
+const MEAN_TOL: f64 = 1e-4;
+
+fn to64(v: &[f32]) -> Vec<f64> {
+    v.iter().map(|&x| x as f64).collect()
+}
+
+fn check(case: &Case, what: &str, ours: &[f64], theirs: &[f64], tol: f64) -> f64 {
+    let (d, i) = max_abs_diff(ours, theirs);
+    assert!(
+        d <= tol,
+        "{}: {what}: max |diff| {d:.3e} at {i} (ours {}, reference {}) > {tol:e}",
+        case.name,
+        ours[i],
+        theirs[i]
+    );
+    println!("{:<28} {what:<28} max|diff| {d:.2e}", case.name);
+    d
+}
+
+/// World means `[N, K, T, 2]`, covariances `[N, K, T, 2, 2]` restricted to `agents`.
+fn world(pred: &Prediction, agents: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let (mut m, mut c) = (vec![], vec![]);
+    for &n in agents {
+        for k in 0..pred.modes() {
+            for t in 0..pred.fut_steps() {
+                let mu = pred.mean(n, k, t);
+                m.extend([mu.x, mu.y]);
+                let s = pred.cov(n, k, t);
+                c.extend([s[(0, 0)], s[(0, 1)], s[(1, 0)], s[(1, 1)]]);
+            }
+        }
+    }
+    (m, c)
+}
+
+/// A fixture tensor shaped `[N, …]` restricted to rows `agents`.
+fn rows(v: &[f64], n_agents: usize, agents: &[usize]) -> Vec<f64> {
+    let w = v.len() / n_agents;
+    agents
+        .iter()
+        .flat_map(|&n| v[n * w..(n + 1) * w].to_vec())
+        .collect()
+}
+
+/// Gaussian2d of our raw outputs: (mu_x, mu_y, exp, exp, tanh), `[K, T, N, 5]`.
+fn gaussian2d(raw: &[f32]) -> Vec<f64> {
+    raw.chunks_exact(5)
+        .flat_map(|r| {
+            [
+                r[0] as f64,
+                r[1] as f64,
+                (r[2] as f64).exp(),
+                (r[3] as f64).exp(),
+                (r[4] as f64).tanh(),
+            ]
+        })
+        .collect()
+}
+
+fn check_rollout(case: &Case, model: &Model, r: &str) {
+    let scene = case.scene();
+    let fut = case.futures();
+    let given: Vec<(usize, Vec<[f64; 2]>)> = case
+        .given()
+        .into_iter()
+        .map(|g| (g, fut[g].clone()))
+        .collect();
+    let rollout = match r {
+        "independent" => Rollout::Independent,
+        "interactive" => Rollout::Interactive,
+        "teacher" => Rollout::Teacher(&fut),
+        "classmates" => Rollout::Classmates(&fut),
+        "causal" => Rollout::Causal(&fut),
+        "hypothetical" => Rollout::Hypothetical(&given),
+        _ => unreachable!(),
+    };
+    let pred = model.predict(&scene, rollout).expect("predict");
+    let n = case.n_agents();
+    check(
+        case,
+        &format!("{r}.params"),
+        &gaussian2d(pred.raw()),
+        &case.f64s(&format!("{r}.params")),
+        MEAN_TOL,
+    );
+    if let (Some(p), true) = (pred.pos_enc(), case.has(&format!("{r}.pos_enc"))) {
+        check(
+            case,
+            &format!("{r}.pos_enc"),
+            &to64(p),
+            &case.f64s(&format!("{r}.pos_enc")),
+            MEAN_TOL,
+        );
+    }
+    let free: Vec<usize> = (0..n).filter(|a| !pred.is_fixed(*a)).collect();
+    let (m, c) = world(&pred, &free);
+    check(
+        case,
+        &format!("{r}.mean"),
+        &m,
+        &rows(&case.f64s(&format!("{r}.mean")), n, &free),
+        MEAN_TOL,
+    );
+    check(
+        case,
+        &format!("{r}.cov"),
+        &c,
+        &rows(&case.f64s(&format!("{r}.cov")), n, &free),
+        1e-3,
+    );
+    // Likelihoods of the true futures under this rollout, against torch.distributions.
+    let lik = pred.likelihood(&fut);
+    let tol = |v: &[f64]| 1e-3 + 1e-5 * v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let want = rows(&case.f64s(&format!("{r}.traj_loglik")), n, &free);
+    check(
+        case,
+        &format!("{r}.traj_loglik"),
+        &rows(&lik.trajectory, n, &free),
+        &want,
+        tol(&want),
+    );
+    let want = rows(&case.f64s(&format!("{r}.marginal")), n, &free);
+    check(
+        case,
+        &format!("{r}.marginal"),
+        &rows(&lik.marginal, n, &free),
+        &want,
+        tol(&want),
+    );
+    let want = rows(&case.f64s(&format!("{r}.posterior")), n, &free);
+    check(
+        case,
+        &format!("{r}.posterior"),
+        &rows(&lik.posterior, n, &free),
+        &want,
+        1e-4,
+    );
+}
+
+#[test]
+fn fixtures_are_present() {
+    let names = case_names();
+    assert!(
+        names.len() >= 6,
+        "expected the committed parity fixtures, found {names:?}"
+    );
+}
+
+#[test]
+fn encodings_match_the_reference() {
+    for name in case_names() {
+        let case = Case::load(&name);
+        let model = case.model();
+        let enc = model.encode(&case.scene()).expect("encode");
+        check(
+            &case,
+            "raw_enc",
+            &to64(&enc.raw_enc),
+            &case.f64s("raw_enc"),
+            ENC_TOL,
+        );
+        check(
+            &case,
+            "hist_enc",
+            &to64(&enc.hist_enc),
+            &case.f64s("hist_enc"),
+            ENC_TOL,
+        );
+        if enc.atten.is_empty() {
+            assert_eq!(case.shape("atten").iter().product::<usize>(), 0);
+        } else {
+            check(
+                &case,
+                "atten",
+                &to64(&enc.atten),
+                &case.f64s("atten"),
+                ENC_TOL,
+            );
+        }
+        check(
+            &case,
+            "nbr_atten_enc",
+            &to64(&enc.nbr_atten_enc),
+            &case.f64s("nbr_atten_enc"),
+            ENC_TOL,
+        );
+        check(&case, "enc", &to64(&enc.enc), &case.f64s("enc"), ENC_TOL);
+        let pred = model.decode(&enc, Rollout::Independent).unwrap();
+        let probs: Vec<f64> = (0..case.n_agents())
+            .flat_map(|n| (0..model.modes()).map(move |k| (n, k)))
+            .map(|(n, k)| pred.mode_prob(n, k))
+            .collect();
+        check(
+            &case,
+            "mode_probs",
+            &probs,
+            &case.f64s("mode_probs"),
+            ENC_TOL,
+        );
+        if case.has("headings_est") {
+            check(
+                &case,
+                "headings_est",
+                &enc.headings,
+                &case.f64s("headings_est"),
+                1e-6,
+            );
+        }
+    }
+}
+
+#[test]
+fn rollouts_match_the_reference() {
+    for name in case_names() {
+        let case = Case::load(&name);
+        let model = case.model();
+        for r in [
+            "independent",
+            "interactive",
+            "teacher",
+            "classmates",
+            "causal",
+            "hypothetical",
+        ] {
+            if case.has(&format!("{r}.params")) {
+                check_rollout(&case, &model, r);
+            }
+        }
+    }
+}
+
+#[test]
+fn log_likelihood_is_the_causal_rollout_likelihood() {
+    for name in case_names() {
+        let case = Case::load(&name);
+        let model = case.model();
+        let lik = model
+            .log_likelihood(&case.scene(), &case.futures())
+            .unwrap();
+        let want = case.f64s("causal.traj_loglik");
+        let tol = 1e-3 + 1e-5 * want.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        check(&case, "log_likelihood", &lik.trajectory, &want, tol);
+    }
+}
