@@ -6,9 +6,14 @@
 use nalgebra::{Matrix2, Vector2};
 
 use crate::config::{ModelConfig, RbfKernel};
+use crate::nn::activation::relu_inplace;
+use crate::nn::kernels::{gemm, PackedMatrix};
+use crate::nn::mlp::{Mlp, MlpScratch};
+use crate::nn::Linear;
 use crate::pov::Frame;
 use crate::scene::Neighbors;
 use crate::weights::AttentionParams;
+use crate::workspace::{zeroed, Workspace};
 
 /// Geometry of one attention edge (agent n sees neighbour m), in n's point of view.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,104 +49,156 @@ impl EdgeGeometry {
     }
 }
 
-/// Match score of every edge against every slot, `[num_slots, edges]` (slot-major, as the
-/// reference's `Atten` matrix).
-pub fn attention_weights(
-    params: &AttentionParams,
-    cfg: &ModelConfig,
-    raw_enc: &[f32],
-    neighbors: &Neighbors,
-    geometry: &[EdgeGeometry],
-) -> Vec<f32> {
-    let raw = cfg.raw_enc_size();
-    let edges = neighbors.edges();
-    let (slots, kd) = (cfg.num_slots, cfg.key_dim);
-    let mut key_in = vec![0.0f32; edges * (raw + 2)];
-    for (e, (&m, g)) in neighbors.index.iter().zip(geometry).enumerate() {
-        let row = &mut key_in[e * (raw + 2)..(e + 1) * (raw + 2)];
-        row[..raw].copy_from_slice(&raw_enc[m * raw..(m + 1) * raw]);
-        row[raw..].copy_from_slice(&g.offset);
+/// The key network `Linear(raw + 2, h) → ReLU → Linear(h, key_dim)`, with its first layer split:
+/// the part that multiplies a neighbour's raw encoding depends on the neighbour only, so it is
+/// computed once per agent instead of once per edge.
+#[derive(Debug, Clone)]
+pub struct KeyNet {
+    pre: PackedMatrix,
+    bias: Vec<f32>,
+    rel_x: Vec<f32>,
+    rel_y: Vec<f32>,
+    out: Linear,
+}
+
+impl KeyNet {
+    /// From the two-layer `sec_key_net` whose input is `[raw (raw_dim); offset (2)]`.
+    pub fn from_mlp(mlp: &Mlp, raw_dim: usize) -> Option<Self> {
+        let [first, second] = mlp.layers() else {
+            return None;
+        };
+        let p = first.packed();
+        let h = p.rows();
+        let dense: Vec<f32> = (0..h)
+            .flat_map(|j| (0..raw_dim).map(move |kk| (j, kk)))
+            .map(|(j, kk)| p.get(j, kk))
+            .collect();
+        Some(KeyNet {
+            pre: PackedMatrix::pack(&dense, h, raw_dim, 0..raw_dim),
+            bias: first.bias().to_vec(),
+            rel_x: (0..h).map(|j| p.get(j, raw_dim)).collect(),
+            rel_y: (0..h).map(|j| p.get(j, raw_dim + 1)).collect(),
+            out: second.clone(),
+        })
     }
-    let mut keys = vec![0.0f32; edges * kd];
-    params.key_net.forward(&key_in, edges, &mut keys);
-    let mut atten = vec![0.0f32; slots * edges];
+    pub fn hidden(&self) -> usize {
+        self.bias.len()
+    }
+}
+
+/// Keys of every edge and their match `ws.atten` against every slot, `[num_slots, edges]`
+/// (slot-major, as the reference's `Atten` matrix).
+pub fn attention_weights(p: &AttentionParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize) {
+    let raw = cfg.raw_enc_size();
+    let edges = ws.neighbors.edges();
+    let (slots, kd, kh) = (cfg.num_slots, cfg.key_dim, p.key_net.hidden());
+    zeroed(&mut ws.atten, slots * edges);
+    if edges == 0 {
+        return;
+    }
+    let kn = &p.key_net;
+    zeroed(&mut ws.key_pre, rows * kh);
+    gemm(
+        &ws.raw_enc,
+        raw,
+        rows,
+        &kn.pre,
+        Some(&kn.bias),
+        &mut ws.key_pre,
+        kh,
+        false,
+    );
+    zeroed(&mut ws.key_hid, edges * kh);
+    for (e, (&m, g)) in ws.neighbors.index.iter().zip(&ws.geometry).enumerate() {
+        let hid = &mut ws.key_hid[e * kh..(e + 1) * kh];
+        let pre = &ws.key_pre[m * kh..(m + 1) * kh];
+        for j in 0..kh {
+            hid[j] = pre[j] + kn.rel_x[j] * g.offset[0] + kn.rel_y[j] * g.offset[1];
+        }
+    }
+    relu_inplace(&mut ws.key_hid);
+    zeroed(&mut ws.keys, edges * kd);
+    kn.out.forward(&ws.key_hid, edges, &mut ws.keys);
     for s in 0..slots {
-        let slot = &params.slot_keys[s * kd..(s + 1) * kd];
+        let slot = &p.slot_keys[s * kd..(s + 1) * kd];
         for e in 0..edges {
-            let key = &keys[e * kd..(e + 1) * kd];
+            let key = &ws.keys[e * kd..(e + 1) * kd];
             let d2: f32 = key.iter().zip(slot).map(|(a, b)| (a - b) * (a - b)).sum();
-            atten[s * edges + e] = match cfg.rbf_kernel {
+            ws.atten[s * edges + e] = match cfg.rbf_kernel {
                 RbfKernel::L2 => (-cfg.rbf_scale * d2.sqrt()).exp(),
                 RbfKernel::Squared => (-d2 / cfg.rbf_temperature).exp(),
             };
         }
     }
-    atten
 }
 
-/// `sec_hist_net(flatten(Σ_m a[:, m] raw_m))` per agent, `[N, nbr_atten_embedding_size]`.
+/// `ws.nbr_atten_enc = sec_hist_net(flatten(Σ_m a[:, m] raw_m))`, `[N, nbr_atten_embedding_size]`.
 /// With no edge in the whole scene the reference uses exact zeros (not `sec_hist_net(0)`).
-pub fn history_feature(
-    params: &AttentionParams,
-    cfg: &ModelConfig,
-    atten: &[f32],
-    raw_enc: &[f32],
-    neighbors: &Neighbors,
-) -> Vec<f32> {
-    let n_agents = neighbors.offsets.len() - 1;
-    let out_dim = cfg.nbr_atten_embedding_size;
-    let mut out = vec![0.0f32; n_agents * out_dim];
-    if neighbors.edges() == 0 {
-        return out;
+pub fn history_feature(p: &AttentionParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize) {
+    zeroed(&mut ws.nbr_atten_enc, rows * cfg.nbr_atten_embedding_size);
+    let edges = ws.neighbors.edges();
+    if edges == 0 {
+        return;
     }
-    let raw = cfg.raw_enc_size();
-    let (slots, edges) = (cfg.num_slots, neighbors.edges());
-    let mut agg = vec![0.0f32; n_agents * slots * raw];
-    for n in 0..n_agents {
-        for e in neighbors.offsets[n]..neighbors.offsets[n + 1] {
-            let m = neighbors.index[e];
-            let src = &raw_enc[m * raw..(m + 1) * raw];
+    let (raw, slots) = (cfg.raw_enc_size(), cfg.num_slots);
+    zeroed(&mut ws.agg, rows * slots * raw);
+    for n in 0..rows {
+        for e in ws.neighbors.offsets[n]..ws.neighbors.offsets[n + 1] {
+            let m = ws.neighbors.index[e];
+            let src = &ws.raw_enc[m * raw..(m + 1) * raw];
             for s in 0..slots {
-                let w = atten[s * edges + e];
-                let dst = &mut agg[(n * slots + s) * raw..(n * slots + s + 1) * raw];
+                let w = ws.atten[s * edges + e];
+                let dst = &mut ws.agg[(n * slots + s) * raw..(n * slots + s + 1) * raw];
                 for (d, v) in dst.iter_mut().zip(src) {
                     *d += w * v;
                 }
             }
         }
     }
-    params.hist_net.forward(&agg, n_agents, &mut out);
-    out
+    p.hist_net
+        .forward_with(&ws.agg, rows, &mut ws.nbr_atten_enc, &mut ws.mlp);
 }
 
-/// `sec_pos_net(flatten(Σ_m a[:, m] (R_nm q_m + offset_nm)))` per agent into `out`
-/// (`[N, dec_nbr_enc_size]`); `q` holds every agent's current local vector. Exact zeros when
-/// the scene has no edge (reference quirk).
+/// Shared, read-only inputs of the position feature at one step.
+pub struct PositionInputs<'a> {
+    pub atten: &'a [f32],
+    pub neighbors: &'a Neighbors,
+    pub geometry: &'a [EdgeGeometry],
+}
+
+/// `sec_pos_net(flatten(Σ_m a[:, m] (R_nm q_m + offset_nm)))` for agents `row0..row0 + rows`
+/// into `out` (`rows × dec_nbr_enc_size`); `q(m)` gives agent m's current local vector. Exact
+/// zeros when the scene has no edge (reference quirk).
+#[allow(clippy::too_many_arguments)]
 pub fn position_feature(
-    params: &AttentionParams,
+    p: &AttentionParams,
     cfg: &ModelConfig,
-    atten: &[f32],
-    neighbors: &Neighbors,
-    geometry: &[EdgeGeometry],
-    q: &[[f32; 2]],
+    inp: &PositionInputs<'_>,
+    q: impl Fn(usize) -> [f32; 2],
+    row0: usize,
+    rows: usize,
+    agg: &mut [f32],
     out: &mut [f32],
+    scratch: &mut MlpScratch,
 ) {
-    if neighbors.edges() == 0 {
+    let edges = inp.neighbors.edges();
+    if edges == 0 {
         out.fill(0.0);
         return;
     }
-    let n_agents = neighbors.offsets.len() - 1;
-    let (slots, edges) = (cfg.num_slots, neighbors.edges());
-    let mut agg = vec![0.0f32; n_agents * slots * 2];
-    for n in 0..n_agents {
-        for e in neighbors.offsets[n]..neighbors.offsets[n + 1] {
-            let v = geometry[e].apply(q[neighbors.index[e]]);
+    let slots = cfg.num_slots;
+    agg.fill(0.0);
+    for i in 0..rows {
+        let n = row0 + i;
+        let a = &mut agg[i * slots * 2..(i + 1) * slots * 2];
+        for e in inp.neighbors.offsets[n]..inp.neighbors.offsets[n + 1] {
+            let v = inp.geometry[e].apply(q(inp.neighbors.index[e]));
             for s in 0..slots {
-                let w = atten[s * edges + e];
-                agg[(n * slots + s) * 2] += w * v[0];
-                agg[(n * slots + s) * 2 + 1] += w * v[1];
+                let w = inp.atten[s * edges + e];
+                a[2 * s] += w * v[0];
+                a[2 * s + 1] += w * v[1];
             }
         }
     }
-    params.pos_net.forward(&agg, n_agents, out);
+    p.pos_net.forward_with(agg, rows, out, scratch);
 }

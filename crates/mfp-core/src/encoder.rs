@@ -1,41 +1,49 @@
 //! The history encoder, shared by all agents: `leaky_relu(ip_emb(p_t))` through the encoder GRU;
 //! the final hidden state of every layer, concatenated, is the raw encoding that also serves as
-//! the agent's contribution to everyone else's attention.
+//! the agent's contribution to everyone else's attention (each agent is encoded once).
+//!
+//! The GRU is unidirectional, so it runs layer by layer over the whole history: the input gates
+//! of a layer for all steps and agents are one matrix product.
 
 use crate::config::ModelConfig;
 use crate::nn::activation::leaky_relu_inplace;
 use crate::weights::EncoderParams;
+use crate::workspace::{zeroed, Workspace};
 
-/// Raw encodings `[N, layers·encoder_size]` and `hist_enc = leaky_relu(dyn_emb(raw))` `[N, dyn]`
-/// for `rows` local histories given time-major (`[hist_steps, N, 2]`).
-pub fn encode_histories(
-    p: &EncoderParams,
-    cfg: &ModelConfig,
-    local: &[f32],
-    rows: usize,
-) -> (Vec<f32>, Vec<f32>) {
-    let emb = cfg.input_embedding_size;
-    let hs = cfg.encoder_size;
-    let mut x = vec![0.0f32; rows * emb];
-    let mut state = vec![0.0f32; p.gru.state_len(rows)];
-    let mut out = vec![0.0f32; rows * hs];
-    for t in 0..cfg.hist_steps {
-        p.ip_emb
-            .forward(&local[t * rows * 2..(t + 1) * rows * 2], rows, &mut x);
-        leaky_relu_inplace(&mut x, cfg.leaky_relu_slope);
-        p.gru.step(&x, &mut state, rows, &mut out);
-    }
-    // state is [layer][row][hidden]; the raw encoding is per row [layer0; layer1; …].
+/// Fill `ws.raw_enc` (`[N, layers·encoder_size]`) and `ws.hist_enc`
+/// (`leaky_relu(dyn_emb(raw))`, `[N, dyn]`) from the time-major local histories in `ws.local`.
+pub fn encode_histories(p: &EncoderParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize) {
+    let (steps, emb, hs) = (cfg.hist_steps, cfg.input_embedding_size, cfg.encoder_size);
     let layers = cfg.encoder_layers;
-    let mut raw = vec![0.0f32; rows * layers * hs];
+    let all = steps * rows;
+    zeroed(&mut ws.emb, all * emb);
+    p.ip_emb.forward(&ws.local[..all * 2], all, &mut ws.emb);
+    leaky_relu_inplace(&mut ws.emb, cfg.leaky_relu_slope);
+    zeroed(&mut ws.enc_gi, all * 3 * hs);
+    zeroed(&mut ws.enc_gh, rows * 3 * hs);
+    zeroed(&mut ws.enc_h, rows * hs);
+    zeroed(&mut ws.enc_seq_a, all * hs);
+    zeroed(&mut ws.enc_seq_b, all * hs);
+    zeroed(&mut ws.raw_enc, rows * layers * hs);
     for l in 0..layers {
-        for r in 0..rows {
-            raw[(r * layers + l) * hs..(r * layers + l + 1) * hs]
-                .copy_from_slice(&state[(l * rows + r) * hs..(l * rows + r + 1) * hs]);
+        if l == 0 {
+            p.gru.input_gates(0, &ws.emb, emb, all, &mut ws.enc_gi);
+        } else {
+            p.gru.input_gates(l, &ws.enc_seq_a, hs, all, &mut ws.enc_gi);
         }
+        ws.enc_h.fill(0.0);
+        for t in 0..steps {
+            let gi = &ws.enc_gi[t * rows * 3 * hs..];
+            p.gru.recur(l, 0, gi, &mut ws.enc_h, &mut ws.enc_gh, rows);
+            ws.enc_seq_b[t * rows * hs..(t + 1) * rows * hs].copy_from_slice(&ws.enc_h);
+        }
+        for r in 0..rows {
+            ws.raw_enc[(r * layers + l) * hs..(r * layers + l + 1) * hs]
+                .copy_from_slice(&ws.enc_h[r * hs..(r + 1) * hs]);
+        }
+        std::mem::swap(&mut ws.enc_seq_a, &mut ws.enc_seq_b);
     }
-    let mut hist_enc = vec![0.0f32; rows * cfg.dyn_embedding_size];
-    p.dyn_emb.forward(&raw, rows, &mut hist_enc);
-    leaky_relu_inplace(&mut hist_enc, cfg.leaky_relu_slope);
-    (raw, hist_enc)
+    zeroed(&mut ws.hist_enc, rows * cfg.dyn_embedding_size);
+    p.dyn_emb.forward(&ws.raw_enc, rows, &mut ws.hist_enc);
+    leaky_relu_inplace(&mut ws.hist_enc, cfg.leaky_relu_slope);
 }

@@ -96,9 +96,20 @@ pub fn log_sum_exp(xs: &[f64]) -> f64 {
 
 /// `ln softmax(logits)` in f64.
 pub fn log_softmax(logits: &[f32]) -> Vec<f64> {
-    let l: Vec<f64> = logits.iter().map(|&x| x as f64).collect();
-    let z = log_sum_exp(&l);
-    l.iter().map(|x| x - z).collect()
+    let mut out = Vec::with_capacity(logits.len());
+    log_softmax_into(logits, &mut out);
+    out
+}
+
+/// Append `ln softmax(logits)` (f64) to `out` without allocating.
+pub fn log_softmax_into(logits: &[f32], out: &mut Vec<f64>) {
+    let m = logits.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
+    let z = m + logits
+        .iter()
+        .map(|&x| (x as f64 - m).exp())
+        .sum::<f64>()
+        .ln();
+    out.extend(logits.iter().map(|&x| x as f64 - z));
 }
 
 #[cfg(test)]

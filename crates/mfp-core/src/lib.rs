@@ -35,12 +35,19 @@ pub mod prediction;
 pub mod rollout;
 pub mod scene;
 pub mod weights;
+pub mod workspace;
 
 pub use config::{ModelConfig, NeighborPolicy, PointOfView, RbfKernel, SigmaConvention};
 pub use error::{MfpError, Result};
 pub use model::{Encoding, Model, Path2, Rollout};
 pub use prediction::{Likelihood, Prediction};
 pub use scene::{Agent, Neighbors, Scene};
+pub use workspace::Workspace;
 
 /// Version of this crate.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The README's Rust quick start, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeQuickStart;

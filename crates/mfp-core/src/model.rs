@@ -12,12 +12,13 @@ use crate::attention::{attention_weights, history_feature, EdgeGeometry};
 use crate::config::{ModelConfig, PointOfView};
 use crate::encoder::encode_histories;
 use crate::error::{MfpError, Result};
-use crate::gaussian::{log_softmax, LocalGaussian};
+use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
-use crate::rollout::{self, DecoderInput, Feeds};
+use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 use crate::weights::{read_config, serialize_model, tensor_layout, ModelParams, TensorStore};
+use crate::workspace::{zeroed, Workspace};
 
 /// A world-frame path, one `[x, y]` per future step.
 pub type Path2 = Vec<[f64; 2]>;
@@ -126,117 +127,151 @@ impl Model {
         self.config.fut_steps
     }
 
-    /// Points of view, history encodings, attention and the mode head.
+    /// Points of view, history encodings, attention and the mode head, kept for inspection.
     pub fn encode(&self, scene: &Scene) -> Result<Encoding> {
+        let mut ws = Workspace::with_threads(1);
+        self.encode_into(&mut ws, scene)?;
+        Ok(Encoding {
+            frames: ws.frames,
+            headings: ws.headings,
+            raw_enc: ws.raw_enc,
+            hist_enc: ws.hist_enc,
+            neighbors: ws.neighbors,
+            geometry: ws.geometry,
+            atten: ws.atten,
+            nbr_atten_enc: ws.nbr_atten_enc,
+            enc: ws.enc,
+            mode_logits: ws.mode_logits,
+        })
+    }
+
+    /// Predict every agent's mixture of futures (allocates a workspace; a real-time caller
+    /// keeps one and uses [`predict_into`](Self::predict_into)).
+    pub fn predict(&self, scene: &Scene, rollout: Rollout<'_>) -> Result<Prediction> {
+        let mut ws = Workspace::default();
+        let mut out = Prediction::default();
+        self.predict_into(&mut ws, scene, rollout, &mut out)?;
+        Ok(out)
+    }
+
+    /// Predict into `out`, reusing the buffers of `ws` and `out`: once both have seen a scene of
+    /// this size, the call allocates nothing.
+    pub fn predict_into(
+        &self,
+        ws: &mut Workspace,
+        scene: &Scene,
+        rollout: Rollout<'_>,
+        out: &mut Prediction,
+    ) -> Result<()> {
+        self.encode_into(ws, scene)?;
+        self.rollout_into(ws, rollout, out)
+    }
+
+    /// Roll out an existing encoding.
+    pub fn decode(&self, enc: &Encoding, rollout: Rollout<'_>) -> Result<Prediction> {
+        let mut ws = Workspace::default();
+        ws.frames.clone_from(&enc.frames);
+        ws.headings.clone_from(&enc.headings);
+        ws.raw_enc.clone_from(&enc.raw_enc);
+        ws.hist_enc.clone_from(&enc.hist_enc);
+        ws.neighbors.clone_from(&enc.neighbors);
+        ws.geometry.clone_from(&enc.geometry);
+        ws.atten.clone_from(&enc.atten);
+        ws.nbr_atten_enc.clone_from(&enc.nbr_atten_enc);
+        ws.enc.clone_from(&enc.enc);
+        ws.mode_logits.clone_from(&enc.mode_logits);
+        let mut out = Prediction::default();
+        self.rollout_into(&mut ws, rollout, &mut out)?;
+        Ok(out)
+    }
+
+    fn encode_into(&self, ws: &mut Workspace, scene: &Scene) -> Result<()> {
         let cfg = &self.config;
         scene.validate(cfg.hist_steps)?;
-        let neighbors = scene.neighbor_lists(&cfg.neighbors)?;
+        scene.neighbor_lists_into(&cfg.neighbors, &mut ws.neighbors)?;
         let rows = scene.len();
-        let mut headings = vec![0.0; rows];
-        let frames: Vec<Frame> = scene
-            .agents
-            .iter()
-            .enumerate()
-            .map(|(n, a)| match cfg.point_of_view {
+        ws.headings.clear();
+        ws.headings.resize(rows, 0.0);
+        ws.frames.clear();
+        for (n, a) in scene.agents.iter().enumerate() {
+            ws.frames.push(match cfg.point_of_view {
                 PointOfView::Translate => Frame::translate(a.position()),
                 PointOfView::Rotate => {
                     let h = a
                         .heading
                         .or_else(|| estimate_heading(&a.history))
                         .unwrap_or(0.0);
-                    headings[n] = h;
+                    ws.headings[n] = h;
                     Frame::rotate(a.position(), h)
                 }
-            })
-            .collect();
+            });
+        }
         // Time-major local histories, [hist_steps, N, 2].
-        let mut local = vec![0.0f32; cfg.hist_steps * rows * 2];
-        for (n, (a, f)) in scene.agents.iter().zip(&frames).enumerate() {
+        zeroed(&mut ws.local, cfg.hist_steps * rows * 2);
+        for (n, (a, f)) in scene.agents.iter().zip(&ws.frames).enumerate() {
             for (t, p) in a.history.iter().enumerate() {
                 let l = f.to_local(*p);
-                local[(t * rows + n) * 2] = l.x as f32;
-                local[(t * rows + n) * 2 + 1] = l.y as f32;
+                ws.local[(t * rows + n) * 2] = l.x as f32;
+                ws.local[(t * rows + n) * 2 + 1] = l.y as f32;
             }
         }
-        let (raw_enc, hist_enc) = encode_histories(&self.params.encoder, cfg, &local, rows);
-        let geometry: Vec<EdgeGeometry> = (0..rows)
-            .flat_map(|n| {
-                neighbors
-                    .of(n)
-                    .iter()
-                    .map(|&m| EdgeGeometry::between(&frames[n], &frames[m]))
-                    .collect::<Vec<_>>()
-            })
-            .collect();
-        let atten = attention_weights(&self.params.attention, cfg, &raw_enc, &neighbors, &geometry);
-        let nbr_atten_enc =
-            history_feature(&self.params.attention, cfg, &atten, &raw_enc, &neighbors);
-        let (na, dy) = (cfg.nbr_atten_embedding_size, cfg.dyn_embedding_size);
-        let mut enc = vec![0.0f32; rows * (na + dy)];
+        encode_histories(&self.params.encoder, cfg, ws, rows);
+        ws.geometry.clear();
         for n in 0..rows {
-            let row = &mut enc[n * (na + dy)..(n + 1) * (na + dy)];
-            row[..na].copy_from_slice(&nbr_atten_enc[n * na..(n + 1) * na]);
-            row[na..].copy_from_slice(&hist_enc[n * dy..(n + 1) * dy]);
+            for &m in ws.neighbors.of(n) {
+                ws.geometry
+                    .push(EdgeGeometry::between(&ws.frames[n], &ws.frames[m]));
+            }
         }
-        let mut mode_logits = vec![0.0f32; rows * cfg.modes];
-        self.params.op_modes.forward(&enc, rows, &mut mode_logits);
-        Ok(Encoding {
-            frames,
-            headings,
-            raw_enc,
-            hist_enc,
-            neighbors,
-            geometry,
-            atten,
-            nbr_atten_enc,
-            enc,
-            mode_logits,
-        })
+        attention_weights(&self.params.attention, cfg, ws, rows);
+        history_feature(&self.params.attention, cfg, ws, rows);
+        let (na, dy) = (cfg.nbr_atten_embedding_size, cfg.dyn_embedding_size);
+        zeroed(&mut ws.enc, rows * (na + dy));
+        for n in 0..rows {
+            let row = &mut ws.enc[n * (na + dy)..(n + 1) * (na + dy)];
+            row[..na].copy_from_slice(&ws.nbr_atten_enc[n * na..(n + 1) * na]);
+            row[na..].copy_from_slice(&ws.hist_enc[n * dy..(n + 1) * dy]);
+        }
+        zeroed(&mut ws.mode_logits, rows * cfg.modes);
+        self.params
+            .op_modes
+            .forward(&ws.enc, rows, &mut ws.mode_logits);
+        Ok(())
     }
 
-    /// Predict every agent's mixture of futures.
-    pub fn predict(&self, scene: &Scene, rollout: Rollout<'_>) -> Result<Prediction> {
-        let enc = self.encode(scene)?;
-        self.decode(&enc, rollout)
-    }
-
-    /// Roll out an existing encoding.
-    pub fn decode(&self, enc: &Encoding, rollout: Rollout<'_>) -> Result<Prediction> {
+    fn rollout_into(
+        &self,
+        ws: &mut Workspace,
+        rollout: Rollout<'_>,
+        out: &mut Prediction,
+    ) -> Result<()> {
         let cfg = &self.config;
-        let rows = enc.frames.len();
-        let inp = DecoderInput {
-            enc: &enc.enc,
-            atten: &enc.atten,
-            neighbors: &enc.neighbors,
-            geometry: &enc.geometry,
-            rows,
-        };
-        let mut plans = vec![None; rows];
-        let out = match rollout {
-            Rollout::Independent => rollout::independent(&self.params, cfg, &inp),
-            Rollout::Interactive => rollout::stepwise(&self.params, cfg, &inp, &Feeds::none(rows)),
+        let rows = ws.frames.len();
+        let steps = cfg.fut_steps;
+        ws.feeds.reset(rows, steps);
+        reset_plans(&mut out.plans, rows);
+        let stepwise = match rollout {
+            Rollout::Independent => false,
+            Rollout::Interactive => true,
             Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
                 self.check_futures("futures", f, rows)?;
-                let mut feeds = Feeds::none(rows);
+                let (lag, ego) = match rollout {
+                    Rollout::Teacher(_) => (0, true),
+                    Rollout::Classmates(_) => (0, false),
+                    _ => (1, true),
+                };
                 for (n, path) in f.iter().enumerate() {
-                    let same = self.residuals(&enc.frames[n], path, 0);
-                    let late = self.residuals(&enc.frames[n], path, 1);
-                    match rollout {
-                        Rollout::Teacher(_) => {
-                            feeds.neighbor[n] = Some(same.clone());
-                            feeds.ego[n] = Some(same);
-                        }
-                        Rollout::Classmates(_) => feeds.neighbor[n] = Some(same),
-                        _ => {
-                            feeds.neighbor[n] = Some(late.clone());
-                            feeds.ego[n] = Some(late);
-                        }
+                    ws.feeds.q_fixed[n] = true;
+                    ws.feeds.ego_fixed[n] = ego;
+                    for t in 0..steps {
+                        let r = self.residual(&ws.frames[n], path, t, lag);
+                        ws.feeds.q[n * steps + t] = r;
+                        ws.feeds.ego[n * steps + t] = r;
                     }
                 }
-                rollout::stepwise(&self.params, cfg, &inp, &feeds)
+                true
             }
             Rollout::Hypothetical(given) => {
-                let mut feeds = Feeds::none(rows);
                 for (n, path) in given {
                     let n = *n;
                     if n >= rows {
@@ -245,22 +280,30 @@ impl Model {
                             format!("agent index {n} is out of range (scene has {rows} agents)"),
                         ));
                     }
-                    if plans[n].is_some() {
+                    if ws.feeds.q_fixed[n] {
                         return Err(MfpError::argument(
                             "given",
                             format!("agent {n} has two plans"),
                         ));
                     }
                     self.check_path("given", n, path)?;
-                    let late = self.residuals(&enc.frames[n], path, 1);
-                    feeds.neighbor[n] = Some(late.clone());
-                    feeds.ego[n] = Some(late);
-                    plans[n] = Some(path.iter().map(|p| Vector2::new(p[0], p[1])).collect());
+                    ws.feeds.q_fixed[n] = true;
+                    ws.feeds.ego_fixed[n] = true;
+                    for t in 0..steps {
+                        let r = self.residual(&ws.frames[n], path, t, 1);
+                        ws.feeds.q[n * steps + t] = r;
+                        ws.feeds.ego[n * steps + t] = r;
+                    }
+                    let plan = out.plans[n].get_or_insert_with(Vec::new);
+                    plan.clear();
+                    plan.extend(path.iter().map(|p| Vector2::new(p[0], p[1])));
                 }
-                rollout::stepwise(&self.params, cfg, &inp, &feeds)
+                true
             }
         };
-        Ok(self.assemble(enc, out.raw, out.pos_enc, plans))
+        rollout::run(&self.params, cfg, ws, rows, stepwise);
+        self.assemble(ws, stepwise, out);
+        Ok(())
     }
 
     /// Exact likelihoods of the agents' true futures (`[N][fut_steps]`, world frame) under the
@@ -319,64 +362,83 @@ impl Model {
         Ok(())
     }
 
-    /// Residual-frame vectors of a world path, fed at step t from path step `t - lag`
-    /// (zeros before the path starts).
-    fn residuals(&self, frame: &Frame, path: &[[f64; 2]], lag: usize) -> Vec<[f32; 2]> {
-        let ym = &self.params.y_mean;
-        (0..self.config.fut_steps)
-            .map(|t| {
-                if t < lag {
-                    return [0.0, 0.0];
-                }
-                let s = t - lag;
-                let l = frame.to_local(Vector2::new(path[s][0], path[s][1]));
-                [
-                    (l.x - ym[s][0] as f64) as f32,
-                    (l.y - ym[s][1] as f64) as f32,
-                ]
-            })
-            .collect()
+    /// Residual-frame vector of a world path fed at step t: path step `t - lag` in the agent's
+    /// point of view minus `y_mean` (zeros before the path starts).
+    fn residual(&self, frame: &Frame, path: &[[f64; 2]], t: usize, lag: usize) -> [f32; 2] {
+        if t < lag {
+            return [0.0, 0.0];
+        }
+        let (s, ym) = (t - lag, &self.params.y_mean);
+        let l = frame.to_local(Vector2::new(path[s][0], path[s][1]));
+        [
+            (l.x - ym[s][0] as f64) as f32,
+            (l.y - ym[s][1] as f64) as f32,
+        ]
     }
 
-    fn assemble(
-        &self,
-        enc: &Encoding,
-        raw: Vec<f32>,
-        pos_enc: Option<Vec<f32>>,
-        plans: Vec<Option<Vec<Vector2<f64>>>>,
-    ) -> Prediction {
+    fn assemble(&self, ws: &Workspace, stepwise: bool, out: &mut Prediction) {
         let cfg = &self.config;
-        let (rows, k_n, t_n) = (enc.frames.len(), cfg.modes, cfg.fut_steps);
-        let mut gaussians = Vec::with_capacity(rows * k_n * t_n);
+        let (rows, k_n, t_n, pe) = (
+            ws.frames.len(),
+            cfg.modes,
+            cfg.fut_steps,
+            cfg.dec_nbr_enc_size,
+        );
+        out.n_agents = rows;
+        out.modes = k_n;
+        out.fut_steps = t_n;
+        out.raw.clear();
+        out.raw.resize(k_n * t_n * rows * 5, 0.0);
+        let pos = out.pos_enc.get_or_insert_with(Vec::new);
+        pos.clear();
+        if stepwise {
+            pos.resize(k_n * t_n * rows * pe, 0.0);
+        }
+        for task in &ws.tasks {
+            for t in 0..t_n {
+                let dst = ((task.mode * t_n + t) * rows + task.row0) * 5;
+                let src = t * task.rows * 5;
+                out.raw[dst..dst + task.rows * 5]
+                    .copy_from_slice(&task.raw[src..src + task.rows * 5]);
+                if stepwise {
+                    let dst = ((task.mode * t_n + t) * rows + task.row0) * pe;
+                    let src = t * task.rows * pe;
+                    pos[dst..dst + task.rows * pe]
+                        .copy_from_slice(&task.pos_hist[src..src + task.rows * pe]);
+                }
+            }
+        }
+        if !stepwise {
+            out.pos_enc = None;
+        }
+        out.gaussians.clear();
         for n in 0..rows {
             for k in 0..k_n {
                 for t in 0..t_n {
                     let i = ((k * t_n + t) * rows + n) * 5;
-                    gaussians.push(LocalGaussian::from_raw(
-                        &raw[i..i + 5],
+                    out.gaussians.push(LocalGaussian::from_raw(
+                        &out.raw[i..i + 5],
                         self.params.y_mean[t],
                         cfg.sigma,
                     ));
                 }
             }
         }
-        let log_mode_probs = enc
-            .mode_logits
-            .chunks_exact(k_n)
-            .flat_map(log_softmax)
-            .collect();
-        Prediction {
-            n_agents: rows,
-            modes: k_n,
-            fut_steps: t_n,
-            log_mode_probs,
-            gaussians,
-            frames: enc.frames.clone(),
-            plans,
-            raw,
-            pos_enc,
+        out.log_mode_probs.clear();
+        for logits in ws.mode_logits.chunks_exact(k_n) {
+            log_softmax_into(logits, &mut out.log_mode_probs);
         }
+        out.frames.clone_from(&ws.frames);
     }
+}
+
+/// `plans` of length `rows`, all `None`, keeping the inner buffers of earlier plans alive is not
+/// worth the complexity: plans only exist in hypothetical rollouts.
+fn reset_plans(plans: &mut Vec<Option<Vec<Vector2<f64>>>>, rows: usize) {
+    for p in plans.iter_mut() {
+        *p = None;
+    }
+    plans.resize(rows, None);
 }
 
 fn hex(bytes: &[u8]) -> String {

@@ -10,7 +10,7 @@ use crate::gaussian::{log_sum_exp, LocalGaussian};
 use crate::pov::Frame;
 
 /// A mixture of K Gaussian paths per agent.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Prediction {
     pub(crate) n_agents: usize,
     pub(crate) modes: usize,

@@ -1,131 +1,205 @@
-//! Decoding loops, one decoder per mode, all agents of a mode batched together.
+//! Decoding loops, one decoder per mode, the agents of a mode batched into one matrix product
+//! per layer and step, split into row-block tasks that the thread policy runs in parallel.
 //!
-//! - independent: `[enc; 0]` repeated over the horizon, run as one sequence (the reverse
-//!   direction of a bidirectional decoder really runs backwards over it);
+//! - independent: `[enc; 0]` at every step, so the first layer's input gates are the constant
+//!   gates computed once; later layers take the whole horizon in one product. The reverse
+//!   direction of a bidirectional decoder really runs backwards over the horizon.
 //! - interactive family (interactive, forced, hypothetical): one step at a time with carried
 //!   hidden state; at step t each agent's input is `[enc; pos_enc_t; ego_t]` where `pos_enc_t`
-//!   re-encodes the neighbours' latest positions through the same attention weights.
+//!   re-encodes the neighbours' latest positions through the same attention weights, and only
+//!   the `[pos_enc_t; ego_t]` columns are multiplied per step.
 //!
-//! What is fed back as positions is set per agent by [`Feeds`]; by default an agent's own raw
-//! network mean of the previous step (the reference feeds the residual after `y_mean` was
-//! removed back as if it were a position; reproduced because trained weights expect it).
+//! What is fed back as positions is by default each agent's own raw network mean of the
+//! previous step (the reference feeds the residual after `y_mean` was removed back as if it
+//! were a position; reproduced because trained weights expect it), or what [`FeedBuffers`] fix.
 
-use crate::attention::{position_feature, EdgeGeometry};
+use crate::attention::{position_feature, PositionInputs};
 use crate::config::ModelConfig;
-use crate::scene::Neighbors;
 use crate::weights::ModelParams;
+use crate::workspace::{zeroed, FeedBuffers, Task, Workspace};
 
-/// Per-agent overrides of what the interactive rollout feeds back, each `[fut_steps]` of local
-/// residual vectors already aligned to the step they are fed at.
-#[derive(Debug, Clone, Default)]
-pub struct Feeds {
-    /// What the others see of agent m at step t (`q_m,t`), instead of m's previous mean.
-    pub neighbor: Vec<Option<Vec<[f32; 2]>>>,
-    /// What agent n sees of itself at step t (`ego_n,t`), instead of its previous mean.
-    pub ego: Vec<Option<Vec<[f32; 2]>>>,
+struct Shared<'a> {
+    p: &'a ModelParams,
+    cfg: &'a ModelConfig,
+    enc: &'a [f32],
+    pos: PositionInputs<'a>,
+    feeds: &'a FeedBuffers,
+    agents: usize,
 }
 
-impl Feeds {
-    pub fn none(n: usize) -> Self {
-        Feeds {
-            neighbor: vec![None; n],
-            ego: vec![None; n],
-        }
-    }
-}
-
-/// Everything the encoder stage hands the decoders.
-pub struct DecoderInput<'a> {
-    pub enc: &'a [f32],
-    pub atten: &'a [f32],
-    pub neighbors: &'a Neighbors,
-    pub geometry: &'a [EdgeGeometry],
-    pub rows: usize,
-}
-
-/// Raw output-layer values `[K, T, N, 5]` (before exp/tanh) and, for step-wise rollouts, the
-/// position features `[K, T, N, dec_nbr_enc_size]`.
-pub struct RolloutOutput {
-    pub raw: Vec<f32>,
-    pub pos_enc: Option<Vec<f32>>,
-}
-
-pub fn independent(p: &ModelParams, cfg: &ModelConfig, inp: &DecoderInput<'_>) -> RolloutOutput {
-    let (rows, steps) = (inp.rows, cfg.fut_steps);
-    let (e, di) = (cfg.enc_size(), cfg.dec_input_size());
-    let mut x = vec![0.0f32; steps * rows * di];
-    for t in 0..steps {
-        for r in 0..rows {
-            let base = (t * rows + r) * di;
-            x[base..base + e].copy_from_slice(&inp.enc[r * e..(r + 1) * e]);
-        }
-    }
-    let w = cfg.dec_output_size();
-    let mut h = vec![0.0f32; steps * rows * w];
-    let mut raw = vec![0.0f32; cfg.modes * steps * rows * 5];
-    for (k, dec) in p.decoders.iter().enumerate() {
-        dec.gru.sequence(&x, steps, rows, &mut h);
-        dec.op.forward(
-            &h,
-            steps * rows,
-            &mut raw[k * steps * rows * 5..(k + 1) * steps * rows * 5],
-        );
-    }
-    RolloutOutput { raw, pos_enc: None }
-}
-
-pub fn stepwise(
-    p: &ModelParams,
-    cfg: &ModelConfig,
-    inp: &DecoderInput<'_>,
-    feeds: &Feeds,
-) -> RolloutOutput {
-    let (rows, steps) = (inp.rows, cfg.fut_steps);
-    let (e, di, pe) = (cfg.enc_size(), cfg.dec_input_size(), cfg.dec_nbr_enc_size);
-    let w = cfg.dec_output_size();
-    let mut raw = vec![0.0f32; cfg.modes * steps * rows * 5];
-    let mut pos_all = vec![0.0f32; cfg.modes * steps * rows * pe];
-    let mut x = vec![0.0f32; rows * di];
+/// Copy direction `d` of a `rows × width` state into row block `t` of a sequence buffer.
+fn store_direction(
+    h: &[f32],
+    seq: &mut [f32],
+    t: usize,
+    rows: usize,
+    width: usize,
+    d: usize,
+    hs: usize,
+) {
     for r in 0..rows {
-        x[r * di..r * di + e].copy_from_slice(&inp.enc[r * e..(r + 1) * e]);
+        let o = (t * rows + r) * width + d * hs;
+        seq[o..o + hs].copy_from_slice(&h[r * width + d * hs..r * width + (d + 1) * hs]);
     }
-    let mut out = vec![0.0f32; rows * w];
-    let mut q = vec![[0.0f32; 2]; rows];
-    let mut pos = vec![0.0f32; rows * pe];
-    for (k, dec) in p.decoders.iter().enumerate() {
-        let mut state = vec![0.0f32; dec.gru.state_len(rows)];
-        let mut prev = vec![[0.0f32; 2]; rows];
-        for t in 0..steps {
-            for (m, qm) in q.iter_mut().enumerate() {
-                *qm = feeds.neighbor[m].as_ref().map_or(prev[m], |f| f[t]);
-            }
-            position_feature(
-                &p.attention,
-                cfg,
-                inp.atten,
-                inp.neighbors,
-                inp.geometry,
-                &q,
-                &mut pos,
-            );
-            for r in 0..rows {
-                let ego = feeds.ego[r].as_ref().map_or(prev[r], |f| f[t]);
-                let row = &mut x[r * di..(r + 1) * di];
-                row[e..e + pe].copy_from_slice(&pos[r * pe..(r + 1) * pe]);
-                row[e + pe..].copy_from_slice(&ego);
-            }
-            dec.gru.step(&x, &mut state, rows, &mut out);
-            let base = (k * steps + t) * rows;
-            let raw_t = &mut raw[base * 5..(base + rows) * 5];
-            dec.op.forward(&out, rows, raw_t);
-            pos_all[base * pe..(base + rows) * pe].copy_from_slice(&pos);
-            for (r, pr) in prev.iter_mut().enumerate() {
-                *pr = [raw_t[r * 5], raw_t[r * 5 + 1]];
+}
+
+fn independent_task(t: &mut Task, s: &Shared<'_>) {
+    let dec = &s.p.decoders[t.mode];
+    let gru = &dec.gru;
+    let (rows, steps, e) = (t.rows, s.cfg.fut_steps, s.cfg.enc_size());
+    let (w, gw, hs) = (gru.output_size(), gru.gates_width(), gru.hidden_size());
+    zeroed(&mut t.gi_const, rows * gw);
+    gru.const_gates(&s.enc[t.row0 * e..], e, rows, &mut t.gi_const);
+    zeroed(&mut t.gh, rows * 3 * hs);
+    zeroed(&mut t.hidden, rows * w);
+    zeroed(&mut t.seq_a, steps * rows * w);
+    zeroed(&mut t.seq_b, steps * rows * w);
+    for l in 0..gru.layers() {
+        if l > 0 {
+            zeroed(&mut t.gi, steps * rows * gw);
+            gru.input_gates(l, &t.seq_a, w, steps * rows, &mut t.gi);
+        }
+        for d in 0..gru.directions() {
+            t.hidden.fill(0.0);
+            for i in 0..steps {
+                let tt = if d == 0 { i } else { steps - 1 - i };
+                let gi = if l == 0 {
+                    &t.gi_const[..]
+                } else {
+                    &t.gi[tt * rows * gw..]
+                };
+                gru.recur(l, d, gi, &mut t.hidden, &mut t.gh, rows);
+                store_direction(&t.hidden, &mut t.seq_b, tt, rows, w, d, hs);
             }
         }
+        std::mem::swap(&mut t.seq_a, &mut t.seq_b);
     }
-    RolloutOutput {
-        raw,
-        pos_enc: Some(pos_all),
+    zeroed(&mut t.raw, steps * rows * 5);
+    dec.op.forward(&t.seq_a, steps * rows, &mut t.raw);
+}
+
+fn start_stepwise(t: &mut Task, s: &Shared<'_>) {
+    let gru = &s.p.decoders[t.mode].gru;
+    let (rows, steps, e) = (t.rows, s.cfg.fut_steps, s.cfg.enc_size());
+    let (w, gw, hs) = (gru.output_size(), gru.gates_width(), gru.hidden_size());
+    let pe = s.cfg.dec_nbr_enc_size;
+    zeroed(&mut t.gi_const, rows * gw);
+    gru.const_gates(&s.enc[t.row0 * e..], e, rows, &mut t.gi_const);
+    zeroed(&mut t.gi, rows * gw);
+    zeroed(&mut t.gh, rows * 3 * hs);
+    zeroed(&mut t.hidden, gru.layers() * rows * w);
+    zeroed(&mut t.dyn_x, rows * (pe + 2));
+    zeroed(&mut t.pos_agg, rows * 2 * s.cfg.num_slots);
+    zeroed(&mut t.pos, rows * pe);
+    zeroed(&mut t.raw, steps * rows * 5);
+    zeroed(&mut t.pos_hist, steps * rows * pe);
+}
+
+fn step_task(t: &mut Task, step: usize, s: &Shared<'_>, prev: &[[f32; 2]]) {
+    let dec = &s.p.decoders[t.mode];
+    let gru = &dec.gru;
+    let (rows, steps, pe) = (t.rows, s.cfg.fut_steps, s.cfg.dec_nbr_enc_size);
+    let (w, gw) = (gru.output_size(), gru.gates_width());
+    let (k, n_all, f) = (t.mode, s.agents, s.feeds);
+    let prev = &prev[k * n_all..(k + 1) * n_all];
+    let q = |m: usize| {
+        if f.q_fixed[m] {
+            f.q[m * steps + step]
+        } else {
+            prev[m]
+        }
+    };
+    position_feature(
+        &s.p.attention,
+        s.cfg,
+        &s.pos,
+        q,
+        t.row0,
+        rows,
+        &mut t.pos_agg,
+        &mut t.pos,
+        &mut t.mlp,
+    );
+    for i in 0..rows {
+        let n = t.row0 + i;
+        let ego = if f.ego_fixed[n] {
+            f.ego[n * steps + step]
+        } else {
+            prev[n]
+        };
+        let row = &mut t.dyn_x[i * (pe + 2)..(i + 1) * (pe + 2)];
+        row[..pe].copy_from_slice(&t.pos[i * pe..(i + 1) * pe]);
+        row[pe..].copy_from_slice(&ego);
+    }
+    t.gi.copy_from_slice(&t.gi_const);
+    gru.add_dyn_gates(&t.dyn_x, pe + 2, rows, &mut t.gi);
+    for l in 0..gru.layers() {
+        let (before, rest) = t.hidden.split_at_mut(l * rows * w);
+        let h = &mut rest[..rows * w];
+        if l > 0 {
+            gru.input_gates(
+                l,
+                &before[(l - 1) * rows * w..],
+                w,
+                rows,
+                &mut t.gi[..rows * gw],
+            );
+        }
+        for d in 0..gru.directions() {
+            gru.recur(l, d, &t.gi, h, &mut t.gh, rows);
+        }
+    }
+    let last = (gru.layers() - 1) * rows * w;
+    dec.op.forward(
+        &t.hidden[last..last + rows * w],
+        rows,
+        &mut t.raw[step * rows * 5..(step + 1) * rows * 5],
+    );
+    t.pos_hist[step * rows * pe..(step + 1) * rows * pe].copy_from_slice(&t.pos);
+}
+
+/// Run the rollout for the `rows` agents whose encodings are in `ws.enc`; `stepwise` selects
+/// the interactive family (with `ws.feeds`), otherwise independent.
+pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, stepwise: bool) {
+    ws.plan_tasks(cfg.modes, rows);
+    let Workspace {
+        threads,
+        tasks,
+        enc,
+        atten,
+        neighbors,
+        geometry,
+        feeds,
+        prev,
+        ..
+    } = ws;
+    prev.clear();
+    prev.resize(cfg.modes * rows, [0.0; 2]);
+    let s = Shared {
+        p,
+        cfg,
+        enc,
+        pos: PositionInputs {
+            atten,
+            neighbors,
+            geometry,
+        },
+        feeds,
+        agents: rows,
+    };
+    if !stepwise {
+        threads.for_each(tasks, |t| independent_task(t, &s));
+        return;
+    }
+    threads.for_each(tasks, |t| start_stepwise(t, &s));
+    for step in 0..cfg.fut_steps {
+        let prev_read: &[[f32; 2]] = prev;
+        threads.for_each(tasks, |t| step_task(t, step, &s, prev_read));
+        for t in tasks.iter() {
+            for i in 0..t.rows {
+                let r = &t.raw[(step * t.rows + i) * 5..];
+                prev[t.mode * rows + t.row0 + i] = [r[0], r[1]];
+            }
+        }
     }
 }

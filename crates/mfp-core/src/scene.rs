@@ -95,9 +95,20 @@ impl Scene {
 
     /// Neighbour lists in CSR form (offsets, indices), from the scene or the policy.
     pub fn neighbor_lists(&self, policy: &NeighborPolicy) -> Result<Neighbors> {
+        let mut out = Neighbors {
+            offsets: Vec::new(),
+            index: Vec::new(),
+        };
+        self.neighbor_lists_into(policy, &mut out)?;
+        Ok(out)
+    }
+
+    /// As [`neighbor_lists`](Self::neighbor_lists), reusing `out`'s buffers.
+    pub fn neighbor_lists_into(&self, policy: &NeighborPolicy, out: &mut Neighbors) -> Result<()> {
         let n = self.agents.len();
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut index = Vec::new();
+        let Neighbors { offsets, index } = out;
+        offsets.clear();
+        index.clear();
         offsets.push(0);
         match &self.neighbors {
             Some(lists) => {
@@ -152,7 +163,7 @@ impl Scene {
                 }
             }
         }
-        Ok(Neighbors { offsets, index })
+        Ok(())
     }
 }
 

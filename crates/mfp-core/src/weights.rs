@@ -6,9 +6,11 @@ use std::sync::Mutex;
 
 use safetensors::{Dtype, SafeTensors};
 
+use crate::attention::KeyNet;
 use crate::config::ModelConfig;
 use crate::error::{MfpError, Result};
-use crate::nn::{Gru, GruCell, Linear, Mlp};
+use crate::nn::gru::CellWeights;
+use crate::nn::{Gru, Linear, Mlp};
 
 /// Metadata key holding the model configuration JSON.
 pub const CONFIG_KEY: &str = "mfp.config";
@@ -26,7 +28,7 @@ pub struct EncoderParams {
 /// The dynamic attention encoder: key network, slot keys and the two slot networks.
 #[derive(Debug, Clone)]
 pub struct AttentionParams {
-    pub key_net: Mlp,
+    pub key_net: KeyNet,
     /// `[num_slots, key_dim]`.
     pub slot_keys: Vec<f32>,
     pub hist_net: Mlp,
@@ -107,7 +109,9 @@ impl<'a> TensorStore<'a> {
         Ok(Mlp::new(layers))
     }
 
-    /// A `torch.nn.GRU` named `prefix` (`weight_ih_l0`, `weight_hh_l0_reverse`, …).
+    /// A `torch.nn.GRU` named `prefix` (`weight_ih_l0`, `weight_hh_l0_reverse`, …); the first
+    /// layer's input columns `0..split` are the constant part (see [`Gru`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn gru(
         &self,
         prefix: &str,
@@ -115,6 +119,7 @@ impl<'a> TensorStore<'a> {
         hidden: usize,
         layers: usize,
         bidirectional: bool,
+        split: usize,
     ) -> Result<Gru> {
         let dirs = if bidirectional { 2 } else { 1 };
         let mut cells = Vec::with_capacity(layers * dirs);
@@ -123,17 +128,22 @@ impl<'a> TensorStore<'a> {
             for d in 0..dirs {
                 let sfx = if d == 0 { "" } else { "_reverse" };
                 let g = 3 * hidden;
-                let w_ih = self.take(&format!("{prefix}.weight_ih_l{l}{sfx}"), &[g, in_dim])?;
-                let w_hh = self.take(&format!("{prefix}.weight_hh_l{l}{sfx}"), &[g, hidden])?;
-                let b_ih = self.take(&format!("{prefix}.bias_ih_l{l}{sfx}"), &[g])?;
-                let b_hh = self.take(&format!("{prefix}.bias_hh_l{l}{sfx}"), &[g])?;
-                cells.push(GruCell::new(
-                    Linear::new(w_ih, b_ih, in_dim, g)?,
-                    Linear::new(w_hh, b_hh, hidden, g)?,
-                ));
+                cells.push(CellWeights {
+                    w_ih: self.take(&format!("{prefix}.weight_ih_l{l}{sfx}"), &[g, in_dim])?,
+                    w_hh: self.take(&format!("{prefix}.weight_hh_l{l}{sfx}"), &[g, hidden])?,
+                    b_ih: self.take(&format!("{prefix}.bias_ih_l{l}{sfx}"), &[g])?,
+                    b_hh: self.take(&format!("{prefix}.bias_hh_l{l}{sfx}"), &[g])?,
+                });
             }
         }
-        Ok(Gru::new(cells, layers, bidirectional))
+        Ok(Gru::from_weights(
+            &cells,
+            input,
+            hidden,
+            layers,
+            bidirectional,
+            split,
+        ))
     }
 
     /// Names present in the file that no `take` asked for, sorted.
@@ -203,6 +213,7 @@ impl ModelParams {
                 c.encoder_size,
                 c.encoder_layers,
                 false,
+                c.input_embedding_size,
             )?,
             dyn_emb: store.linear("dyn_emb", raw, c.dyn_embedding_size)?,
         };
@@ -211,7 +222,11 @@ impl ModelParams {
             slot_keys.extend(store.take(&format!("slot_keys.{s}"), &[c.key_dim, 1])?);
         }
         let attention = AttentionParams {
-            key_net: store.sequential("sec_key_net", &[raw + 2, c.key_hidden_size, c.key_dim])?,
+            key_net: KeyNet::from_mlp(
+                &store.sequential("sec_key_net", &[raw + 2, c.key_hidden_size, c.key_dim])?,
+                raw,
+            )
+            .ok_or_else(|| MfpError::config("sec_key_net must have two linear layers"))?,
             slot_keys,
             hist_net: store.sequential(
                 "sec_hist_net",
@@ -241,6 +256,7 @@ impl ModelParams {
                         c.decoder_size,
                         c.decoder_layers,
                         c.bidirectional,
+                        c.enc_size(),
                     )?,
                     op: store.linear(&format!("op.{k}"), c.dec_output_size(), 5)?,
                 })

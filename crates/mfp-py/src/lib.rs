@@ -1,4 +1,735 @@
-//! Python bindings of `mfp-core` come with their own issue; this crate only reserves the name
-//! and keeps the workspace layout of the product.
+//! Python bindings of `mfp-core`: the native module `mfp._mfp`, re-exported by the pure-Python
+//! package `mfp` (`python/mfp/__init__.py`).
+//!
+//! Every computation runs with the GIL released; every input is validated (and copied into
+//! Rust values) before it starts, so bad input is a `ValueError` naming the argument and no
+//! Python object is touched off the GIL. `predict_many` spreads scenes over rayon's pool.
 
-pub use mfp_core::VERSION;
+use std::path::PathBuf;
+use std::sync::Arc;
+#[cfg(mfp_default_model)]
+use std::sync::OnceLock;
+
+use numpy::ndarray::{ArrayD, IxDyn};
+use numpy::{Element, IntoPyArray, PyArrayDyn};
+use pyo3::exceptions::{
+    PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyPermissionError, PyRuntimeError,
+    PyValueError,
+};
+use pyo3::prelude::*;
+use pyo3::types::{PyByteArray, PyBytes, PyDict, PyList};
+use rand::RngCore;
+use rayon::prelude::*;
+
+use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction};
+
+mod input;
+
+use input::{
+    build_scene, input_error, parse_futures, parse_given, parse_headings, parse_histories,
+    parse_neighbors, parse_rollout, prefixed, value_error, Job, Kind,
+};
+
+pyo3::create_exception!(
+    mfp,
+    ModelError,
+    PyValueError,
+    "A model file or model bytes that cannot be used: not safetensors, no or invalid \
+     `mfp.config`, missing or mis-shaped tensors. A subclass of ValueError."
+);
+
+/// Largest number of positions `Prediction.sample` returns in one call (2**27 points, 2 GiB).
+const MAX_SAMPLE_POINTS: usize = 1 << 27;
+
+fn model_error(context: &str, e: MfpError) -> PyErr {
+    // A file error from `Model::load` already names the file.
+    match e {
+        MfpError::InFile { .. } => ModelError::new_err(e.to_string()),
+        _ => ModelError::new_err(format!("{context}: {e}")),
+    }
+}
+
+fn io_error(path: &std::path::Path, e: std::io::Error) -> PyErr {
+    let msg = format!("cannot read model file {}: {e}", path.display());
+    match e.kind() {
+        std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(msg),
+        std::io::ErrorKind::PermissionDenied => PyPermissionError::new_err(msg),
+        std::io::ErrorKind::IsADirectory => PyIsADirectoryError::new_err(msg),
+        _ => PyOSError::new_err(msg),
+    }
+}
+
+fn array<'py, T: Element>(
+    py: Python<'py>,
+    shape: &[usize],
+    data: Vec<T>,
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let a = ArrayD::from_shape_vec(IxDyn(shape), data)
+        .map_err(|e| PyRuntimeError::new_err(format!("mfp internal error (array shape): {e}")))?;
+    Ok(a.into_pyarray(py))
+}
+
+/// A result array that is shared by every access, so it is made read-only.
+fn frozen_array<T: Element>(
+    py: Python<'_>,
+    shape: &[usize],
+    data: Vec<T>,
+) -> PyResult<Py<PyArrayDyn<T>>> {
+    let a = array(py, shape, data)?;
+    a.getattr("flags")?.setattr("writeable", false)?;
+    Ok(a.unbind())
+}
+
+/// Config as a Python dict (via the JSON format of `docs/model-format.md`).
+fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?
+        .call_method1("loads", (config.to_json(),))
+}
+
+/// A config dict (full, or partial over the reference architecture) or None.
+fn config_from_py(config: Option<&Bound<'_, PyAny>>) -> PyResult<ModelConfig> {
+    let Some(obj) = config else {
+        return Ok(ModelConfig::reference(3));
+    };
+    let dict = obj.cast::<PyDict>().map_err(|_| {
+        value_error(
+            "config: expected None or a dict in the model config JSON format \
+             (docs/model-format.md)",
+        )
+    })?;
+    let py = obj.py();
+    let json: String = py
+        .import("json")?
+        .call_method1("dumps", (dict,))
+        .and_then(|s| s.extract())
+        .map_err(|e| value_error(format!("config: not JSON-serialisable: {}", e.value(py))))?;
+    let user: serde_json::Value = serde_json::from_str(&json)
+        .map_err(|e| value_error(format!("config: not valid JSON: {e}")))?;
+    let serde_json::Value::Object(user) = user else {
+        return Err(value_error("config: expected a dict"));
+    };
+    let modes = user
+        .get("modes")
+        .and_then(|m| m.as_u64())
+        .and_then(|m| usize::try_from(m).ok())
+        .unwrap_or(3);
+    let mut merged: serde_json::Value =
+        serde_json::from_str(&ModelConfig::reference(modes).to_json())
+            .map_err(|e| PyRuntimeError::new_err(format!("mfp internal error (config): {e}")))?;
+    if let serde_json::Value::Object(base) = &mut merged {
+        for (k, v) in user {
+            base.insert(k, v);
+        }
+    }
+    ModelConfig::from_json(&merged.to_string()).map_err(|e| value_error(format!("config: {e}")))
+}
+
+fn seed_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
+    match obj {
+        Some(s) if !s.is_none() => {
+            if s.is_instance_of::<pyo3::types::PyBool>() {
+                return Err(value_error(
+                    "seed: expected None or an integer in [0, 2**64)",
+                ));
+            }
+            s.extract::<u64>()
+                .map_err(|_| value_error("seed: expected None or an integer in [0, 2**64)"))
+        }
+        _ => {
+            let mut b = [0u8; 8];
+            rand::rngs::OsRng.try_fill_bytes(&mut b).map_err(|e| {
+                PyRuntimeError::new_err(format!("no entropy from the OS for a random seed: {e}"))
+            })?;
+            Ok(u64::from_le_bytes(b))
+        }
+    }
+}
+
+/// Everything a prediction returns, computed off the GIL.
+struct Computed {
+    pred: Prediction,
+    mode_probs: Vec<f64>,
+    means: Vec<f64>,
+    covs: Vec<f64>,
+    fixed: Vec<bool>,
+}
+
+impl Computed {
+    fn new(pred: Prediction) -> Self {
+        let (n_a, k_n, t_n) = (pred.n_agents(), pred.modes(), pred.fut_steps());
+        let mut mode_probs = Vec::with_capacity(n_a * k_n);
+        let mut means = Vec::with_capacity(n_a * k_n * t_n * 2);
+        let mut covs = Vec::with_capacity(n_a * k_n * t_n * 4);
+        for n in 0..n_a {
+            for k in 0..k_n {
+                mode_probs.push(pred.mode_prob(n, k));
+                for t in 0..t_n {
+                    let m = pred.mean(n, k, t);
+                    means.extend([m.x, m.y]);
+                    let c = pred.cov(n, k, t);
+                    covs.extend([c[(0, 0)], c[(0, 1)], c[(1, 0)], c[(1, 1)]]);
+                }
+            }
+        }
+        let fixed = (0..n_a).map(|n| pred.is_fixed(n)).collect();
+        Computed {
+            pred,
+            mode_probs,
+            means,
+            covs,
+            fixed,
+        }
+    }
+
+    fn into_py(self, py: Python<'_>, kind: Kind) -> PyResult<PyPrediction> {
+        let (n, k, t) = (
+            self.pred.n_agents(),
+            self.pred.modes(),
+            self.pred.fut_steps(),
+        );
+        Ok(PyPrediction {
+            mode_probs: frozen_array(py, &[n, k], self.mode_probs)?,
+            means: frozen_array(py, &[n, k, t, 2], self.means)?,
+            covs: frozen_array(py, &[n, k, t, 2, 2], self.covs)?,
+            fixed: frozen_array(py, &[n], self.fixed)?,
+            rollout: kind.name(),
+            pred: self.pred,
+        })
+    }
+}
+
+/// A mixture of K Gaussian futures per agent, in the world frame.
+///
+/// Attributes (read-only float64 numpy arrays, N agents, K modes, T future steps):
+///   mode_probs  [N, K]        probability of each latent mode (rows sum to 1)
+///   means       [N, K, T, 2]  mean position of each mode at each step
+///   covs        [N, K, T, 2, 2] position covariance of each mode at each step
+///   fixed       [N] bool      agents whose future was fixed to a `given` plan (their means are
+///                             the plan, their covariances zero)
+#[pyclass(module = "mfp", name = "Prediction", frozen)]
+struct PyPrediction {
+    pred: Prediction,
+    mode_probs: Py<PyArrayDyn<f64>>,
+    means: Py<PyArrayDyn<f64>>,
+    covs: Py<PyArrayDyn<f64>>,
+    fixed: Py<PyArrayDyn<bool>>,
+    rollout: &'static str,
+}
+
+#[pymethods]
+impl PyPrediction {
+    /// `[N, K]` float64: probability of each latent mode per agent (each row sums to 1).
+    #[getter]
+    fn mode_probs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
+        self.mode_probs.bind(py).clone()
+    }
+    /// `[N, K, T, 2]` float64: world-frame mean position per agent, mode and future step.
+    #[getter]
+    fn means<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
+        self.means.bind(py).clone()
+    }
+    /// `[N, K, T, 2, 2]` float64: world-frame position covariance per agent, mode and step.
+    #[getter]
+    fn covs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
+        self.covs.bind(py).clone()
+    }
+    /// `[N]` bool: True for agents that followed a `given` plan.
+    #[getter]
+    fn fixed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<bool>> {
+        self.fixed.bind(py).clone()
+    }
+    /// Number of agents N.
+    #[getter]
+    fn n_agents(&self) -> usize {
+        self.pred.n_agents()
+    }
+    /// Number of modes K.
+    #[getter]
+    fn modes(&self) -> usize {
+        self.pred.modes()
+    }
+    /// Number of future steps T.
+    #[getter]
+    fn fut_steps(&self) -> usize {
+        self.pred.fut_steps()
+    }
+    /// The rollout that produced this prediction: "interactive" or "independent".
+    #[getter]
+    fn rollout(&self) -> &'static str {
+        self.rollout
+    }
+
+    /// Draw `num` joint samples of the scene's futures, `[num, N, T, 2]` float64 (world frame).
+    ///
+    /// Per draw and agent a mode is drawn from `mode_probs`, then independent Gaussian noise at
+    /// every step; fixed agents always follow their plan. `seed=None` draws a seed from the
+    /// OS's entropy; an integer seed in [0, 2**64) makes the result deterministic.
+    #[pyo3(signature = (num, seed=None))]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        num: &Bound<'py, PyAny>,
+        seed: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let num = if num.is_instance_of::<pyo3::types::PyBool>() {
+            None
+        } else {
+            num.extract::<i64>().ok()
+        };
+        let num = match num {
+            Some(v) if v >= 0 => v as u64,
+            _ => return Err(value_error("num: expected a non-negative integer")),
+        };
+        let (n, t) = (self.pred.n_agents(), self.pred.fut_steps());
+        let points = usize::try_from(num)
+            .ok()
+            .and_then(|s| s.checked_mul(n))
+            .and_then(|s| s.checked_mul(t))
+            .filter(|&p| p <= MAX_SAMPLE_POINTS);
+        if points.is_none() {
+            return Err(value_error(format!(
+                "num: {num} samples of {n} agents x {t} steps exceed the limit of \
+                 {MAX_SAMPLE_POINTS} positions per call; draw in smaller batches"
+            )));
+        }
+        let num = num as usize;
+        let seed = seed_from(seed)?;
+        let pred = &self.pred;
+        let flat: Vec<f64> = py.detach(|| {
+            pred.sample(num, seed)
+                .into_iter()
+                .flat_map(|p| [p.x, p.y])
+                .collect()
+        });
+        array(py, &[num, n, t, 2], flat)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Prediction(rollout='{}', n_agents={}, modes={}, fut_steps={})",
+            self.rollout,
+            self.pred.n_agents(),
+            self.pred.modes(),
+            self.pred.fut_steps()
+        )
+    }
+}
+
+#[cfg(mfp_default_model)]
+static DEFAULT_MODEL_BYTES: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../weights/default.safetensors"
+));
+
+#[cfg(mfp_default_model)]
+fn default_model() -> PyResult<Arc<Model>> {
+    static DEFAULT: OnceLock<Result<Arc<Model>, MfpError>> = OnceLock::new();
+    DEFAULT
+        .get_or_init(|| Model::from_bytes(DEFAULT_MODEL_BYTES).map(Arc::new))
+        .clone()
+        .map_err(|e| model_error("bundled default model (weights/default.safetensors)", e))
+}
+
+#[cfg(not(mfp_default_model))]
+fn default_model() -> PyResult<Arc<Model>> {
+    Err(PyRuntimeError::new_err(
+        "no default model is bundled in this build of mfp: weights/default.safetensors did not \
+         exist when the package was built. Load a model file with mfp.Model.load(path), or \
+         rebuild the package after placing the trained weights at weights/default.safetensors.",
+    ))
+}
+
+/// A loaded MFP network (Multiple Futures Prediction, Tang & Salakhutdinov 2019).
+///
+/// Immutable and thread-safe: one model can serve many Python threads at once; every
+/// computation releases the GIL. Create one with `Model.load(path)`, `Model.from_bytes(data)`,
+/// `Model.default()` or, for tests and examples, `Model.random(config, seed)`.
+#[pyclass(module = "mfp", name = "Model", frozen)]
+struct PyModel {
+    inner: Arc<Model>,
+}
+
+impl PyModel {
+    fn likelihood(
+        &self,
+        py: Python<'_>,
+        histories: &Bound<'_, PyAny>,
+        futures: &Bound<'_, PyAny>,
+        neighbors: Option<&Bound<'_, PyAny>>,
+        headings: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Likelihood> {
+        let model = &*self.inner;
+        let job = Job::parse(
+            model,
+            histories,
+            neighbors,
+            headings,
+            None,
+            Kind::Interactive,
+        )?;
+        let fut = parse_futures(futures, job.scene.len(), model.fut_steps(), &[])?;
+        py.detach(|| model.log_likelihood(&job.scene, &fut))
+            .map_err(input_error)
+    }
+}
+
+#[pymethods]
+impl PyModel {
+    /// Load a model file (safetensors with `mfp.config` metadata, see docs/model-format.md).
+    ///
+    /// Raises FileNotFoundError (or another OSError) if the file cannot be read, and
+    /// mfp.ModelError (a ValueError) naming the file if it is not a valid model.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyModel> {
+        let bytes = py
+            .detach(|| std::fs::read(&path))
+            .map_err(|e| io_error(&path, e))?;
+        let model = py
+            .detach(|| Model::from_bytes(&bytes))
+            .map_err(|e| model_error(&format!("model file {}", path.display()), e))?;
+        Ok(PyModel {
+            inner: Arc::new(model),
+        })
+    }
+
+    /// Parse a model file held in memory (bytes, bytearray or memoryview).
+    ///
+    /// Raises mfp.ModelError (a ValueError) if the bytes are not a valid model.
+    #[staticmethod]
+    fn from_bytes(py: Python<'_>, data: &Bound<'_, PyAny>) -> PyResult<PyModel> {
+        let owned: Vec<u8>;
+        let bytes: &[u8] = if let Ok(b) = data.cast::<PyBytes>() {
+            b.as_bytes()
+        } else if let Ok(b) = data.cast::<PyByteArray>() {
+            owned = b.to_vec();
+            &owned
+        } else if data.is_instance(&py.import("builtins")?.getattr("memoryview")?)? {
+            owned = data.call_method0("tobytes")?.extract()?;
+            &owned
+        } else {
+            return Err(value_error(format!(
+                "data: expected bytes, bytearray or memoryview holding a model file, got {}",
+                data.get_type().name()?
+            )));
+        };
+        let model = py
+            .detach(|| Model::from_bytes(bytes))
+            .map_err(|e| model_error("model bytes", e))?;
+        Ok(PyModel {
+            inner: Arc::new(model),
+        })
+    }
+
+    /// A model with seeded random weights, for tests, examples and benchmarks.
+    ///
+    /// `config` is None (the reference NGSIM architecture with K=3) or a dict in the JSON
+    /// config format of docs/model-format.md; keys it leaves out take the reference values, so
+    /// `{"hist_steps": 8, "fut_steps": 12, "modes": 2}` is enough. Raises ValueError for an
+    /// invalid config. Same config and seed, same weights.
+    #[staticmethod]
+    #[pyo3(signature = (config=None, seed=None))]
+    #[pyo3(text_signature = "(config=None, seed=0)")]
+    fn random(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyModel> {
+        let config = config_from_py(config)?;
+        let seed = match seed {
+            None => 0,
+            Some(s) => seed_from(Some(s))?,
+        };
+        let model = py
+            .detach(|| Model::random(&config, seed))
+            .map_err(|e| value_error(format!("config: {e}")))?;
+        Ok(PyModel {
+            inner: Arc::new(model),
+        })
+    }
+
+    /// The default model shipped inside this build (weights/default.safetensors at build
+    /// time). Raises RuntimeError if this build bundles none.
+    #[staticmethod]
+    fn default(py: Python<'_>) -> PyResult<PyModel> {
+        let inner = py.detach(default_model)?;
+        Ok(PyModel { inner })
+    }
+
+    /// The model's configuration as a dict (the JSON format of docs/model-format.md).
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        config_dict(py, self.inner.config())
+    }
+    /// The model's name (from its config).
+    #[getter]
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    /// SHA-256 of the model file, hex.
+    #[getter]
+    fn hash(&self) -> &str {
+        self.inner.hash()
+    }
+    /// K, the number of latent modes.
+    #[getter]
+    fn modes(&self) -> usize {
+        self.inner.modes()
+    }
+    /// Number of history positions per agent the model needs (oldest first, last is "now").
+    #[getter]
+    fn hist_steps(&self) -> usize {
+        self.inner.hist_steps()
+    }
+    /// Number of predicted future steps T.
+    #[getter]
+    fn fut_steps(&self) -> usize {
+        self.inner.fut_steps()
+    }
+    /// Seconds between steps.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.config().dt
+    }
+
+    /// Predict every agent's mixture of K futures.
+    ///
+    /// histories: array-like [N, hist_steps, 2] (world frame, oldest first; float32/float64,
+    ///     any layout, or nested lists).
+    /// neighbors: None (the model's neighbour policy) or N lists of agent indices.
+    /// rollout: "interactive" (agents react to each other's predicted positions, the default)
+    ///     or "independent".
+    /// given: None or {agent_index: array [fut_steps, 2]}: those agents follow their plans and
+    ///     the others react (hypothetical rollout; rollout="interactive" only).
+    /// headings: None or [N] radians (world frame), used by rotating-point-of-view models.
+    ///
+    /// Returns a Prediction. Raises ValueError for malformed input.
+    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None))]
+    #[pyo3(
+        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None)"
+    )]
+    fn predict(
+        &self,
+        py: Python<'_>,
+        histories: &Bound<'_, PyAny>,
+        neighbors: Option<&Bound<'_, PyAny>>,
+        rollout: Option<&Bound<'_, PyAny>>,
+        given: Option<&Bound<'_, PyAny>>,
+        headings: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyPrediction> {
+        let model = &*self.inner;
+        let kind = parse_rollout(rollout)?;
+        let job = Job::parse(model, histories, neighbors, headings, given, kind)?;
+        let computed = py
+            .detach(|| job.run(model).map(Computed::new))
+            .map_err(input_error)?;
+        computed.into_py(py, kind)
+    }
+
+    /// Predict many scenes in parallel (rayon, GIL released); returns a list of Prediction.
+    ///
+    /// Each scene is a dict {"histories": ..., "neighbors": ..., "headings": ..., "given": ...}
+    /// (only "histories" required; same meaning as in `predict`) or just a histories array.
+    /// All scenes use `rollout`. Errors name the scene: "scenes[3]: histories: ...".
+    #[pyo3(signature = (scenes, rollout=None))]
+    #[pyo3(text_signature = "(self, scenes, rollout='interactive')")]
+    fn predict_many<'py>(
+        &self,
+        py: Python<'py>,
+        scenes: &Bound<'py, PyAny>,
+        rollout: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let model = &*self.inner;
+        let kind = parse_rollout(rollout)?;
+        let iter = scenes.try_iter().map_err(|_| {
+            value_error("scenes: expected a list of scenes (dicts or histories arrays)")
+        })?;
+        let mut jobs = Vec::new();
+        for (i, scene) in iter.enumerate() {
+            let scene = scene?;
+            let job = parse_scene(model, &scene, kind)
+                .map_err(|e| prefixed(py, e, &format!("scenes[{i}]")))?;
+            jobs.push(job);
+        }
+        let results: Vec<Result<Computed, MfpError>> = py.detach(|| {
+            jobs.par_iter()
+                .map(|j| j.run(model).map(Computed::new))
+                .collect()
+        });
+        let out = PyList::empty(py);
+        for (i, r) in results.into_iter().enumerate() {
+            let c = r.map_err(|e| prefixed(py, input_error(e), &format!("scenes[{i}]")))?;
+            out.append(c.into_py(py, kind)?)?;
+        }
+        Ok(out)
+    }
+
+    /// Exact trajectory log-likelihood of each agent's true future, [N] float64 (nats):
+    /// log sum_k pi_k prod_t N(y_t | mu_kt, Sigma_kt), under the causal teacher-forced rollout.
+    ///
+    /// futures: array-like [N, fut_steps, 2] (world frame).
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None))]
+    fn log_likelihood<'py>(
+        &self,
+        py: Python<'py>,
+        histories: &Bound<'py, PyAny>,
+        futures: &Bound<'py, PyAny>,
+        neighbors: Option<&Bound<'py, PyAny>>,
+        headings: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let l = self.likelihood(py, histories, futures, neighbors, headings)?;
+        let n = l.trajectory.len();
+        array(py, &[n], l.trajectory)
+    }
+
+    /// Marginal log-density of each agent's future position at each horizon, [N, T] float64
+    /// (nats): log sum_k pi_k N(y_t | mu_kt, Sigma_kt). Arguments as in `log_likelihood`.
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None))]
+    fn marginal_log_density<'py>(
+        &self,
+        py: Python<'py>,
+        histories: &Bound<'py, PyAny>,
+        futures: &Bound<'py, PyAny>,
+        neighbors: Option<&Bound<'py, PyAny>>,
+        headings: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let l = self.likelihood(py, histories, futures, neighbors, headings)?;
+        let n = l.trajectory.len();
+        array(py, &[n, self.inner.fut_steps()], l.marginal)
+    }
+
+    /// Posterior over modes given each agent's whole future, [N, K] float64 (rows sum to 1).
+    /// Arguments as in `log_likelihood`.
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None))]
+    fn mode_posterior<'py>(
+        &self,
+        py: Python<'py>,
+        histories: &Bound<'py, PyAny>,
+        futures: &Bound<'py, PyAny>,
+        neighbors: Option<&Bound<'py, PyAny>>,
+        headings: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let l = self.likelihood(py, histories, futures, neighbors, headings)?;
+        let n = l.trajectory.len();
+        array(py, &[n, self.inner.modes()], l.posterior)
+    }
+
+    /// Paper Eq. 6: trajectory log-likelihood of the other agents' futures given that the
+    /// `given` agents follow their plans, [N] float64 (nats); NaN for the given agents.
+    ///
+    /// futures: [N, fut_steps, 2]; the rows of given agents are ignored (may be NaN).
+    /// given: {agent_index: plan [fut_steps, 2]}.
+    #[pyo3(signature = (histories, futures, given, neighbors=None, headings=None))]
+    fn conditional_log_likelihood<'py>(
+        &self,
+        py: Python<'py>,
+        histories: &Bound<'py, PyAny>,
+        futures: &Bound<'py, PyAny>,
+        given: Option<&Bound<'py, PyAny>>,
+        neighbors: Option<&Bound<'py, PyAny>>,
+        headings: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let model = &*self.inner;
+        let hist = parse_histories(histories, model.hist_steps())?;
+        let rows = hist.len();
+        let neighbors = parse_neighbors(neighbors, rows)?;
+        let headings = parse_headings(headings, rows)?;
+        let given = parse_given(given, rows, model.fut_steps(), Kind::Interactive)?;
+        let fixed: Vec<usize> = given.iter().map(|(n, _)| *n).collect();
+        let mut fut = parse_futures(futures, rows, model.fut_steps(), &fixed)?;
+        for (n, plan) in &given {
+            fut[*n] = plan.clone();
+        }
+        let scene = build_scene(&hist, neighbors, headings);
+        let l = py
+            .detach(|| model.conditional_log_likelihood(&scene, &given, &fut))
+            .map_err(input_error)?;
+        array(py, &[rows], l.trajectory)
+    }
+
+    fn __repr__(&self) -> String {
+        let m = &self.inner;
+        format!(
+            "Model(name={:?}, modes={}, hist_steps={}, fut_steps={}, dt={}, hash='{}…')",
+            m.name(),
+            m.modes(),
+            m.hist_steps(),
+            m.fut_steps(),
+            m.config().dt,
+            &m.hash()[..m.hash().len().min(12)]
+        )
+    }
+}
+
+const SCENE_KEYS: [&str; 4] = ["histories", "neighbors", "headings", "given"];
+
+fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<Job> {
+    let Ok(dict) = scene.cast::<PyDict>() else {
+        return Job::parse(model, scene, None, None, None, kind);
+    };
+    for key in dict.keys() {
+        let k: Option<String> = key.extract().ok();
+        if !k.as_deref().is_some_and(|k| SCENE_KEYS.contains(&k)) {
+            return Err(value_error(format!(
+                "unknown scene key {} (expected {})",
+                key.repr()?,
+                SCENE_KEYS.join(", ")
+            )));
+        }
+    }
+    let get = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> {
+        Ok(dict.get_item(k)?.filter(|v| !v.is_none()))
+    };
+    let histories = get("histories")?
+        .ok_or_else(|| value_error("histories: a scene dict needs a \"histories\" entry"))?;
+    let neighbors = get("neighbors")?;
+    let headings = get("headings")?;
+    let given = get("given")?;
+    Job::parse(
+        model,
+        &histories,
+        neighbors.as_ref(),
+        headings.as_ref(),
+        given.as_ref(),
+        kind,
+    )
+}
+
+/// Bytes of a model file with seeded random weights (see `Model.random` for `config`), e.g.
+/// to write a model file for `Model.load` in tests.
+#[pyfunction]
+#[pyo3(signature = (config=None, seed=None))]
+#[pyo3(text_signature = "(config=None, seed=0)")]
+fn random_model_bytes<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyBytes>> {
+    let config = config_from_py(config)?;
+    let seed = match seed {
+        None => 0,
+        Some(s) => seed_from(Some(s))?,
+    };
+    let bytes = py
+        .detach(|| mfp_core::model::random_model_bytes(&config, seed))
+        .map_err(|e| value_error(format!("config: {e}")))?;
+    Ok(PyBytes::new(py, &bytes))
+}
+
+/// Whether this build bundles a default model (`Model.default()` works).
+#[pyfunction]
+fn has_default_model() -> bool {
+    cfg!(mfp_default_model)
+}
+
+/// Native part of the `mfp` package (Multiple Futures Prediction inference).
+#[pymodule]
+fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyModel>()?;
+    m.add_class::<PyPrediction>()?;
+    m.add("ModelError", m.py().get_type::<ModelError>())?;
+    m.add_function(wrap_pyfunction!(random_model_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(has_default_model, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("CORE_VERSION", mfp_core::VERSION)?;
+    Ok(())
+}

@@ -1,91 +1,89 @@
 //! PyTorch-exact GRU: gate order (r, z, n) in the stacked weights,
 //! `n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))`, `h' = (1 − z) ⊙ n + z ⊙ h`.
 //!
-//! [`Gru`] is multi-layer and optionally bidirectional. It runs either a whole sequence (the
-//! reverse direction really walks the sequence backwards) or one step with carried hidden state
-//! (what an interactive rollout needs). Hidden state is laid out like PyTorch's `h_n`:
-//! `[layer0 fwd, layer0 rev, layer1 fwd, …]`, each block `rows × hidden`.
+//! [`Gru`] is multi-layer and optionally bidirectional, kept in the shape the rollouts need:
+//! - both directions' input weights of a layer stacked into one packed matrix, so one product
+//!   gives all input gates;
+//! - the first layer's input weights split at a column (`split`): the decoder's input is
+//!   `[enc; pos_enc; ego]` and `enc` is constant over the horizon, so its gates are computed
+//!   once per rollout and only the few dynamic columns are multiplied at every step.
+//!
+//! A layer's hidden state for `rows` sequences is `rows × (directions · hidden)`, direction d in
+//! columns `d·hidden..`, which is also exactly the layer's output row.
 
-use super::activation::sigmoid;
-use super::Linear;
+use super::kernels::{gemm, gru_gates, PackedMatrix};
 
-/// One direction of one layer.
+/// Raw PyTorch tensors of one direction of one layer.
 #[derive(Debug, Clone)]
-pub struct GruCell {
-    ih: Linear,
-    hh: Linear,
-    hidden: usize,
+pub struct CellWeights {
+    /// `[3H, in]`.
+    pub w_ih: Vec<f32>,
+    /// `[3H, H]`.
+    pub w_hh: Vec<f32>,
+    pub b_ih: Vec<f32>,
+    pub b_hh: Vec<f32>,
 }
 
-impl GruCell {
-    /// `ih`: `[3H, in]`, `hh`: `[3H, H]`, both with their `[3H]` biases.
-    pub fn new(ih: Linear, hh: Linear) -> Self {
-        let hidden = hh.in_dim();
-        GruCell { ih, hh, hidden }
-    }
-    pub fn input_size(&self) -> usize {
-        self.ih.in_dim()
-    }
-    pub fn hidden_size(&self) -> usize {
-        self.hidden
-    }
-    pub fn ih(&self) -> &Linear {
-        &self.ih
-    }
-    pub fn hh(&self) -> &Linear {
-        &self.hh
-    }
-
-    /// Advance `rows` hidden states `h` by one input row each. `gi` and `gh` are scratch of
-    /// `rows × 3H`.
-    pub fn step(&self, x: &[f32], h: &mut [f32], rows: usize, gi: &mut [f32], gh: &mut [f32]) {
-        self.ih.forward(x, rows, gi);
-        self.step_with_input_gates(gi, h, rows, gh);
-    }
-
-    /// Like [`step`](Self::step) with the input gates `x W_ihᵀ + b_ih` already computed.
-    pub fn step_with_input_gates(&self, gi: &[f32], h: &mut [f32], rows: usize, gh: &mut [f32]) {
-        let hs = self.hidden;
-        self.hh.forward(h, rows, gh);
-        for ((hr, gir), ghr) in h
-            .chunks_exact_mut(hs)
-            .zip(gi.chunks_exact(3 * hs))
-            .zip(gh.chunks_exact(3 * hs))
-        {
-            for j in 0..hs {
-                let r = sigmoid(gir[j] + ghr[j]);
-                let z = sigmoid(gir[hs + j] + ghr[hs + j]);
-                let n = (gir[2 * hs + j] + r * ghr[2 * hs + j]).tanh();
-                hr[j] = (1.0 - z) * n + z * hr[j];
-            }
-        }
-    }
+#[derive(Debug, Clone)]
+struct Layer {
+    input: usize,
+    split: usize,
+    /// Columns `0..split` of the stacked `[D·3H, in]` input weights.
+    ih_const: PackedMatrix,
+    /// Columns `split..in`.
+    ih_dyn: PackedMatrix,
+    ih_bias: Vec<f32>,
+    hh: Vec<PackedMatrix>,
+    hh_bias: Vec<Vec<f32>>,
 }
 
-/// A multi-layer, optionally bidirectional GRU (`torch.nn.GRU`, `batch_first = False`).
 #[derive(Debug, Clone)]
 pub struct Gru {
-    /// `cells[layer * directions + direction]`.
-    cells: Vec<GruCell>,
-    layers: usize,
+    layers: Vec<Layer>,
     directions: usize,
     hidden: usize,
 }
 
 impl Gru {
-    pub fn new(cells: Vec<GruCell>, layers: usize, bidirectional: bool) -> Self {
-        let directions = if bidirectional { 2 } else { 1 };
-        let hidden = cells.first().map_or(0, GruCell::hidden_size);
-        debug_assert_eq!(cells.len(), layers * directions);
+    /// `cells[layer * directions + direction]`; the first layer's input is split at `split`.
+    pub fn from_weights(
+        cells: &[CellWeights],
+        input: usize,
+        hidden: usize,
+        layers: usize,
+        bidirectional: bool,
+        split: usize,
+    ) -> Self {
+        let dirs = if bidirectional { 2 } else { 1 };
+        let layers = (0..layers)
+            .map(|l| {
+                let cs = &cells[l * dirs..(l + 1) * dirs];
+                let in_dim = if l == 0 { input } else { hidden * dirs };
+                let split = if l == 0 { split.min(in_dim) } else { in_dim };
+                let parts: Vec<&[f32]> = cs.iter().map(|c| c.w_ih.as_slice()).collect();
+                Layer {
+                    input: in_dim,
+                    split,
+                    ih_const: PackedMatrix::pack_stacked(&parts, in_dim, 0..split),
+                    ih_dyn: PackedMatrix::pack_stacked(&parts, in_dim, split..in_dim),
+                    ih_bias: cs.iter().flat_map(|c| c.b_ih.iter().copied()).collect(),
+                    hh: cs
+                        .iter()
+                        .map(|c| PackedMatrix::pack(&c.w_hh, 3 * hidden, hidden, 0..hidden))
+                        .collect(),
+                    hh_bias: cs.iter().map(|c| c.b_hh.clone()).collect(),
+                }
+            })
+            .collect();
         Gru {
-            cells,
             layers,
-            directions,
+            directions: dirs,
             hidden,
         }
     }
+
     pub fn layers(&self) -> usize {
-        self.layers
+        self.layers.len()
     }
     pub fn directions(&self) -> usize {
         self.directions
@@ -94,109 +92,207 @@ impl Gru {
         self.hidden
     }
     pub fn input_size(&self) -> usize {
-        self.cells.first().map_or(0, GruCell::input_size)
+        self.layers.first().map_or(0, |l| l.input)
+    }
+    /// Columns of the first layer's input that [`const_gates`](Self::const_gates) covers.
+    pub fn split(&self) -> usize {
+        self.layers.first().map_or(0, |l| l.split)
     }
     pub fn output_size(&self) -> usize {
         self.directions * self.hidden
     }
-    pub fn cell(&self, layer: usize, direction: usize) -> &GruCell {
-        &self.cells[layer * self.directions + direction]
-    }
-    /// Length of the hidden-state buffer for `rows` sequences.
-    pub fn state_len(&self, rows: usize) -> usize {
-        self.layers * self.directions * rows * self.hidden
+    /// Width of a row of input gates (`directions · 3 · hidden`).
+    pub fn gates_width(&self) -> usize {
+        self.directions * 3 * self.hidden
     }
 
-    /// One time step (sequence length 1) for `rows` sequences: `x` is `rows × input`,
-    /// `state` is carried across calls, `out` receives `rows × output_size`.
-    pub fn step(&self, x: &[f32], state: &mut [f32], rows: usize, out: &mut [f32]) {
-        let hs = self.hidden;
-        let block = rows * hs;
-        let mut gi = vec![0.0; rows * 3 * hs];
-        let mut gh = vec![0.0; rows * 3 * hs];
-        let mut input = x.to_vec();
-        let mut layer_out = vec![0.0; rows * self.output_size()];
-        for l in 0..self.layers {
-            for d in 0..self.directions {
-                let cell = self.cell(l, d);
-                let s = (l * self.directions + d) * block;
-                let h = &mut state[s..s + block];
-                cell.step(&input, h, rows, &mut gi, &mut gh);
-                scatter_direction(h, &mut layer_out, rows, hs, self.directions, d);
-            }
-            input.clone_from(&layer_out);
+    /// Input gates of layer `l` for full input rows `x` (stride `xs`) into `gi`
+    /// (`rows × gates_width`), bias included.
+    pub fn input_gates(&self, l: usize, x: &[f32], xs: usize, rows: usize, gi: &mut [f32]) {
+        let layer = &self.layers[l];
+        let gw = self.gates_width();
+        gemm(
+            x,
+            xs,
+            rows,
+            &layer.ih_const,
+            Some(&layer.ih_bias),
+            gi,
+            gw,
+            false,
+        );
+        if layer.split < layer.input {
+            gemm(
+                &x[layer.split..],
+                xs,
+                rows,
+                &layer.ih_dyn,
+                None,
+                gi,
+                gw,
+                true,
+            );
         }
-        out.copy_from_slice(&layer_out);
     }
 
-    /// A whole sequence, time-major: `x` is `steps × rows × input`, `out` receives
-    /// `steps × rows × output_size`; hidden states start at zero.
-    pub fn sequence(&self, x: &[f32], steps: usize, rows: usize, out: &mut [f32]) {
-        let hs = self.hidden;
-        let width = self.output_size();
-        let mut gi = vec![0.0; rows * 3 * hs];
-        let mut gh = vec![0.0; rows * 3 * hs];
-        let mut input = x.to_vec();
-        let mut in_width = self.input_size();
-        let mut layer_out = vec![0.0; steps * rows * width];
-        for l in 0..self.layers {
+    /// First-layer gates of the constant columns only (bias included).
+    pub fn const_gates(&self, x: &[f32], xs: usize, rows: usize, gi: &mut [f32]) {
+        let layer = &self.layers[0];
+        gemm(
+            x,
+            xs,
+            rows,
+            &layer.ih_const,
+            Some(&layer.ih_bias),
+            gi,
+            self.gates_width(),
+            false,
+        );
+    }
+
+    /// Add the first layer's dynamic columns' contribution (`x` holds only those columns).
+    pub fn add_dyn_gates(&self, x: &[f32], xs: usize, rows: usize, gi: &mut [f32]) {
+        let layer = &self.layers[0];
+        if layer.split < layer.input {
+            gemm(
+                x,
+                xs,
+                rows,
+                &layer.ih_dyn,
+                None,
+                gi,
+                self.gates_width(),
+                true,
+            );
+        }
+    }
+
+    /// Advance direction `d` of layer `l` by one step: `gi` holds the layer's input gates
+    /// (`rows × gates_width`), `h` its state (`rows × output_size`), `gh` is scratch
+    /// (`rows × 3H`).
+    pub fn recur(
+        &self,
+        l: usize,
+        d: usize,
+        gi: &[f32],
+        h: &mut [f32],
+        gh: &mut [f32],
+        rows: usize,
+    ) {
+        let layer = &self.layers[l];
+        let (hs, w) = (self.hidden, self.output_size());
+        gemm(
+            &h[d * hs..],
+            w,
+            rows,
+            &layer.hh[d],
+            Some(&layer.hh_bias[d]),
+            gh,
+            3 * hs,
+            false,
+        );
+        gru_gates(
+            &gi[d * 3 * hs..],
+            self.gates_width(),
+            gh,
+            3 * hs,
+            &mut h[d * hs..],
+            w,
+            rows,
+            hs,
+        );
+    }
+
+    /// Length of the state buffer used by [`step`](Self::step): `layers × rows × output_size`.
+    pub fn state_len(&self, rows: usize) -> usize {
+        self.layers.len() * rows * self.output_size()
+    }
+
+    /// One time step (sequence length 1) for `rows` sequences with carried `state`; `out`
+    /// receives the last layer's `rows × output_size`. Allocates scratch: for tests and tools.
+    pub fn step(&self, x: &[f32], state: &mut [f32], rows: usize, out: &mut [f32]) {
+        let w = self.output_size();
+        let mut gi = vec![0.0; rows * self.gates_width()];
+        let mut gh = vec![0.0; rows * 3 * self.hidden];
+        for l in 0..self.layers.len() {
+            let (before, rest) = state.split_at_mut(l * rows * w);
+            let h = &mut rest[..rows * w];
+            if l == 0 {
+                self.input_gates(0, x, self.input_size(), rows, &mut gi);
+            } else {
+                self.input_gates(l, &before[(l - 1) * rows * w..], w, rows, &mut gi);
+            }
             for d in 0..self.directions {
-                let cell = self.cell(l, d);
-                let mut h = vec![0.0; rows * hs];
+                self.recur(l, d, &gi, h, &mut gh, rows);
+            }
+        }
+        out.copy_from_slice(&state[(self.layers.len() - 1) * rows * w..]);
+    }
+
+    /// A whole sequence, time-major (`steps × rows × input` → `steps × rows × output_size`),
+    /// hidden states from zero; the reverse direction walks the sequence backwards.
+    /// Allocates scratch: for tests and tools.
+    pub fn sequence(&self, x: &[f32], steps: usize, rows: usize, out: &mut [f32]) {
+        let w = self.output_size();
+        let gw = self.gates_width();
+        let mut input = x.to_vec();
+        let mut xs = self.input_size();
+        let mut gi = vec![0.0; steps * rows * gw];
+        let mut gh = vec![0.0; rows * 3 * self.hidden];
+        let mut h = vec![0.0; rows * w];
+        let mut layer_out = vec![0.0; steps * rows * w];
+        for l in 0..self.layers.len() {
+            self.input_gates(l, &input, xs, steps * rows, &mut gi);
+            for d in 0..self.directions {
+                h.fill(0.0);
                 for i in 0..steps {
                     let t = if d == 0 { i } else { steps - 1 - i };
-                    let xt = &input[t * rows * in_width..(t + 1) * rows * in_width];
-                    cell.step(xt, &mut h, rows, &mut gi, &mut gh);
-                    let ot = &mut layer_out[t * rows * width..(t + 1) * rows * width];
-                    scatter_direction(&h, ot, rows, hs, self.directions, d);
+                    self.recur(l, d, &gi[t * rows * gw..], &mut h, &mut gh, rows);
+                    for r in 0..rows {
+                        let o = (t * rows + r) * w + d * self.hidden;
+                        layer_out[o..o + self.hidden].copy_from_slice(
+                            &h[r * w + d * self.hidden..r * w + (d + 1) * self.hidden],
+                        );
+                    }
                 }
             }
             input.clone_from(&layer_out);
-            in_width = width;
+            xs = w;
         }
         out.copy_from_slice(&layer_out);
-    }
-}
-
-/// Write direction `d`'s `rows × hs` hidden block into its half of `rows × (dirs·hs)` outputs.
-fn scatter_direction(h: &[f32], out: &mut [f32], rows: usize, hs: usize, dirs: usize, d: usize) {
-    for r in 0..rows {
-        out[r * dirs * hs + d * hs..r * dirs * hs + (d + 1) * hs]
-            .copy_from_slice(&h[r * hs..(r + 1) * hs]);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nn::activation::sigmoid;
 
-    fn lin(out: usize, inp: usize, seed: f32) -> Linear {
-        let w = (0..out * inp)
-            .map(|i| ((i as f32 + seed) * 0.731).sin() * 0.5)
-            .collect();
-        let b = (0..out)
-            .map(|i| ((i as f32 + seed) * 1.37).cos() * 0.1)
-            .collect();
-        Linear::new(w, b, inp, out).unwrap()
-    }
-
-    fn gru(inp: usize, hs: usize, layers: usize, bi: bool) -> Gru {
-        let dirs = if bi { 2 } else { 1 };
-        let mut cells = vec![];
-        for l in 0..layers {
-            for d in 0..dirs {
-                let i = if l == 0 { inp } else { hs * dirs };
-                let s = (l * 2 + d) as f32;
-                cells.push(GruCell::new(lin(3 * hs, i, s), lin(3 * hs, hs, s + 10.0)));
-            }
+    fn cell(inp: usize, hs: usize, seed: f32) -> CellWeights {
+        let v = |n: usize, s: f32| {
+            (0..n)
+                .map(|i| ((i as f32 + s) * 0.731).sin() * 0.5)
+                .collect()
+        };
+        CellWeights {
+            w_ih: v(3 * hs * inp, seed),
+            w_hh: v(3 * hs * hs, seed + 10.0),
+            b_ih: v(3 * hs, seed + 20.0),
+            b_hh: v(3 * hs, seed + 30.0),
         }
-        Gru::new(cells, layers, bi)
     }
 
-    /// A unidirectional GRU run as a sequence equals the same GRU stepped with carried state.
+    fn gru(inp: usize, hs: usize, layers: usize, bi: bool, split: usize) -> Gru {
+        let dirs = if bi { 2 } else { 1 };
+        let cells: Vec<CellWeights> = (0..layers * dirs)
+            .map(|i| cell(if i < dirs { inp } else { hs * dirs }, hs, i as f32))
+            .collect();
+        Gru::from_weights(&cells, inp, hs, layers, bi, split)
+    }
+
     #[test]
     fn sequence_equals_steps_for_unidirectional() {
-        let g = gru(3, 5, 2, false);
+        let g = gru(3, 5, 2, false, 3);
         let (steps, rows) = (6, 2);
         let x: Vec<f32> = (0..steps * rows * 3)
             .map(|i| (i as f32 * 0.3).sin())
@@ -218,24 +314,34 @@ mod tests {
         }
     }
 
-    /// The reverse direction of a bidirectional layer sees the sequence backwards: reversing
-    /// the input swaps the roles of the two halves in the first layer's output.
+    #[test]
+    fn splitting_the_input_columns_changes_nothing() {
+        let (a, b) = (gru(7, 4, 2, true, 7), gru(7, 4, 2, true, 3));
+        let x: Vec<f32> = (0..5 * 7).map(|i| (i as f32 * 0.41).cos()).collect();
+        let (mut ya, mut yb) = (vec![0.0; 5 * 8], vec![0.0; 5 * 8]);
+        a.sequence(&x, 5, 1, &mut ya);
+        b.sequence(&x, 5, 1, &mut yb);
+        for (p, q) in ya.iter().zip(&yb) {
+            assert!((p - q).abs() < 1e-6);
+        }
+    }
+
     #[test]
     fn reverse_direction_walks_backwards() {
-        let mut g = gru(2, 4, 1, true);
-        // Same weights in both directions, so reversing the input mirrors the halves.
-        let c0 = g.cells[0].clone();
-        g.cells[1] = c0;
+        // Same weights in both directions: reversing the input mirrors the output halves.
+        let c = cell(2, 4, 0.0);
+        let g = Gru::from_weights(&[c.clone(), c], 2, 4, 1, true, 2);
         let steps = 5;
         let x: Vec<f32> = (0..steps * 2).map(|i| (i as f32 * 0.7).cos()).collect();
         let xr: Vec<f32> = x.chunks(2).rev().flatten().copied().collect();
-        let mut a = vec![0.0; steps * 8];
-        let mut b = vec![0.0; steps * 8];
+        let (mut a, mut b) = (vec![0.0; steps * 8], vec![0.0; steps * 8]);
         g.sequence(&x, steps, 1, &mut a);
         g.sequence(&xr, steps, 1, &mut b);
         for t in 0..steps {
-            let at = &a[t * 8..t * 8 + 8];
-            let bt = &b[(steps - 1 - t) * 8..(steps - t) * 8];
+            let (at, bt) = (
+                &a[t * 8..t * 8 + 8],
+                &b[(steps - 1 - t) * 8..(steps - t) * 8],
+            );
             for j in 0..4 {
                 assert!((at[j] - bt[4 + j]).abs() < 1e-6);
                 assert!((at[4 + j] - bt[j]).abs() < 1e-6);
@@ -243,19 +349,23 @@ mod tests {
         }
     }
 
-    /// One hand-computed GRU step (hidden size 1) against the equations.
     #[test]
     fn single_step_matches_the_equations() {
-        let ih = Linear::new(vec![0.5, -1.0, 2.0], vec![0.1, 0.2, 0.3], 1, 3).unwrap();
-        let hh = Linear::new(vec![0.3, 0.7, -0.4], vec![-0.1, 0.0, 0.05], 1, 3).unwrap();
-        let cell = GruCell::new(ih, hh);
+        let c = CellWeights {
+            w_ih: vec![0.5, -1.0, 2.0],
+            w_hh: vec![0.3, 0.7, -0.4],
+            b_ih: vec![0.1, 0.2, 0.3],
+            b_hh: vec![-0.1, 0.0, 0.05],
+        };
+        let g = Gru::from_weights(&[c], 1, 1, 1, false, 1);
         let (x, h0) = (0.8f32, -0.6f32);
         let r = sigmoid(0.5 * x + 0.1 + 0.3 * h0 - 0.1);
-        let z = sigmoid(-1.0 * x + 0.2 + 0.7 * h0);
+        let z = sigmoid(-x + 0.2 + 0.7 * h0);
         let n = (2.0 * x + 0.3 + r * (-0.4 * h0 + 0.05)).tanh();
         let want = (1.0 - z) * n + z * h0;
-        let mut h = [h0];
-        cell.step(&[x], &mut h, 1, &mut [0.0; 3], &mut [0.0; 3]);
-        assert!((h[0] - want).abs() < 1e-7);
+        let mut state = [h0];
+        let mut out = [0.0];
+        g.step(&[x], &mut state, 1, &mut out);
+        assert!((out[0] - want).abs() < 1e-6, "{} vs {want}", out[0]);
     }
 }

@@ -9,6 +9,13 @@ pub struct Mlp {
     layers: Vec<Linear>,
 }
 
+/// Reusable intermediate buffers for [`Mlp::forward_with`].
+#[derive(Debug, Clone, Default)]
+pub struct MlpScratch {
+    a: Vec<f32>,
+    b: Vec<f32>,
+}
+
 impl Mlp {
     pub fn new(layers: Vec<Linear>) -> Self {
         Mlp { layers }
@@ -25,16 +32,33 @@ impl Mlp {
 
     /// Forward `rows` rows; ReLU after every layer but the last.
     pub fn forward(&self, x: &[f32], rows: usize, y: &mut [f32]) {
-        let mut cur = x.to_vec();
+        self.forward_with(x, rows, y, &mut MlpScratch::default());
+    }
+
+    /// As [`forward`](Self::forward), allocation-free once `scratch` has grown.
+    pub fn forward_with(&self, x: &[f32], rows: usize, y: &mut [f32], s: &mut MlpScratch) {
         let last = self.layers.len().saturating_sub(1);
+        let mut src_is_x = true;
         for (i, layer) in self.layers.iter().enumerate() {
-            let mut next = vec![0.0; rows * layer.out_dim()];
-            layer.forward(&cur, rows, &mut next);
-            if i < last {
-                relu_inplace(&mut next);
+            let n = rows * layer.out_dim();
+            if i == last {
+                let src: &[f32] = if src_is_x { x } else { &s.a };
+                layer.forward(src, rows, &mut y[..n]);
+            } else {
+                grow(&mut s.b, n);
+                let src: &[f32] = if src_is_x { x } else { &s.a };
+                layer.forward(src, rows, &mut s.b[..n]);
+                relu_inplace(&mut s.b[..n]);
+                std::mem::swap(&mut s.a, &mut s.b);
+                src_is_x = false;
             }
-            cur = next;
         }
-        y.copy_from_slice(&cur);
+    }
+}
+
+/// Make `v` at least `n` long (never shrinks, so steady state does not allocate).
+pub fn grow(v: &mut Vec<f32>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
     }
 }

@@ -2,9 +2,10 @@
 
 pub mod activation;
 pub mod gru;
+pub mod kernels;
 pub mod linear;
 pub mod mlp;
 
-pub use gru::{Gru, GruCell};
+pub use gru::Gru;
 pub use linear::Linear;
 pub use mlp::Mlp;

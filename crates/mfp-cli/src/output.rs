@@ -1,0 +1,193 @@
+//! PRED.json, loglik and info documents, and writing them to a file or stdout.
+
+use std::io::Write;
+
+use mfp_core::{Likelihood, Model, ModelConfig, Prediction};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::error::{CliError, CliResult};
+use crate::scene_json::SceneFile;
+
+#[derive(Serialize)]
+struct ModelHeader<'a> {
+    name: &'a str,
+    hash: &'a str,
+}
+
+impl<'a> ModelHeader<'a> {
+    fn of(model: &'a Model) -> Self {
+        ModelHeader {
+            name: model.name(),
+            hash: model.hash(),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct ModeOut {
+    mean: Vec<[f64; 2]>,
+    /// `[sxx, sxy, syy]` per step.
+    cov: Vec<[f64; 3]>,
+}
+
+#[derive(Serialize)]
+struct AgentPrediction<'a> {
+    id: &'a Value,
+    mode_probs: Vec<f64>,
+    modes: Vec<ModeOut>,
+    /// Present (true) for agents whose future was fixed by `--given`.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    fixed: bool,
+}
+
+#[derive(Serialize)]
+pub struct PredictionDoc<'a> {
+    model: ModelHeader<'a>,
+    rollout: &'a str,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    given: Vec<&'a Value>,
+    units: &'a str,
+    dt: f64,
+    agents: Vec<AgentPrediction<'a>>,
+}
+
+fn ids<'a>(scene: &'a SceneFile, given: &[usize]) -> Vec<&'a Value> {
+    given.iter().map(|&n| &scene.ids[n].value).collect()
+}
+
+/// World-frame means and covariances of every agent and mode.
+pub fn prediction<'a>(
+    model: &'a Model,
+    scene: &'a SceneFile,
+    pred: &Prediction,
+    rollout: &'a str,
+    given: &[usize],
+) -> PredictionDoc<'a> {
+    let (k_n, t_n) = (pred.modes(), pred.fut_steps());
+    let agents = (0..pred.n_agents())
+        .map(|n| AgentPrediction {
+            id: &scene.ids[n].value,
+            mode_probs: (0..k_n).map(|k| pred.mode_prob(n, k)).collect(),
+            modes: (0..k_n)
+                .map(|k| ModeOut {
+                    mean: (0..t_n)
+                        .map(|t| {
+                            let m = pred.mean(n, k, t);
+                            [m.x, m.y]
+                        })
+                        .collect(),
+                    cov: (0..t_n)
+                        .map(|t| {
+                            let c = pred.cov(n, k, t);
+                            [c[(0, 0)], c[(0, 1)], c[(1, 1)]]
+                        })
+                        .collect(),
+                })
+                .collect(),
+            fixed: pred.is_fixed(n),
+        })
+        .collect();
+    PredictionDoc {
+        model: ModelHeader::of(model),
+        rollout,
+        given: ids(scene, given),
+        units: &model.config().units,
+        dt: model.config().dt,
+        agents,
+    }
+}
+
+#[derive(Serialize)]
+struct AgentLikelihood<'a> {
+    id: &'a Value,
+    trajectory_loglik: Option<f64>,
+    marginal_log_density: Option<&'a [f64]>,
+    mode_posterior: Option<&'a [f64]>,
+}
+
+#[derive(Serialize)]
+pub struct LikelihoodDoc<'a> {
+    model: ModelHeader<'a>,
+    rollout: &'a str,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    given: Vec<&'a Value>,
+    units: &'a str,
+    agents: Vec<AgentLikelihood<'a>>,
+}
+
+/// Likelihoods per agent id; agents not evaluated (given plans) get `null`s.
+pub fn likelihood<'a>(
+    model: &'a Model,
+    scene: &'a SceneFile,
+    lik: &'a Likelihood,
+    rollout: &'a str,
+    given: &[usize],
+) -> LikelihoodDoc<'a> {
+    let (t_n, k_n) = (model.fut_steps(), model.modes());
+    let agents = (0..scene.len())
+        .map(|n| {
+            let ok = lik.evaluated[n];
+            AgentLikelihood {
+                id: &scene.ids[n].value,
+                trajectory_loglik: ok.then(|| lik.trajectory[n]),
+                marginal_log_density: ok.then(|| &lik.marginal[n * t_n..(n + 1) * t_n]),
+                mode_posterior: ok.then(|| &lik.posterior[n * k_n..(n + 1) * k_n]),
+            }
+        })
+        .collect();
+    LikelihoodDoc {
+        model: ModelHeader::of(model),
+        rollout,
+        given: ids(scene, given),
+        units: "nats",
+        agents,
+    }
+}
+
+/// Number of learned parameters (every tensor but `y_mean`).
+pub fn parameter_count(model: &Model) -> usize {
+    mfp_core::weights::tensor_layout(model.config())
+        .iter()
+        .filter(|(name, _)| name != mfp_core::weights::Y_MEAN)
+        .map(|(_, shape)| shape.iter().product::<usize>())
+        .sum()
+}
+
+#[derive(Serialize)]
+pub struct InfoDoc<'a> {
+    name: &'a str,
+    hash: &'a str,
+    parameters: usize,
+    config: &'a ModelConfig,
+}
+
+pub fn info(model: &Model) -> InfoDoc<'_> {
+    InfoDoc {
+        name: model.name(),
+        hash: model.hash(),
+        parameters: parameter_count(model),
+        config: model.config(),
+    }
+}
+
+/// Write `doc` as JSON (plus a newline) to `out`, or to stdout when `None`.
+pub fn emit(doc: &impl Serialize, out: Option<&str>, pretty: bool) -> CliResult<()> {
+    let mut text = if pretty {
+        serde_json::to_string_pretty(doc)
+    } else {
+        serde_json::to_string(doc)
+    }
+    .map_err(|e| CliError(format!("cannot render JSON: {e}")))?;
+    text.push('\n');
+    match out {
+        Some(path) => crate::import::write_atomic(path, text.as_bytes()),
+        None => {
+            let mut stdout = std::io::stdout().lock();
+            stdout
+                .write_all(text.as_bytes())
+                .and_then(|()| stdout.flush())
+                .map_err(|e| CliError(format!("cannot write to stdout: {e}")))
+        }
+    }
+}

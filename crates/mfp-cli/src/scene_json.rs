@@ -1,0 +1,356 @@
+//! SCENE.json and FUT.json → `mfp_core` inputs, with every problem named by file, agent index
+//! and the scene's own agent id.
+
+use std::collections::HashMap;
+
+use mfp_core::{Agent, Path2, Scene};
+use serde_json::{Map, Value};
+
+use crate::error::{CliError, CliResult};
+use crate::fail;
+
+/// Read and parse a JSON file; the error names the file and the problem.
+pub fn read_json(path: &str) -> CliResult<Value> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| CliError(format!("{path}: cannot read: {e}")))?;
+    parse_json(path, &text)
+}
+
+pub fn parse_json(path: &str, text: &str) -> CliResult<Value> {
+    serde_json::from_str(text).map_err(|e| {
+        let mut msg = format!("{path}: invalid JSON: {e}");
+        let rest = text_at(text, e.line(), e.column());
+        let rest = rest.trim_start_matches('-');
+        if ["NaN", "Infinity", "inf", "nan"]
+            .iter()
+            .any(|t| rest.starts_with(t))
+        {
+            msg.push_str(" (NaN and Infinity are not JSON numbers; every value must be finite)");
+        } else if e.to_string().starts_with("number out of range") {
+            msg.push_str(" (the number overflows a 64-bit float; every value must be finite)");
+        }
+        CliError(msg)
+    })
+}
+
+/// The text from 1-based (line, column) on; serde_json points at the last character read.
+fn text_at(text: &str, line: usize, column: usize) -> &str {
+    let Some(l) = text.lines().nth(line.saturating_sub(1)) else {
+        return "";
+    };
+    let start = l
+        .char_indices()
+        .nth(column.saturating_sub(1))
+        .map_or(l.len(), |(i, _)| i);
+    // Back up over a partially read token (serde_json reports after its first character).
+    let head = &l[..start];
+    let back = head
+        .char_indices()
+        .rev()
+        .take_while(|(_, c)| c.is_ascii_alphabetic() || *c == '-')
+        .last()
+        .map_or(start, |(i, _)| i);
+    &l[back..]
+}
+
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}
+
+/// A finite number, or an error describing what `v` is instead.
+pub fn number(v: &Value, what: &str) -> Result<f64, String> {
+    match v {
+        Value::Number(n) => match n.as_f64() {
+            Some(x) if x.is_finite() => Ok(x),
+            _ => Err(format!("{what} is not a finite number ({n})")),
+        },
+        Value::String(s) => Err(format!(
+            "{what} is a string ({s:?}), expected a finite number"
+        )),
+        other => Err(format!(
+            "{what} is {}, expected a finite number",
+            kind(other)
+        )),
+    }
+}
+
+/// An `[x, y]` pair of finite numbers.
+fn point(v: &Value, what: &str) -> Result<[f64; 2], String> {
+    match v.as_array().map(Vec::as_slice) {
+        Some([x, y]) => Ok([
+            number(x, &format!("{what} x"))?,
+            number(y, &format!("{what} y"))?,
+        ]),
+        Some(a) => Err(format!("{what} has {} numbers, expected [x, y]", a.len())),
+        None => Err(format!("{what} is {}, expected [x, y]", kind(v))),
+    }
+}
+
+/// A list of `[x, y]` pairs; `noun` names one element ("history position").
+pub fn path(v: &Value, noun: &str) -> Result<Path2, String> {
+    let Some(items) = v.as_array() else {
+        return Err(format!("{noun}s: {} instead of a list of [x, y]", kind(v)));
+    };
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, p)| point(p, &format!("{noun} {i}")))
+        .collect()
+}
+
+fn object<'a>(v: &'a Value, file: &str, what: &str) -> CliResult<&'a Map<String, Value>> {
+    v.as_object()
+        .ok_or_else(|| CliError(format!("{file}: {what} is {}, expected an object", kind(v))))
+}
+
+fn check_keys(map: &Map<String, Value>, allowed: &[&str], file: &str, what: &str) -> CliResult<()> {
+    if let Some(k) = map.keys().find(|k| !allowed.contains(&k.as_str())) {
+        let list: Vec<String> = allowed.iter().map(|a| format!("`{a}`")).collect();
+        fail!(
+            "{file}: {what}unknown key `{k}` (expected {})",
+            list.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// An agent id as written in the scene: an integer or a string.
+#[derive(Debug, Clone)]
+pub struct AgentId {
+    /// The id as it appears in the input (echoed in the output).
+    pub value: Value,
+    /// Lookup key: the string, or the integer's decimal form (JSON object keys are strings).
+    pub key: String,
+}
+
+impl AgentId {
+    fn parse(v: &Value) -> Result<Self, String> {
+        match v {
+            Value::Number(n) if n.is_i64() || n.is_u64() => Ok(AgentId {
+                value: v.clone(),
+                key: n.to_string(),
+            }),
+            Value::String(s) => Ok(AgentId {
+                value: v.clone(),
+                key: s.clone(),
+            }),
+            Value::Number(n) => Err(format!("id {n} is not an integer")),
+            other => Err(format!(
+                "id is {}, expected an integer or a string",
+                kind(other)
+            )),
+        }
+    }
+    /// The id for messages: `17` or `"car-3"`.
+    pub fn display(&self) -> String {
+        self.value.to_string()
+    }
+}
+
+/// A scene read from SCENE.json.
+pub struct SceneFile {
+    pub path: String,
+    pub scene: Scene,
+    pub ids: Vec<AgentId>,
+    index: HashMap<String, usize>,
+}
+
+impl SceneFile {
+    /// Read and validate SCENE.json for a model with `hist_steps` history positions.
+    pub fn read(path: &str, hist_steps: usize) -> CliResult<Self> {
+        let v = read_json(path)?;
+        Self::from_value(path, &v, hist_steps)
+    }
+
+    pub fn from_value(file: &str, v: &Value, hist_steps: usize) -> CliResult<Self> {
+        let top = object(v, file, "the scene")?;
+        check_keys(top, &["agents", "neighbors"], file, "")?;
+        let agents = match top.get("agents") {
+            Some(Value::Array(a)) => a,
+            Some(other) => fail!("{file}: `agents` is {}, expected a list", kind(other)),
+            None => fail!("{file}: no `agents` list"),
+        };
+        if agents.is_empty() {
+            fail!("{file}: scene has no agents");
+        }
+        let mut ids = Vec::with_capacity(agents.len());
+        let mut index = HashMap::new();
+        let mut out = Vec::with_capacity(agents.len());
+        for (n, a) in agents.iter().enumerate() {
+            let obj = object(a, file, &format!("agent {n}"))?;
+            let id = match obj.get("id") {
+                Some(idv) => {
+                    AgentId::parse(idv).map_err(|e| CliError(format!("{file}: agent {n}: {e}")))?
+                }
+                None => fail!("{file}: agent {n}: no `id`"),
+            };
+            let who = format!("{file}: agent {n} (id {})", id.display());
+            check_keys(
+                obj,
+                &["id", "history", "heading"],
+                file,
+                &format!("agent {n} (id {}): ", id.display()),
+            )?;
+            if let Some(&m) = index.get(&id.key) {
+                fail!("{who}: id {} is already used by agent {m}", id.display());
+            }
+            index.insert(id.key.clone(), n);
+            let Some(hv) = obj.get("history") else {
+                fail!("{who}: no `history`");
+            };
+            let hist = path(hv, "history position").map_err(|e| CliError(format!("{who}: {e}")))?;
+            if hist.len() != hist_steps {
+                fail!(
+                    "{who}: history has {} positions, the model needs exactly {hist_steps}",
+                    hist.len()
+                );
+            }
+            let mut agent = Agent::new(&hist);
+            match obj.get("heading") {
+                None | Some(Value::Null) => {}
+                Some(h) => {
+                    let h = number(h, "heading").map_err(|e| CliError(format!("{who}: {e}")))?;
+                    agent = agent.with_heading(h);
+                }
+            }
+            ids.push(id);
+            out.push(agent);
+        }
+        let mut scene = Scene::new(out);
+        let mut sf = SceneFile {
+            path: file.to_string(),
+            scene: Scene::default(),
+            ids,
+            index,
+        };
+        match top.get("neighbors") {
+            None | Some(Value::Null) => {}
+            Some(nv) => scene = scene.with_neighbors(sf.neighbor_lists(nv)?),
+        }
+        sf.scene = scene;
+        Ok(sf)
+    }
+
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Display form of every id, by agent index.
+    pub fn id_names(&self) -> Vec<String> {
+        self.ids.iter().map(AgentId::display).collect()
+    }
+
+    fn who(&self, n: usize) -> String {
+        format!("agent {n} (id {})", self.ids[n].display())
+    }
+
+    /// The agent index of an id given as a JSON object key.
+    fn lookup_key(&self, key: &str) -> Option<usize> {
+        self.index.get(key).copied()
+    }
+
+    /// The agent index of an id given as a JSON value.
+    fn lookup_value(&self, v: &Value) -> Result<usize, String> {
+        let id = AgentId::parse(v)?;
+        self.lookup_key(&id.key)
+            .ok_or_else(|| format!("unknown agent id {}", id.display()))
+    }
+
+    /// `{"7": [3, 9], ...}` → per-index lists; agents absent from the map have no neighbours.
+    fn neighbor_lists(&self, v: &Value) -> CliResult<Vec<Vec<usize>>> {
+        let file = &self.path;
+        let map = object(v, file, "`neighbors`")?;
+        let mut lists = vec![Vec::new(); self.len()];
+        for (key, list) in map {
+            let Some(n) = self.lookup_key(key) else {
+                fail!("{file}: neighbors: unknown agent id {key:?}");
+            };
+            let who = format!("{file}: neighbors of {}", self.who(n));
+            let Some(items) = list.as_array() else {
+                fail!("{who}: {} instead of a list of ids", kind(list));
+            };
+            for item in items {
+                let m = self
+                    .lookup_value(item)
+                    .map_err(|e| CliError(format!("{who}: {e}")))?;
+                if m == n {
+                    fail!("{who}: an agent cannot be its own neighbour");
+                }
+                if lists[n].contains(&m) {
+                    fail!("{who}: {} is listed twice", self.who(m));
+                }
+                lists[n].push(m);
+            }
+        }
+        Ok(lists)
+    }
+
+    /// FUT.json `{"futures": {"7": [[x, y], ...]}}` → (agent index, path) in file order, each
+    /// path checked to have `fut_steps` finite positions.
+    pub fn read_futures(&self, file: &str, fut_steps: usize) -> CliResult<Vec<(usize, Path2)>> {
+        let v = read_json(file)?;
+        let top = object(&v, file, "the file")?;
+        check_keys(top, &["futures"], file, "")?;
+        let Some(fv) = top.get("futures") else {
+            fail!("{file}: no `futures` object");
+        };
+        let map = object(fv, file, "`futures`")?;
+        let mut out: Vec<(usize, Path2)> = Vec::with_capacity(map.len());
+        for (key, pv) in map {
+            let Some(n) = self.lookup_key(key) else {
+                fail!(
+                    "{file}: futures: unknown agent id {key:?} (not in {})",
+                    self.path
+                );
+            };
+            let who = format!("{file}: {}", self.who(n));
+            let p = path(pv, "future position").map_err(|e| CliError(format!("{who}: {e}")))?;
+            if p.len() != fut_steps {
+                fail!(
+                    "{who}: future has {} positions, the model predicts exactly {fut_steps}",
+                    p.len()
+                );
+            }
+            out.push((n, p));
+        }
+        Ok(out)
+    }
+
+    /// Every agent's future from FUT.json, by index; `fallback` fills agents the file omits
+    /// (e.g. agents whose plans are given), anyone else missing is an error.
+    pub fn all_futures(
+        &self,
+        file: &str,
+        fut_steps: usize,
+        fallback: &[(usize, Path2)],
+    ) -> CliResult<Vec<Path2>> {
+        let mut slots: Vec<Option<Path2>> = vec![None; self.len()];
+        for (n, p) in self.read_futures(file, fut_steps)? {
+            slots[n] = Some(p);
+        }
+        for (n, p) in fallback {
+            if slots[*n].is_none() {
+                slots[*n] = Some(p.clone());
+            }
+        }
+        slots
+            .into_iter()
+            .enumerate()
+            .map(|(n, p)| {
+                p.ok_or_else(|| {
+                    CliError(format!(
+                        "{file}: {} has no future (every agent's true future is needed)",
+                        self.who(n)
+                    ))
+                })
+            })
+            .collect()
+    }
+}

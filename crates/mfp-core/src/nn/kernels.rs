@@ -1,0 +1,538 @@
+//! Hot-path kernels: a packed-weight matrix product and the GRU gate math.
+//!
+//! Why our own kernel: the shapes are skinny (rows = agents, 1..a few hundred; inner dimension
+//! 10..1024) and called thousands of times per prediction, so per-call packing of the weights
+//! (what `matrixmultiply` and `gemm` do, allocating a packing buffer on every call) costs more
+//! than the product itself and breaks the no-allocation rule. Weights are packed once at load
+//! time into panels of [`NR`] output columns; a 4-row × 16-column register tile walks the inner
+//! dimension. The same safe Rust source is compiled for a portable baseline and, through
+//! `#[target_feature]` entry points chosen at run time, for AVX2+FMA and AVX-512.
+//!
+//! Determinism: every output element is accumulated over the inner dimension in the same order
+//! whatever the number of rows or how rows are split between threads, so results are bitwise
+//! identical for any thread count on a given machine.
+
+use std::sync::OnceLock;
+
+/// Output columns per packed panel.
+pub const NR: usize = 16;
+/// Rows per register tile.
+const MR: usize = 4;
+
+/// Instruction set the kernels run with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    Portable,
+    Avx2Fma,
+    Avx512,
+}
+
+/// The best instruction set this CPU offers (override with `MFP_ISA=portable|avx2|avx512`).
+pub fn isa() -> Isa {
+    static ISA: OnceLock<Isa> = OnceLock::new();
+    *ISA.get_or_init(|| {
+        let want = std::env::var("MFP_ISA").unwrap_or_default();
+        let detected = detect();
+        match want.as_str() {
+            "portable" => Isa::Portable,
+            "avx2" if detected != Isa::Portable => Isa::Avx2Fma,
+            _ => detected,
+        }
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+fn detect() -> Isa {
+    if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
+        Isa::Avx512
+    } else if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        Isa::Avx2Fma
+    } else {
+        Isa::Portable
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn detect() -> Isa {
+    Isa::Portable
+}
+
+/// A `[n, k]` weight matrix (PyTorch layout, y = x Wᵀ) packed as `ceil(n/NR)` panels of
+/// `k × NR`, zero-padded.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PackedMatrix {
+    n: usize,
+    k: usize,
+    data: Vec<f32>,
+}
+
+impl PackedMatrix {
+    /// Pack columns `cols` of the row-major `[n, stride]` matrix `w`.
+    pub fn pack(w: &[f32], n: usize, stride: usize, cols: std::ops::Range<usize>) -> Self {
+        let k = cols.len();
+        let panels = n.div_ceil(NR);
+        let mut data = vec![0.0f32; panels * k * NR];
+        for j in 0..n {
+            let (p, jj) = (j / NR, j % NR);
+            let row = &w[j * stride + cols.start..j * stride + cols.end];
+            for (kk, v) in row.iter().enumerate() {
+                data[(p * k + kk) * NR + jj] = *v;
+            }
+        }
+        PackedMatrix { n, k, data }
+    }
+
+    /// Rows of several matrices stacked into one (outputs of `a` first), e.g. both directions
+    /// of a GRU layer, so one product serves them.
+    pub fn pack_stacked(parts: &[&[f32]], stride: usize, cols: std::ops::Range<usize>) -> Self {
+        let all: Vec<f32> = parts.iter().flat_map(|p| p.iter().copied()).collect();
+        let n = all.len() / stride.max(1);
+        PackedMatrix::pack(&all, n, stride, cols)
+    }
+
+    pub fn rows(&self) -> usize {
+        self.n
+    }
+    pub fn cols(&self) -> usize {
+        self.k
+    }
+    /// Element `[j, kk]` of the original matrix.
+    pub fn get(&self, j: usize, kk: usize) -> f32 {
+        self.data[((j / NR) * self.k + kk) * NR + j % NR]
+    }
+}
+
+/// `y[r] = (accumulate ? y[r] : 0) + (bias + x[r] Wᵀ)` for `rows` rows; `x` rows start every
+/// `xs` floats, `y` rows every `ys` floats.
+///
+/// Tiles of 4 rows share each weight load; rows left over (fewer than 4) use a single-row tile
+/// that splits the inner dimension over four accumulator chains to hide FMA latency. Which
+/// tile a row gets depends only on its index modulo 4 from the end of the call's rows, and
+/// thread blocks are multiples of 4 rows, so every row's arithmetic is fixed.
+#[allow(clippy::too_many_arguments)]
+pub fn gemm(
+    x: &[f32],
+    xs: usize,
+    rows: usize,
+    w: &PackedMatrix,
+    bias: Option<&[f32]>,
+    y: &mut [f32],
+    ys: usize,
+    accumulate: bool,
+) {
+    if rows == 0 || w.n == 0 {
+        return;
+    }
+    // The SIMD paths read through raw pointers: these bounds make every access in range.
+    assert!(x.len() >= (rows - 1) * xs + w.k, "gemm: x too short");
+    assert!(y.len() >= (rows - 1) * ys + w.n, "gemm: y too short");
+    assert!(bias.is_none_or(|b| b.len() >= w.n), "gemm: bias too short");
+    assert_eq!(w.data.len(), w.n.div_ceil(NR) * w.k * NR);
+    match isa() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: AVX-512F was detected at run time; slice bounds were asserted above.
+        Isa::Avx512 => unsafe { x86::gemm_avx512(x, xs, rows, w, bias, y, ys, accumulate) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: AVX2 and FMA were detected at run time; slice bounds were asserted above.
+        Isa::Avx2Fma => unsafe { x86::gemm_avx2(x, xs, rows, w, bias, y, ys, accumulate) },
+        _ => gemm_portable(x, xs, rows, w, bias, y, ys, accumulate),
+    }
+}
+
+/// Write one tile row: `out[j] = (accumulate ? out[j] : 0) + (acc[j] + bias[c0 + j])`.
+#[inline(always)]
+fn write_row(acc: &[f32; NR], bias: Option<&[f32]>, c0: usize, out: &mut [f32], accumulate: bool) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let v = acc[j] + bias.map_or(0.0, |b| b[c0 + j]);
+        *o = if accumulate { *o + v } else { v };
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn gemm_portable(
+    x: &[f32],
+    xs: usize,
+    rows: usize,
+    w: &PackedMatrix,
+    bias: Option<&[f32]>,
+    y: &mut [f32],
+    ys: usize,
+    accumulate: bool,
+) {
+    let k = w.k;
+    let full = rows - rows % MR;
+    for (p, panel) in w.data.chunks_exact(k * NR).enumerate() {
+        let c0 = p * NR;
+        let width = NR.min(w.n - c0);
+        for r in 0..rows {
+            let xr = &x[r * xs..r * xs + k];
+            let mut acc = [0.0f32; NR];
+            if r < full {
+                for (xv, wv) in xr.iter().zip(panel.chunks_exact(NR)) {
+                    for j in 0..NR {
+                        acc[j] += xv * wv[j];
+                    }
+                }
+            } else {
+                let mut chains = [[0.0f32; NR]; 4];
+                for (kk, (xv, wv)) in xr.iter().zip(panel.chunks_exact(NR)).enumerate() {
+                    for j in 0..NR {
+                        chains[kk % 4][j] += xv * wv[j];
+                    }
+                }
+                for j in 0..NR {
+                    acc[j] = (chains[0][j] + chains[1][j]) + (chains[2][j] + chains[3][j]);
+                }
+            }
+            write_row(
+                &acc,
+                bias,
+                c0,
+                &mut y[r * ys + c0..r * ys + c0 + width],
+                accumulate,
+            );
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! Explicit SIMD micro-kernels. Every pointer offset below stays within the slices whose
+    //! lengths [`gemm`](super::gemm) asserted: rows `< rows`, inner index `< k`, panel data
+    //! `panels × k × NR`.
+    use std::arch::x86_64::*;
+
+    use super::{write_row, PackedMatrix, MR, NR};
+
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn gemm_avx512(
+        x: &[f32],
+        xs: usize,
+        rows: usize,
+        w: &PackedMatrix,
+        bias: Option<&[f32]>,
+        y: &mut [f32],
+        ys: usize,
+        accumulate: bool,
+    ) {
+        let k = w.k;
+        let full = rows - rows % MR;
+        let xp = x.as_ptr();
+        for p in 0..w.n.div_ceil(NR) {
+            let wp = w.data.as_ptr().add(p * k * NR);
+            let c0 = p * NR;
+            let width = NR.min(w.n - c0);
+            let mut r = 0;
+            while r < full {
+                let (x0, x1, x2, x3) = (
+                    xp.add(r * xs),
+                    xp.add((r + 1) * xs),
+                    xp.add((r + 2) * xs),
+                    xp.add((r + 3) * xs),
+                );
+                let (mut a0, mut a1, mut a2, mut a3) = (
+                    _mm512_setzero_ps(),
+                    _mm512_setzero_ps(),
+                    _mm512_setzero_ps(),
+                    _mm512_setzero_ps(),
+                );
+                for kk in 0..k {
+                    let wv = _mm512_loadu_ps(wp.add(kk * NR));
+                    a0 = _mm512_fmadd_ps(_mm512_set1_ps(*x0.add(kk)), wv, a0);
+                    a1 = _mm512_fmadd_ps(_mm512_set1_ps(*x1.add(kk)), wv, a1);
+                    a2 = _mm512_fmadd_ps(_mm512_set1_ps(*x2.add(kk)), wv, a2);
+                    a3 = _mm512_fmadd_ps(_mm512_set1_ps(*x3.add(kk)), wv, a3);
+                }
+                for (i, a) in [a0, a1, a2, a3].into_iter().enumerate() {
+                    let mut acc = [0.0f32; NR];
+                    _mm512_storeu_ps(acc.as_mut_ptr(), a);
+                    let o = (r + i) * ys + c0;
+                    write_row(&acc, bias, c0, &mut y[o..o + width], accumulate);
+                }
+                r += MR;
+            }
+            while r < rows {
+                let x0 = xp.add(r * xs);
+                let mut c = [_mm512_setzero_ps(); 4];
+                for kk in 0..k {
+                    let wv = _mm512_loadu_ps(wp.add(kk * NR));
+                    c[kk % 4] = _mm512_fmadd_ps(_mm512_set1_ps(*x0.add(kk)), wv, c[kk % 4]);
+                }
+                let a = _mm512_add_ps(_mm512_add_ps(c[0], c[1]), _mm512_add_ps(c[2], c[3]));
+                let mut acc = [0.0f32; NR];
+                _mm512_storeu_ps(acc.as_mut_ptr(), a);
+                let o = r * ys + c0;
+                write_row(&acc, bias, c0, &mut y[o..o + width], accumulate);
+                r += 1;
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn gemm_avx2(
+        x: &[f32],
+        xs: usize,
+        rows: usize,
+        w: &PackedMatrix,
+        bias: Option<&[f32]>,
+        y: &mut [f32],
+        ys: usize,
+        accumulate: bool,
+    ) {
+        let k = w.k;
+        let full = rows - rows % MR;
+        let xp = x.as_ptr();
+        for p in 0..w.n.div_ceil(NR) {
+            let wp = w.data.as_ptr().add(p * k * NR);
+            let c0 = p * NR;
+            let width = NR.min(w.n - c0);
+            let mut r = 0;
+            while r < full {
+                let xr = [
+                    xp.add(r * xs),
+                    xp.add((r + 1) * xs),
+                    xp.add((r + 2) * xs),
+                    xp.add((r + 3) * xs),
+                ];
+                let mut lo = [_mm256_setzero_ps(); MR];
+                let mut hi = [_mm256_setzero_ps(); MR];
+                for kk in 0..k {
+                    let wl = _mm256_loadu_ps(wp.add(kk * NR));
+                    let wh = _mm256_loadu_ps(wp.add(kk * NR + 8));
+                    for i in 0..MR {
+                        let xv = _mm256_set1_ps(*xr[i].add(kk));
+                        lo[i] = _mm256_fmadd_ps(xv, wl, lo[i]);
+                        hi[i] = _mm256_fmadd_ps(xv, wh, hi[i]);
+                    }
+                }
+                for i in 0..MR {
+                    let mut acc = [0.0f32; NR];
+                    _mm256_storeu_ps(acc.as_mut_ptr(), lo[i]);
+                    _mm256_storeu_ps(acc.as_mut_ptr().add(8), hi[i]);
+                    let o = (r + i) * ys + c0;
+                    write_row(&acc, bias, c0, &mut y[o..o + width], accumulate);
+                }
+                r += MR;
+            }
+            while r < rows {
+                let x0 = xp.add(r * xs);
+                let mut lo = [_mm256_setzero_ps(); 4];
+                let mut hi = [_mm256_setzero_ps(); 4];
+                for kk in 0..k {
+                    let xv = _mm256_set1_ps(*x0.add(kk));
+                    lo[kk % 4] = _mm256_fmadd_ps(xv, _mm256_loadu_ps(wp.add(kk * NR)), lo[kk % 4]);
+                    hi[kk % 4] =
+                        _mm256_fmadd_ps(xv, _mm256_loadu_ps(wp.add(kk * NR + 8)), hi[kk % 4]);
+                }
+                let l = _mm256_add_ps(_mm256_add_ps(lo[0], lo[1]), _mm256_add_ps(lo[2], lo[3]));
+                let h = _mm256_add_ps(_mm256_add_ps(hi[0], hi[1]), _mm256_add_ps(hi[2], hi[3]));
+                let mut acc = [0.0f32; NR];
+                _mm256_storeu_ps(acc.as_mut_ptr(), l);
+                _mm256_storeu_ps(acc.as_mut_ptr().add(8), h);
+                let o = r * ys + c0;
+                write_row(&acc, bias, c0, &mut y[o..o + width], accumulate);
+                r += 1;
+            }
+        }
+    }
+}
+
+/// `exp(x)` to ~2 ulp, branch-free so it vectorises (Cody–Waite range reduction and a degree-6
+/// polynomial); saturates outside ±87.
+#[inline(always)]
+pub fn fast_exp(x: f32) -> f32 {
+    let x = x.clamp(-87.0, 87.0);
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2²³: adding and subtracting rounds to nearest.
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (0.166_666_67
+                    + r * (0.041_666_41 + r * (0.008_333_452 + r * 0.001_394_275_3)))));
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
+}
+
+#[inline(always)]
+pub fn fast_sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + fast_exp(-x))
+}
+
+/// `tanh(x) = sign(x)·(1 − 2/(e^{2|x|} + 1))`, with the odd Taylor series near zero where the
+/// subtraction would cancel.
+#[inline(always)]
+pub fn fast_tanh(x: f32) -> f32 {
+    let a = x.abs();
+    let big = 1.0 - 2.0 / (fast_exp(2.0 * a) + 1.0);
+    let a2 = a * a;
+    let small = a * (1.0 + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 - a2 * (17.0 / 315.0))));
+    let t = if a < 0.0625 { small } else { big };
+    t.copysign(x)
+}
+
+/// The GRU update for `rows` rows: `gi` rows (stride `gis`) hold `W_i x + b_i` for gates
+/// (r, z, n), `gh` rows (stride `ghs`) hold `W_h h + b_h`, `h` rows (stride `hs`) are updated
+/// in place; `hidden` units per row.
+#[allow(clippy::too_many_arguments)]
+pub fn gru_gates(
+    gi: &[f32],
+    gis: usize,
+    gh: &[f32],
+    ghs: usize,
+    h: &mut [f32],
+    hs: usize,
+    rows: usize,
+    hidden: usize,
+) {
+    match isa() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: detected at run time.
+        Isa::Avx512 => unsafe { gates_avx512(gi, gis, gh, ghs, h, hs, rows, hidden) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: detected at run time.
+        Isa::Avx2Fma => unsafe { gates_avx2(gi, gis, gh, ghs, h, hs, rows, hidden) },
+        _ => gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gates_avx2(
+    gi: &[f32],
+    gis: usize,
+    gh: &[f32],
+    ghs: usize,
+    h: &mut [f32],
+    hs: usize,
+    rows: usize,
+    hidden: usize,
+) {
+    gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gates_avx512(
+    gi: &[f32],
+    gis: usize,
+    gh: &[f32],
+    ghs: usize,
+    h: &mut [f32],
+    hs: usize,
+    rows: usize,
+    hidden: usize,
+) {
+    gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gates_generic(
+    gi: &[f32],
+    gis: usize,
+    gh: &[f32],
+    ghs: usize,
+    h: &mut [f32],
+    hs: usize,
+    rows: usize,
+    hidden: usize,
+) {
+    for r in 0..rows {
+        let gi = &gi[r * gis..r * gis + 3 * hidden];
+        let gh = &gh[r * ghs..r * ghs + 3 * hidden];
+        let h = &mut h[r * hs..r * hs + hidden];
+        let (gir, rest) = gi.split_at(hidden);
+        let (giz, gin) = rest.split_at(hidden);
+        let (ghr, rest) = gh.split_at(hidden);
+        let (ghz, ghn) = rest.split_at(hidden);
+        for j in 0..hidden {
+            let rg = fast_sigmoid(gir[j] + ghr[j]);
+            let zg = fast_sigmoid(giz[j] + ghz[j]);
+            let ng = fast_tanh(gin[j] + rg * ghn[j]);
+            h[j] = (1.0 - zg) * ng + zg * h[j];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_math_is_accurate() {
+        let mut worst = (0.0f64, 0.0f64, 0.0f64);
+        for i in -20000..=20000 {
+            let x = i as f32 * 0.002;
+            let e = fast_exp(x) as f64;
+            let want = (x as f64).exp();
+            worst.0 = worst.0.max(((e - want) / want).abs());
+            worst.1 = worst.1.max((fast_tanh(x) as f64 - (x as f64).tanh()).abs());
+            worst.2 = worst
+                .2
+                .max((fast_sigmoid(x) as f64 - 1.0 / (1.0 + (-(x as f64)).exp())).abs());
+        }
+        assert!(worst.0 < 4e-7, "exp rel {}", worst.0);
+        assert!(worst.1 < 3e-7, "tanh abs {}", worst.1);
+        assert!(worst.2 < 2e-7, "sigmoid abs {}", worst.2);
+        assert_eq!(fast_exp(-1000.0), fast_exp(-87.0));
+        assert!(fast_exp(1000.0).is_finite());
+    }
+
+    #[test]
+    fn gemm_matches_the_naive_product_for_awkward_shapes() {
+        for (rows, n, k) in [
+            (1, 1, 1),
+            (3, 17, 5),
+            (9, 33, 130),
+            (4, 16, 16),
+            (13, 5, 1024),
+        ] {
+            let w: Vec<f32> = (0..n * (k + 3))
+                .map(|i| ((i * 7919) % 101) as f32 / 50.0 - 1.0)
+                .collect();
+            let x: Vec<f32> = (0..rows * (k + 2))
+                .map(|i| ((i * 104_729) % 97) as f32 / 40.0 - 1.2)
+                .collect();
+            let b: Vec<f32> = (0..n).map(|j| j as f32 * 0.1).collect();
+            let p = PackedMatrix::pack(&w, n, k + 3, 1..k + 1);
+            let mut y = vec![1.0f32; rows * (n + 1)];
+            gemm(&x, k + 2, rows, &p, Some(&b), &mut y, n + 1, true);
+            for r in 0..rows {
+                for j in 0..n {
+                    let want: f64 = 1.0
+                        + b[j] as f64
+                        + (0..k)
+                            .map(|kk| x[r * (k + 2) + kk] as f64 * w[j * (k + 3) + 1 + kk] as f64)
+                            .sum::<f64>();
+                    let got = y[r * (n + 1) + j] as f64;
+                    assert!(
+                        (got - want).abs() < 1e-4 * (1.0 + want.abs()),
+                        "{rows}x{n}x{k} [{r},{j}]: {got} vs {want}"
+                    );
+                }
+                assert_eq!(y[r * (n + 1) + n], 1.0, "padding column untouched");
+            }
+        }
+    }
+
+    /// What thread blocks do: splitting rows at a multiple of 4 changes no bit.
+    #[test]
+    fn row_blocks_do_not_change_any_bit() {
+        let (n, k) = (40, 77);
+        let w: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let x: Vec<f32> = (0..11 * k).map(|i| (i as f32 * 0.11).cos()).collect();
+        let p = PackedMatrix::pack(&w, n, k, 0..k);
+        let mut all = vec![0.0; 11 * n];
+        gemm(&x, k, 11, &p, None, &mut all, n, false);
+        let mut split = vec![0.0; 11 * n];
+        gemm(&x, k, 8, &p, None, &mut split, n, false);
+        gemm(&x[8 * k..], k, 3, &p, None, &mut split[8 * n..], n, false);
+        assert_eq!(all, split);
+    }
+}

@@ -1,0 +1,207 @@
+//! Reusable buffers, so that a steady-state prediction (same number of agents and edges as a
+//! previous call) allocates nothing, and the thread policy that runs the rollout tasks.
+
+use rayon::prelude::*;
+
+use crate::attention::EdgeGeometry;
+use crate::nn::mlp::MlpScratch;
+use crate::pov::Frame;
+use crate::scene::Neighbors;
+
+/// How rollout tasks are run.
+pub enum Threads {
+    /// On the calling thread only: no pool, for hard real-time callers that own their threads.
+    Sequential,
+    /// On rayon's global pool.
+    Global,
+    /// On a pool owned by this workspace.
+    Pool(rayon::ThreadPool),
+}
+
+impl Threads {
+    fn count(&self) -> usize {
+        match self {
+            Threads::Sequential => 1,
+            Threads::Global => rayon::current_num_threads(),
+            Threads::Pool(p) => p.current_num_threads(),
+        }
+    }
+
+    /// Run `f` on every task; which thread runs which task never changes a result, since tasks
+    /// write disjoint rows and each row's arithmetic is fixed.
+    pub(crate) fn for_each<T: Send, F: Fn(&mut T) + Sync + Send>(&self, tasks: &mut [T], f: F) {
+        match self {
+            Threads::Sequential => tasks.iter_mut().for_each(f),
+            Threads::Global => tasks.par_iter_mut().for_each(f),
+            Threads::Pool(p) => p.install(|| tasks.par_iter_mut().for_each(f)),
+        }
+    }
+}
+
+/// One unit of rollout work: a block of agents' rows in one mode.
+#[derive(Default)]
+pub(crate) struct Task {
+    pub mode: usize,
+    pub row0: usize,
+    pub rows: usize,
+    /// Per layer `rows × (directions · hidden)`.
+    pub hidden: Vec<f32>,
+    pub gi_const: Vec<f32>,
+    pub gi: Vec<f32>,
+    pub gh: Vec<f32>,
+    /// `[pos_enc; ego]` rows of the decoder input.
+    pub dyn_x: Vec<f32>,
+    pub pos_agg: Vec<f32>,
+    pub pos: Vec<f32>,
+    pub mlp: MlpScratch,
+    /// Independent rollout: layer outputs over the whole horizon, `T·rows × width`, two buffers.
+    pub seq_a: Vec<f32>,
+    pub seq_b: Vec<f32>,
+    /// `T × rows × 5` raw outputs.
+    pub raw: Vec<f32>,
+    /// `T × rows × dec_nbr_enc_size`.
+    pub pos_hist: Vec<f32>,
+}
+
+/// What the interactive rollout feeds back instead of predictions, per agent and step.
+#[derive(Default)]
+pub(crate) struct FeedBuffers {
+    pub q_fixed: Vec<bool>,
+    pub q: Vec<[f32; 2]>,
+    pub ego_fixed: Vec<bool>,
+    pub ego: Vec<[f32; 2]>,
+}
+
+impl FeedBuffers {
+    pub fn reset(&mut self, rows: usize, steps: usize) {
+        self.q_fixed.clear();
+        self.q_fixed.resize(rows, false);
+        self.ego_fixed.clear();
+        self.ego_fixed.resize(rows, false);
+        self.q.clear();
+        self.q.resize(rows * steps, [0.0; 2]);
+        self.ego.clear();
+        self.ego.resize(rows * steps, [0.0; 2]);
+    }
+}
+
+/// Buffers of one prediction. Create once per thread of the caller and pass to
+/// [`Model::predict_into`](crate::Model::predict_into).
+pub struct Workspace {
+    pub(crate) threads: Threads,
+    pub(crate) neighbors: Neighbors,
+    pub(crate) frames: Vec<Frame>,
+    pub(crate) headings: Vec<f64>,
+    pub(crate) local: Vec<f32>,
+    pub(crate) emb: Vec<f32>,
+    pub(crate) enc_gi: Vec<f32>,
+    pub(crate) enc_gh: Vec<f32>,
+    pub(crate) enc_h: Vec<f32>,
+    pub(crate) enc_seq_a: Vec<f32>,
+    pub(crate) enc_seq_b: Vec<f32>,
+    pub(crate) raw_enc: Vec<f32>,
+    pub(crate) hist_enc: Vec<f32>,
+    pub(crate) geometry: Vec<EdgeGeometry>,
+    pub(crate) key_pre: Vec<f32>,
+    pub(crate) key_hid: Vec<f32>,
+    pub(crate) keys: Vec<f32>,
+    pub(crate) atten: Vec<f32>,
+    pub(crate) agg: Vec<f32>,
+    pub(crate) nbr_atten_enc: Vec<f32>,
+    pub(crate) mlp: MlpScratch,
+    pub(crate) enc: Vec<f32>,
+    pub(crate) mode_logits: Vec<f32>,
+    pub(crate) feeds: FeedBuffers,
+    /// `K × N` previous-step means fed back by the interactive rollout.
+    pub(crate) prev: Vec<[f32; 2]>,
+    pub(crate) tasks: Vec<Task>,
+}
+
+impl Default for Workspace {
+    fn default() -> Self {
+        Workspace::with_threads(0)
+    }
+}
+
+impl Workspace {
+    /// `threads`: 0 = rayon's global pool, 1 = the calling thread only, n = an own pool of n.
+    pub fn with_threads(threads: usize) -> Self {
+        let threads = match threads {
+            0 => Threads::Global,
+            1 => Threads::Sequential,
+            n => rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map(Threads::Pool)
+                .unwrap_or(Threads::Global),
+        };
+        Workspace {
+            threads,
+            neighbors: Neighbors {
+                offsets: Vec::new(),
+                index: Vec::new(),
+            },
+            frames: Vec::new(),
+            headings: Vec::new(),
+            local: Vec::new(),
+            emb: Vec::new(),
+            enc_gi: Vec::new(),
+            enc_gh: Vec::new(),
+            enc_h: Vec::new(),
+            enc_seq_a: Vec::new(),
+            enc_seq_b: Vec::new(),
+            raw_enc: Vec::new(),
+            hist_enc: Vec::new(),
+            geometry: Vec::new(),
+            key_pre: Vec::new(),
+            key_hid: Vec::new(),
+            keys: Vec::new(),
+            atten: Vec::new(),
+            agg: Vec::new(),
+            nbr_atten_enc: Vec::new(),
+            mlp: MlpScratch::default(),
+            enc: Vec::new(),
+            mode_logits: Vec::new(),
+            feeds: FeedBuffers::default(),
+            prev: Vec::new(),
+            tasks: Vec::new(),
+        }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.threads.count()
+    }
+
+    /// Split `rows` agents of `modes` modes into tasks: one per mode, and with several threads
+    /// and enough agents also blocks of rows (multiples of 4, the kernel's row tile).
+    pub(crate) fn plan_tasks(&mut self, modes: usize, rows: usize) {
+        let threads = self.threads.count();
+        let blocks = if threads > 1 && rows >= 8 {
+            threads.min(rows / 4)
+        } else {
+            1
+        };
+        let per = rows.div_ceil(blocks).div_ceil(4) * 4;
+        let mut n = 0;
+        for k in 0..modes {
+            let mut r0 = 0;
+            while r0 < rows {
+                let len = per.min(rows - r0);
+                if self.tasks.len() <= n {
+                    self.tasks.push(Task::default());
+                }
+                let t = &mut self.tasks[n];
+                (t.mode, t.row0, t.rows) = (k, r0, len);
+                n += 1;
+                r0 += len;
+            }
+        }
+        self.tasks.truncate(n);
+    }
+}
+
+/// Make `v` exactly `n` long, reusing capacity, zero-filled.
+pub(crate) fn zeroed(v: &mut Vec<f32>, n: usize) {
+    v.clear();
+    v.resize(n, 0.0);
+}

@@ -1,0 +1,127 @@
+"""Type stubs of the `mfp` package (native module `mfp._mfp`)."""
+
+from os import PathLike
+from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+CORE_VERSION: str
+
+ArrayLike = npt.ArrayLike
+Rollout = Literal["interactive", "independent"]
+Neighbors = Optional[Sequence[Sequence[int]]]
+Given = Optional[Mapping[int, ArrayLike]]
+Scene = Union[ArrayLike, Mapping[str, Any]]
+
+class ModelError(ValueError):
+    """A model file or model bytes that cannot be used (a subclass of ValueError)."""
+
+class Prediction:
+    """A mixture of K Gaussian futures per agent, in the world frame."""
+
+    @property
+    def mode_probs(self) -> npt.NDArray[np.float64]:
+        """[N, K] probability of each latent mode per agent (rows sum to 1)."""
+    @property
+    def means(self) -> npt.NDArray[np.float64]:
+        """[N, K, T, 2] world-frame mean positions."""
+    @property
+    def covs(self) -> npt.NDArray[np.float64]:
+        """[N, K, T, 2, 2] world-frame position covariances."""
+    @property
+    def fixed(self) -> npt.NDArray[np.bool_]:
+        """[N] True for agents that followed a `given` plan."""
+    @property
+    def n_agents(self) -> int: ...
+    @property
+    def modes(self) -> int: ...
+    @property
+    def fut_steps(self) -> int: ...
+    @property
+    def rollout(self) -> Rollout: ...
+    def sample(self, num: int, seed: Optional[int] = None) -> npt.NDArray[np.float64]:
+        """[num, N, T, 2] joint samples; deterministic for an integer seed."""
+
+class Model:
+    """A loaded MFP network; immutable and thread-safe."""
+
+    @staticmethod
+    def load(path: Union[str, "PathLike[str]"]) -> "Model":
+        """Load a model file; OSError if unreadable, ModelError if invalid."""
+    @staticmethod
+    def from_bytes(data: Union[bytes, bytearray, memoryview]) -> "Model":
+        """Parse a model file held in memory; ModelError if invalid."""
+    @staticmethod
+    def random(config: Optional[Dict[str, Any]] = None, seed: int = 0) -> "Model":
+        """Seeded random weights for `config` (partial dicts fill in the reference values)."""
+    @staticmethod
+    def default() -> "Model":
+        """The model bundled in this build; RuntimeError if there is none."""
+    @property
+    def config(self) -> Dict[str, Any]: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def hash(self) -> str: ...
+    @property
+    def modes(self) -> int: ...
+    @property
+    def hist_steps(self) -> int: ...
+    @property
+    def fut_steps(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    def predict(
+        self,
+        histories: ArrayLike,
+        neighbors: Neighbors = None,
+        rollout: Rollout = "interactive",
+        given: Given = None,
+        headings: Optional[ArrayLike] = None,
+    ) -> Prediction:
+        """Predict every agent's mixture of futures; histories [N, hist_steps, 2]."""
+    def predict_many(
+        self, scenes: Sequence[Scene], rollout: Rollout = "interactive"
+    ) -> List[Prediction]:
+        """Predict many scenes in parallel (rayon, GIL released)."""
+    def log_likelihood(
+        self,
+        histories: ArrayLike,
+        futures: ArrayLike,
+        neighbors: Neighbors = None,
+        headings: Optional[ArrayLike] = None,
+    ) -> npt.NDArray[np.float64]:
+        """[N] exact trajectory log-likelihood (nats) of futures [N, fut_steps, 2]."""
+    def marginal_log_density(
+        self,
+        histories: ArrayLike,
+        futures: ArrayLike,
+        neighbors: Neighbors = None,
+        headings: Optional[ArrayLike] = None,
+    ) -> npt.NDArray[np.float64]:
+        """[N, T] per-horizon marginal log-density (nats)."""
+    def mode_posterior(
+        self,
+        histories: ArrayLike,
+        futures: ArrayLike,
+        neighbors: Neighbors = None,
+        headings: Optional[ArrayLike] = None,
+    ) -> npt.NDArray[np.float64]:
+        """[N, K] posterior over modes given the whole future."""
+    def conditional_log_likelihood(
+        self,
+        histories: ArrayLike,
+        futures: ArrayLike,
+        given: Given,
+        neighbors: Neighbors = None,
+        headings: Optional[ArrayLike] = None,
+    ) -> npt.NDArray[np.float64]:
+        """[N] log-likelihood of the others' futures given the plans (paper Eq. 6); NaN for given agents."""
+
+def random_model_bytes(config: Optional[Dict[str, Any]] = None, seed: int = 0) -> bytes:
+    """Bytes of a model file with seeded random weights."""
+
+def has_default_model() -> bool:
+    """Whether Model.default() works in this build."""

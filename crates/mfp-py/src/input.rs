@@ -1,0 +1,466 @@
+//! Conversion of Python arguments into `mfp-core` inputs. Everything a caller can get wrong is
+//! refused here with a `ValueError` that names the argument and the expected shape, before any
+//! computation starts; nothing in this module panics on user input.
+
+use numpy::ndarray::ArrayD;
+use numpy::PyReadonlyArrayDyn;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyString};
+
+use mfp_core::{Agent, MfpError, Model, Path2, Prediction, Rollout, Scene};
+
+/// The rollouts offered to Python.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Interactive,
+    Independent,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Interactive => "interactive",
+            Kind::Independent => "independent",
+        }
+    }
+}
+
+pub fn value_error(msg: impl Into<String>) -> PyErr {
+    PyValueError::new_err(msg.into())
+}
+
+/// `(3, 8, 2)`, like numpy prints shapes.
+pub fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => {
+            let parts: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+            format!("({})", parts.join(", "))
+        }
+    }
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".to_string())
+}
+
+pub fn parse_rollout(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Kind> {
+    let Some(obj) = obj else {
+        return Ok(Kind::Interactive);
+    };
+    let text: Option<String> = obj.extract().ok();
+    match text.as_deref() {
+        Some("interactive") => Ok(Kind::Interactive),
+        Some("independent") => Ok(Kind::Independent),
+        _ => Err(value_error(format!(
+            "rollout: expected 'interactive' or 'independent', got {}",
+            obj.repr()
+                .map(|r| r.to_string())
+                .unwrap_or_else(|_| type_name(obj))
+        ))),
+    }
+}
+
+/// Any float array-like (numpy array of any dtype, layout and strides, nested lists) as an
+/// owned f64 array. f64 and f32 numpy arrays are read in place; everything else goes through
+/// `numpy.asarray(obj, dtype=float64)`.
+pub fn float_array(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<ArrayD<f64>> {
+    if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f64>>() {
+        return Ok(a.as_array().to_owned());
+    }
+    if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f32>>() {
+        return Ok(a.as_array().mapv(f64::from));
+    }
+    if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() || obj.is_none() {
+        return Err(value_error(format!(
+            "{name}: expected a float array of shape {expected}, got {}",
+            type_name(obj)
+        )));
+    }
+    let py = obj.py();
+    if let Ok(kind) = obj
+        .getattr("dtype")
+        .and_then(|d| d.getattr("kind"))
+        .and_then(|k| k.extract::<String>())
+    {
+        if !matches!(kind.as_str(), "b" | "i" | "u" | "f" | "O") {
+            return Err(value_error(format!(
+                "{name}: expected a real-valued float array of shape {expected}, got dtype {}",
+                obj.getattr("dtype")?.str()?
+            )));
+        }
+    }
+    let converted = py
+        .import("numpy")?
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|e| {
+            value_error(format!(
+                "{name}: expected a float array of shape {expected}; cannot convert {} to one: {}",
+                type_name(obj),
+                e.value(py)
+            ))
+        })?;
+    let a = converted
+        .extract::<PyReadonlyArrayDyn<'_, f64>>()
+        .map_err(|_| {
+            value_error(format!(
+                "{name}: expected a float array of shape {expected}, got {}",
+                type_name(obj)
+            ))
+        })?;
+    Ok(a.as_array().to_owned())
+}
+
+/// Check an `[N, steps, 2]` array (`rows`: the N it must have, else N >= 1); returns (N, steps).
+fn check_rank3(
+    a: &ArrayD<f64>,
+    name: &str,
+    expected: &str,
+    rows: Option<usize>,
+    steps: usize,
+    what_steps: &str,
+) -> PyResult<(usize, usize)> {
+    let shape = a.shape();
+    if shape.len() != 3 {
+        return Err(value_error(format!(
+            "{name}: expected an array of shape {expected}, got rank {} with shape {}",
+            shape.len(),
+            shape_str(shape)
+        )));
+    }
+    let (n, t, c) = (shape[0], shape[1], shape[2]);
+    if let Some(rows) = rows {
+        if n != rows {
+            return Err(value_error(format!(
+                "{name}: expected an array of shape {expected} (one row per agent of the \
+                 {rows}-agent scene), got shape {}",
+                shape_str(shape)
+            )));
+        }
+    } else if n == 0 {
+        return Err(value_error(format!(
+            "{name}: expected an array of shape {expected} with at least one agent, got shape {}",
+            shape_str(shape)
+        )));
+    }
+    if t != steps {
+        return Err(value_error(format!(
+            "{name}: expected an array of shape {expected}: the model needs exactly \
+             {what_steps}={steps} positions per agent, got shape {}",
+            shape_str(shape)
+        )));
+    }
+    if c != 2 {
+        return Err(value_error(format!(
+            "{name}: expected an array of shape {expected} (last axis: x, y), got shape {}",
+            shape_str(shape)
+        )));
+    }
+    Ok((n, t))
+}
+
+/// Rows of an `[N, T, 2]` array as paths; `allow_bad(n)` rows may hold non-finite values.
+fn paths(
+    a: &ArrayD<f64>,
+    name: &str,
+    n: usize,
+    t: usize,
+    allow_bad: impl Fn(usize) -> bool,
+) -> PyResult<Vec<Path2>> {
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut path = Vec::with_capacity(t);
+        for s in 0..t {
+            let p = [a[[i, s, 0]], a[[i, s, 1]]];
+            let finite = p[0].is_finite() && p[1].is_finite();
+            if !finite && !allow_bad(i) {
+                return Err(value_error(format!(
+                    "{name}: agent {i}, step {s} is not finite ({}, {}); NaN and inf are refused",
+                    p[0], p[1]
+                )));
+            }
+            path.push(p);
+        }
+        out.push(path);
+    }
+    Ok(out)
+}
+
+pub fn parse_histories(obj: &Bound<'_, PyAny>, hist_steps: usize) -> PyResult<Vec<Path2>> {
+    let expected = format!("[N, {hist_steps}, 2] (N agents, hist_steps={hist_steps}, x/y)");
+    let a = float_array(obj, "histories", &expected)?;
+    let (n, t) = check_rank3(&a, "histories", &expected, None, hist_steps, "hist_steps")?;
+    paths(&a, "histories", n, t, |_| false)
+}
+
+/// `futures` `[N, fut_steps, 2]`; rows of `skip` agents are not checked (they get replaced).
+pub fn parse_futures(
+    obj: &Bound<'_, PyAny>,
+    rows: usize,
+    fut_steps: usize,
+    skip: &[usize],
+) -> PyResult<Vec<Path2>> {
+    let expected = format!("[N={rows}, {fut_steps}, 2] (N agents, fut_steps={fut_steps}, x/y)");
+    let a = float_array(obj, "futures", &expected)?;
+    let (n, t) = check_rank3(&a, "futures", &expected, Some(rows), fut_steps, "fut_steps")?;
+    paths(&a, "futures", n, t, |i| skip.contains(&i))
+}
+
+fn index(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<i64> {
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(value_error(format!(
+            "{name}: expected an integer agent index, got a bool"
+        )));
+    }
+    obj.extract::<i64>().map_err(|_| {
+        value_error(format!(
+            "{name}: expected an integer agent index, got {}",
+            obj.repr()
+                .map(|r| r.to_string())
+                .unwrap_or_else(|_| type_name(obj))
+        ))
+    })
+}
+
+pub fn parse_neighbors(
+    obj: Option<&Bound<'_, PyAny>>,
+    rows: usize,
+) -> PyResult<Option<Vec<Vec<usize>>>> {
+    let Some(obj) = obj else {
+        return Ok(None);
+    };
+    let expected = format!("None or a list of N={rows} lists of agent indices (one per agent)");
+    if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() {
+        return Err(value_error(format!(
+            "neighbors: expected {expected}, got {}",
+            type_name(obj)
+        )));
+    }
+    let iter = obj.try_iter().map_err(|_| {
+        value_error(format!(
+            "neighbors: expected {expected}, got {}",
+            type_name(obj)
+        ))
+    })?;
+    let items: Vec<Bound<'_, PyAny>> = iter.collect::<PyResult<_>>()?;
+    if items.len() != rows {
+        return Err(value_error(format!(
+            "neighbors: expected {expected}, got {} lists",
+            items.len()
+        )));
+    }
+    let mut lists = Vec::with_capacity(rows);
+    let mut seen = vec![false; rows];
+    for (a, item) in items.into_iter().enumerate() {
+        let name = format!("neighbors[{a}]");
+        if item.is_instance_of::<PyString>() || item.is_instance_of::<PyBytes>() {
+            return Err(value_error(format!(
+                "{name}: expected a list of agent indices, got {}",
+                type_name(&item)
+            )));
+        }
+        let inner = item.try_iter().map_err(|_| {
+            value_error(format!(
+                "{name}: expected a list of agent indices, got {}",
+                type_name(&item)
+            ))
+        })?;
+        let mut list = Vec::new();
+        for m in inner {
+            let m = index(&m?, &name)?;
+            if m < 0 || m as u64 >= rows as u64 {
+                return Err(value_error(format!(
+                    "{name}: neighbour index {m} is out of range for a scene of {rows} agents \
+                     (expected 0..={})",
+                    rows - 1
+                )));
+            }
+            let m = m as usize;
+            if m == a {
+                return Err(value_error(format!(
+                    "{name}: agent {a} cannot be its own neighbour"
+                )));
+            }
+            if seen[m] {
+                return Err(value_error(format!("{name}: agent {m} is listed twice")));
+            }
+            seen[m] = true;
+            list.push(m);
+        }
+        for &m in &list {
+            seen[m] = false;
+        }
+        lists.push(list);
+    }
+    Ok(Some(lists))
+}
+
+pub fn parse_headings(obj: Option<&Bound<'_, PyAny>>, rows: usize) -> PyResult<Option<Vec<f64>>> {
+    let Some(obj) = obj else {
+        return Ok(None);
+    };
+    let expected = format!("[N={rows}] (radians, world frame)");
+    let a = float_array(obj, "headings", &expected)?;
+    if a.shape() != [rows] {
+        return Err(value_error(format!(
+            "headings: expected None or an array of shape {expected}, got shape {}",
+            shape_str(a.shape())
+        )));
+    }
+    let h: Vec<f64> = a.iter().copied().collect();
+    if let Some(i) = h.iter().position(|v| !v.is_finite()) {
+        return Err(value_error(format!(
+            "headings: agent {i} heading is not finite ({})",
+            h[i]
+        )));
+    }
+    Ok(Some(h))
+}
+
+/// `given` `{agent_index: [fut_steps, 2]}`, sorted by agent.
+pub fn parse_given(
+    obj: Option<&Bound<'_, PyAny>>,
+    rows: usize,
+    fut_steps: usize,
+    kind: Kind,
+) -> PyResult<Vec<(usize, Path2)>> {
+    let Some(obj) = obj else {
+        return Ok(Vec::new());
+    };
+    let dict = obj.cast::<PyDict>().map_err(|_| {
+        value_error(format!(
+            "given: expected None or a dict {{agent_index: array [{fut_steps}, 2]}}, got {}",
+            type_name(obj)
+        ))
+    })?;
+    if dict.is_empty() {
+        return Ok(Vec::new());
+    }
+    if kind != Kind::Interactive {
+        return Err(value_error(format!(
+            "given: plans (a hypothetical rollout) need rollout='interactive', got rollout='{}'",
+            kind.name()
+        )));
+    }
+    let mut out = Vec::with_capacity(dict.len());
+    for (k, v) in dict.iter() {
+        let n = index(&k, "given")?;
+        if n < 0 || n as u64 >= rows as u64 {
+            return Err(value_error(format!(
+                "given: agent index {n} is out of range for a scene of {rows} agents (expected 0..={})",
+                rows - 1
+            )));
+        }
+        let name = format!("given[{n}]");
+        let expected = format!("[{fut_steps}, 2] (fut_steps={fut_steps}, x/y)");
+        let a = float_array(&v, &name, &expected)?;
+        if a.shape() != [fut_steps, 2] {
+            return Err(value_error(format!(
+                "{name}: expected a plan of shape {expected}, got shape {}",
+                shape_str(a.shape())
+            )));
+        }
+        let mut path = Vec::with_capacity(fut_steps);
+        for s in 0..fut_steps {
+            let p = [a[[s, 0]], a[[s, 1]]];
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(value_error(format!(
+                    "{name}: step {s} is not finite ({}, {}); NaN and inf are refused",
+                    p[0], p[1]
+                )));
+            }
+            path.push(p);
+        }
+        out.push((n as usize, path));
+    }
+    out.sort_by_key(|(n, _)| *n);
+    Ok(out)
+}
+
+pub fn build_scene(
+    histories: &[Path2],
+    neighbors: Option<Vec<Vec<usize>>>,
+    headings: Option<Vec<f64>>,
+) -> Scene {
+    let agents = histories
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            let a = Agent::new(h);
+            match &headings {
+                Some(hs) => a.with_heading(hs[i]),
+                None => a,
+            }
+        })
+        .collect();
+    let scene = Scene::new(agents);
+    match neighbors {
+        Some(lists) => scene.with_neighbors(lists),
+        None => scene,
+    }
+}
+
+/// One validated prediction request.
+pub struct Job {
+    pub scene: Scene,
+    pub given: Vec<(usize, Path2)>,
+    pub kind: Kind,
+}
+
+impl Job {
+    pub fn parse(
+        model: &Model,
+        histories: &Bound<'_, PyAny>,
+        neighbors: Option<&Bound<'_, PyAny>>,
+        headings: Option<&Bound<'_, PyAny>>,
+        given: Option<&Bound<'_, PyAny>>,
+        kind: Kind,
+    ) -> PyResult<Job> {
+        let hist = parse_histories(histories, model.hist_steps())?;
+        let rows = hist.len();
+        let neighbors = parse_neighbors(neighbors, rows)?;
+        let headings = parse_headings(headings, rows)?;
+        let given = parse_given(given, rows, model.fut_steps(), kind)?;
+        Ok(Job {
+            scene: build_scene(&hist, neighbors, headings),
+            given,
+            kind,
+        })
+    }
+
+    pub fn run(&self, model: &Model) -> Result<Prediction, MfpError> {
+        let rollout = match self.kind {
+            Kind::Independent => Rollout::Independent,
+            Kind::Interactive if self.given.is_empty() => Rollout::Interactive,
+            Kind::Interactive => Rollout::Hypothetical(&self.given),
+        };
+        model.predict(&self.scene, rollout)
+    }
+}
+
+/// A core error about the inputs (validation above should have caught it first) as a
+/// `ValueError` naming the argument.
+pub fn input_error(e: MfpError) -> PyErr {
+    let msg = match &e {
+        MfpError::EmptyScene => "histories: the scene has no agents".to_string(),
+        MfpError::Agent { .. } => format!("histories: {e}"),
+        MfpError::Neighbor { .. } => format!("neighbors: {e}"),
+        _ => e.to_string(),
+    };
+    value_error(msg)
+}
+
+/// Prefix a `ValueError`'s message (the original becomes its cause); other errors pass.
+pub fn prefixed(py: Python<'_>, e: PyErr, prefix: &str) -> PyErr {
+    if !e.is_instance_of::<PyValueError>(py) {
+        return e;
+    }
+    let msg = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
+    let out = value_error(format!("{prefix}: {msg}"));
+    out.set_cause(py, Some(e));
+    out
+}

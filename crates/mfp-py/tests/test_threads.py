@@ -1,0 +1,73 @@
+"""One model shared by many Python threads: identical results, and the GIL is released."""
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+import mfp
+from conftest import SMALL, make_futures, make_histories
+
+
+def test_concurrent_calls_give_identical_results(model):
+    scenes = [make_histories(n, model.hist_steps, seed=n) for n in (1, 3, 5, 8, 16)]
+    serial = [model.predict(h) for h in scenes]
+
+    def work(i):
+        h = scenes[i % len(scenes)]
+        p = model.predict(h)
+        fut = make_futures(h, model.fut_steps)
+        return i, p.means, p.covs, p.mode_probs, p.sample(20, seed=i), model.log_likelihood(h, fut)
+
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        results = list(pool.map(work, range(64)))
+    for i, means, covs, probs, samples, ll in results:
+        ref = serial[i % len(scenes)]
+        np.testing.assert_array_equal(means, ref.means)
+        np.testing.assert_array_equal(covs, ref.covs)
+        np.testing.assert_array_equal(probs, ref.mode_probs)
+        np.testing.assert_array_equal(samples, ref.sample(20, seed=i))
+        h = scenes[i % len(scenes)]
+        np.testing.assert_array_equal(ll, model.log_likelihood(h, make_futures(h, model.fut_steps)))
+
+
+def test_concurrent_predict_many(model):
+    scenes = [make_histories(6, model.hist_steps, seed=s) for s in range(10)]
+    ref = [p.means for p in model.predict_many(scenes)]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        outs = list(pool.map(lambda _: [p.means for p in model.predict_many(scenes)], range(8)))
+    for out in outs:
+        for a, b in zip(out, ref):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_gil_is_released_during_computation():
+    """While one long native call runs in a thread, the main thread keeps running Python code."""
+    big = mfp.Model.random({"modes": 3}, seed=0)  # reference sizes: slow enough to observe
+    scene = make_histories(16, big.hist_steps, seed=0)
+    start = time.perf_counter()
+    big.predict_many([scene] * 2)
+    per_scene = (time.perf_counter() - start) / 2
+    scenes = [scene] * max(2, int(np.ceil(0.5 / max(per_scene, 1e-4))))  # one call of ~0.5 s
+
+    done = threading.Event()
+    span = {}
+
+    def worker():
+        t0 = time.perf_counter()
+        big.predict_many(scenes)
+        span["t"] = time.perf_counter() - t0
+        done.set()
+
+    th = threading.Thread(target=worker)
+    stamps = [time.perf_counter()]
+    th.start()
+    while not done.is_set():
+        time.sleep(0.001)
+        stamps.append(time.perf_counter())
+    th.join()
+    # Holding the GIL, the call would stall the main thread for its whole duration.
+    gaps = np.diff(stamps)
+    assert gaps.max() < 0.5 * span["t"], (gaps.max(), span["t"], len(stamps))
+    assert len(stamps) > 10

@@ -1,0 +1,387 @@
+"""Evaluate every shipped model through the Rust engine and write the tables into weights/README.md.
+
+    /work/venv/bin/python training/evaluate.py [--data ../shared/data/eth_ucy] [--backend mfp|cli|torch]
+
+For each leave-one-out ETH/UCY model `weights/eth_ucy_<split>.safetensors` and its held-out test
+scene (all_data/), every test window is one scene given to the engine (neighbours: the model's own
+radius policy). Metrics, per agent then averaged:
+  minADE/minFDE over the K mode means; best-of-20 minADE/minFDE over 20 samples of the predicted
+  mixture; ADE/FDE of the most likely mode; trajectory NLL = -log sum_k pi_k prod_t N(y_t | mu_kt,
+  Sigma_kt) in nats (from the predicted Gaussians of that rollout) and the per-horizon NLL
+  -log sum_k pi_k N(y_t | mu_kt, Sigma_kt); for the interactive and independent rollouts. Also the
+  engine's `log_likelihood` (causal teacher-forced factorisation) as "NLL causal".
+Baselines on the same agents: constant velocity (last displacement extrapolated) and a
+constant-velocity Gaussian whose isotropic variance per horizon is fitted (maximum likelihood) on
+the split's training windows.
+
+Backends: `mfp` (the Python package of the engine; `pip install ./crates/mfp-py`), `cli`
+(`target/*/mfp-cli predict/loglik`, one process per scene: slow), `torch` (training/mfp_train
+reference module: a cross-check, not the engine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import hashlib
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+from mfp_train.eth_ucy import OBS, SPLITS, constant_velocity, default_data_dir, load_windows, ALL_SCENES  # noqa: E402
+
+HORIZONS = [1, 3, 6, 9, 12]           # steps reported in the per-horizon table (0.4 s each)
+N_SAMPLES = 20
+
+
+# ----------------------------------------------------------------------------- backends
+class MfpBackend:
+    def __init__(self, path):
+        try:
+            import mfp
+        except ImportError:
+            sys.exit("the engine's Python package is missing: pip install ./crates/mfp-py "
+                     "(from the repository root, into this Python), or use --backend cli")
+        self.model = mfp.Model.load(path)
+
+    def predict(self, hist, rollout, seed):
+        p = self.model.predict(hist, rollout=rollout)
+        s = np.asarray(p.sample(N_SAMPLES, seed))
+        return (np.asarray(p.mode_probs, np.float64), np.asarray(p.means, np.float64),
+                np.asarray(p.covs, np.float64), s)
+
+    def loglik(self, hist, fut):
+        return np.asarray(self.model.log_likelihood(hist, fut), np.float64)
+
+
+class CliBackend:
+    def __init__(self, path):
+        self.path = path
+        for prof in ("release", "debug"):
+            exe = os.path.join(REPO, "target", prof, "mfp-cli")
+            if os.path.exists(exe):
+                self.exe = exe
+                break
+        else:
+            sys.exit("mfp-cli not built: cargo build -p mfp-cli")
+        self.tmp = tempfile.mkdtemp()
+
+    def _scene(self, hist):
+        path = os.path.join(self.tmp, "scene.json")
+        with open(path, "w") as f:
+            json.dump({"agents": [{"id": str(i), "history": h.tolist()} for i, h in enumerate(hist)]}, f)
+        return path
+
+    def predict(self, hist, rollout, seed):
+        out = subprocess.run([self.exe, "predict", "--model", self.path, "--scene", self._scene(hist),
+                              "--rollout", rollout], check=True, capture_output=True, text=True).stdout
+        doc = json.loads(out)
+        probs = np.array([a["mode_probs"] for a in doc["agents"]], np.float64)
+        means = np.array([[m["mean"] for m in a["modes"]] for a in doc["agents"]], np.float64)
+        covs = np.array([[m["cov"] for m in a["modes"]] for a in doc["agents"]], np.float64)
+        return probs, means, covs, None
+
+    def loglik(self, hist, fut):
+        fpath = os.path.join(self.tmp, "fut.json")
+        with open(fpath, "w") as f:
+            json.dump({"futures": {str(i): y.tolist() for i, y in enumerate(fut)}}, f)
+        out = subprocess.run([self.exe, "loglik", "--model", self.path, "--scene", self._scene(hist),
+                              "--futures", fpath], check=True, capture_output=True, text=True).stdout
+        return np.array([a["trajectory_loglik"] for a in json.loads(out)["agents"]], np.float64)
+
+
+class TorchBackend:
+    """The PyTorch reference module (cross-check of the engine, same semantics)."""
+
+    def __init__(self, path):
+        import torch
+        from safetensors import safe_open
+        from mfp_train.reference import MFPNet, params_from_config, world_gaussians
+        from mfp_train.eth_ucy import radius_neighbours
+        self.torch, self.world_gaussians, self.radius_neighbours = torch, world_gaussians, radius_neighbours
+        with safe_open(path, "pt") as f:
+            self.config = json.loads(f.metadata()["mfp.config"])
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
+        self.y_mean = tensors.pop("y_mean", None)
+        self.net = MFPNet(params_from_config(self.config))
+        self.net.load_state_dict(tensors)
+        self.net.eval()
+
+    def _nbrs(self, hist):
+        pol = self.config["neighbors"]
+        n = hist.shape[0]
+        if pol["policy"] == "radius":
+            return self.radius_neighbours(hist[:, -1], pol["radius"])
+        if pol["policy"] == "none":
+            return [[] for _ in range(n)]
+        return [[m for m in range(n) if m != i] for i in range(n)]
+
+    def predict(self, hist, rollout, seed):
+        torch = self.torch
+        with torch.no_grad():
+            s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist), y_mean=self.y_mean)
+            params = s.rollout(rollout)["params"].double()
+            ym = s.y_mean.double() if self.y_mean is not None else torch.zeros(params.shape[1], 2, dtype=torch.float64)
+            mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), ym, self.config["sigma"])
+        return s["mode_probs"].double().numpy(), mean.numpy(), cov.numpy(), None
+
+    def loglik(self, hist, fut):
+        torch = self.torch
+        with torch.no_grad():
+            s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist), y_mean=self.y_mean)
+            params = s.rollout("causal", fut=torch.as_tensor(fut, dtype=torch.float32))["params"].double()
+            ym = s.y_mean.double() if self.y_mean is not None else torch.zeros(params.shape[1], 2, dtype=torch.float64)
+            mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), ym, self.config["sigma"])
+        pr = s["mode_probs"].double().numpy()
+        return traj_and_marginal(pr, mean.numpy(), cov.numpy(), fut)[0]
+
+
+BACKENDS = {"mfp": MfpBackend, "cli": CliBackend, "torch": TorchBackend}
+
+
+# ----------------------------------------------------------------------------- metrics
+def gauss_logpdf(y, mean, cov):
+    """log N(y | mean, cov) for [..., 2] / [..., 2, 2] (normalised bivariate normal)."""
+    d = y - mean
+    a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+    det = a * c - b * b
+    quad = (c * d[..., 0] ** 2 - 2 * b * d[..., 0] * d[..., 1] + a * d[..., 1] ** 2) / det
+    return -math.log(2 * math.pi) - 0.5 * np.log(det) - 0.5 * quad
+
+
+def logsumexp(x, axis):
+    m = np.max(x, axis=axis, keepdims=True)
+    return (m + np.log(np.sum(np.exp(x - m), axis=axis, keepdims=True))).squeeze(axis)
+
+
+def traj_and_marginal(probs, means, covs, fut):
+    """(traj loglik [N], marginal log density [N, T]) of fut [N,T,2] under [N,K,T,...] mixtures."""
+    lp = gauss_logpdf(fut[:, None], means, covs)                    # [N, K, T]
+    logpi = np.log(np.clip(probs, 1e-300, None))[..., None]
+    return logsumexp(logpi[..., 0] + lp.sum(-1), 1), logsumexp(logpi + lp, 1)
+
+
+def sample_mixture(probs, means, covs, num, rng):
+    """[num, N, T, 2]: a mode per agent and sample, then independent Gaussians per step."""
+    n, k, t, _ = means.shape
+    modes = np.stack([rng.choice(k, size=num, p=p / p.sum()) for p in probs], 1)   # [num, N]
+    mu = means[np.arange(n)[None, :], modes]                                     # [num, N, T, 2]
+    cv = covs[np.arange(n)[None, :], modes]
+    L = np.linalg.cholesky(cv + 1e-12 * np.eye(2))
+    z = rng.standard_normal(mu.shape)
+    return mu + np.einsum("...ij,...j->...i", L, z)
+
+
+def samples_to_snt(s, n, num):
+    """Engine samples to [num, N, T, 2] (accepts [num,N,T,2] or [N,num,T,2])."""
+    s = np.asarray(s, np.float64)
+    if s.shape[0] == num and s.shape[1] == n:
+        return s
+    if s.shape[0] == n and s.shape[1] == num:
+        return s.transpose(1, 0, 2, 3)
+    raise ValueError(f"unexpected sample shape {s.shape}")
+
+
+def ade_fde(pred, fut):
+    e = np.linalg.norm(pred - fut, axis=-1)
+    return e.mean(-1), e[..., -1]
+
+
+class Acc:
+    def __init__(self):
+        self.sums, self.n = {}, 0
+
+    def add(self, n, **vals):
+        for k, v in vals.items():
+            self.sums[k] = self.sums.get(k, 0.0) + np.asarray(v, np.float64).sum(0)
+        self.n += n
+
+    def mean(self):
+        return {k: v / self.n for k, v in self.sums.items()}
+
+
+def fit_cv_sigma(windows):
+    """ML isotropic variance per horizon of the CV error on training windows: [T]."""
+    se, n = 0.0, 0
+    for w in windows:
+        e = constant_velocity(w[:, :OBS]) - w[:, OBS:]
+        se = se + (e ** 2).sum(-1).sum(0)
+        n += len(w)
+    return se / (2 * n)
+
+
+def evaluate_split(backend, test, cv_var, seed):
+    res = {r: Acc() for r in ("interactive", "independent")}
+    cv = Acc()
+    rng = np.random.default_rng(seed)
+    for i, w in enumerate(test):
+        hist, fut = w[:, :OBS], w[:, OBS:]
+        n = len(w)
+        causal = -backend.loglik(hist, fut)
+        for r, acc in res.items():
+            probs, means, covs, samples = backend.predict(hist, r, seed + i)
+            if samples is None:
+                samples = sample_mixture(probs, means, covs, N_SAMPLES, rng)
+            else:
+                samples = samples_to_snt(samples, n, N_SAMPLES)
+            ade_k, fde_k = ade_fde(means, fut[:, None])               # [N, K]
+            ade_s, fde_s = ade_fde(samples, fut[None])                # [S, N]
+            best = probs.argmax(1)
+            tl, mg = traj_and_marginal(probs, means, covs, fut)
+            acc.add(n, minade_k=ade_k.min(1), minfde_k=fde_k.min(1), minade20=ade_s.min(0),
+                    minfde20=fde_s.min(0), mlade=ade_k[np.arange(n), best], mlfde=fde_k[np.arange(n), best],
+                    nll=-tl, nll_t=-mg, nll_causal=causal)
+        p = constant_velocity(hist)
+        a, f = ade_fde(p, fut)
+        lp = -math.log(2 * math.pi) - np.log(cv_var)[None] - ((p - fut) ** 2).sum(-1) / (2 * cv_var[None])
+        cv.add(n, ade=a, fde=f, nll=-lp.sum(-1), nll_t=-lp)
+    return {r: a.mean() for r, a in res.items()}, cv.mean(), cv.n
+
+
+# ----------------------------------------------------------------------------- report
+def sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def fmt_tables(results):
+    lines = []
+    lines.append("| split | model / rollout | minADE_K | minFDE_K | minADE20 | minFDE20 | ML ADE | ML FDE | NLL traj | NLL causal |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    avg = {}
+    for split, r in results.items():
+        for roll in ("interactive", "independent"):
+            m = r["model"][roll]
+            row = [m["minade_k"], m["minfde_k"], m["minade20"], m["minfde20"], m["mlade"], m["mlfde"], m["nll"], m["nll_causal"]]
+            avg.setdefault(roll, []).append(row)
+            lines.append(f"| {split} | MFP K={r['modes']} {roll} | " + " | ".join(f"{v:.2f}" for v in row) + " |")
+        c = r["cv"]
+        row = [c["ade"], c["fde"], c["ade"], c["fde"], c["ade"], c["fde"], c["nll"], c["nll"]]
+        avg.setdefault("cv", []).append(row)
+        lines.append(f"| {split} | constant velocity (Gaussian for NLL) | " + " | ".join(f"{v:.2f}" for v in row) + " |")
+    for name, rows in avg.items():
+        a = np.mean(np.array(rows), 0)
+        label = {"cv": "constant velocity (Gaussian for NLL)"}.get(name, f"MFP {name}")
+        lines.append(f"| **average** | {label} | " + " | ".join(f"{v:.2f}" for v in a) + " |")
+    lines.append("")
+    lines.append("Per-horizon NLL (nats, marginal mixture density at each step):")
+    lines.append("")
+    lines.append("| split | model / rollout | " + " | ".join(f"{0.4 * h:.1f} s" for h in HORIZONS) + " |")
+    lines.append("|---|---|" + "---|" * len(HORIZONS))
+    for split, r in results.items():
+        for roll in ("interactive", "independent"):
+            v = r["model"][roll]["nll_t"]
+            lines.append(f"| {split} | MFP {roll} | " + " | ".join(f"{v[h - 1]:.2f}" for h in HORIZONS) + " |")
+        v = r["cv"]["nll_t"]
+        lines.append(f"| {split} | CV Gaussian | " + " | ".join(f"{v[h - 1]:.2f}" for h in HORIZONS) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default=default_data_dir())
+    ap.add_argument("--weights", default=os.path.join(REPO, "weights"))
+    ap.add_argument("--backend", default="mfp", choices=list(BACKENDS))
+    ap.add_argument("--splits", nargs="*", default=list(SPLITS))
+    ap.add_argument("--max-scenes", type=int, default=0, help="debug: first N test windows only")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--json", default=None, help="also write the raw results here")
+    args = ap.parse_args(argv)
+    results = {}
+    t0 = time.time()
+    for split in args.splits:
+        path = os.path.join(args.weights, f"eth_ucy_{split}.safetensors")
+        if not os.path.exists(path):
+            print(f"skip {split}: {path} missing")
+            continue
+        held = SPLITS[split]
+        others = [s for s in ALL_SCENES if s not in held]
+        test = load_windows(args.data, "all_data", held)
+        if args.max_scenes:
+            test = test[: args.max_scenes]
+        cv_var = fit_cv_sigma(load_windows(args.data, "train", others))
+        backend = BACKENDS[args.backend](path)
+        t1 = time.time()
+        model, cv, n = evaluate_split(backend, test, cv_var, args.seed)
+        info_path = path.replace(".safetensors", ".train.json")
+        info = json.load(open(info_path)) if os.path.exists(info_path) else {}
+        results[split] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test), path=path,
+                              sha256=sha256(path), info=info, modes=info.get("params", {}).get("modes", "?"),
+                              seconds=time.time() - t1)
+        m = model["interactive"]
+        print(f"{split}: {n} agents / {len(test)} windows in {time.time() - t1:.0f} s | interactive "
+              f"minADE20 {m['minade20']:.2f} minFDE20 {m['minfde20']:.2f} ML {m['mlade']:.2f}/{m['mlfde']:.2f} "
+              f"NLL {m['nll']:.2f} | CV {cv['ade']:.2f}/{cv['fde']:.2f} NLL {cv['nll']:.2f}", flush=True)
+    table = fmt_tables(results)
+    print(table)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({k: {**v, "model": {r: {m: np.asarray(x).tolist() for m, x in d.items()} for r, d in v["model"].items()},
+                           "cv": {m: np.asarray(x).tolist() for m, x in v["cv"].items()}} for k, v in results.items()}, f, indent=1)
+    if not args.no_readme and results:
+        write_readme(args, results, table, time.time() - t0)
+
+
+README_BEGIN = "<!-- evaluate.py: begin -->"
+README_END = "<!-- evaluate.py: end -->"
+
+
+def write_readme(args, results, table, seconds):
+    path = os.path.join(args.weights, "README.md")
+    cards = []
+    for split, r in results.items():
+        info, p = r["info"], r["info"].get("params", {})
+        held = ", ".join(f"{s}.txt" for s in SPLITS[split])
+        cards.append(
+            f"### `eth_ucy_{split}.safetensors`\n"
+            f"- data: ETH/UCY, trained on the `train/` files of every scene except {held}, model selected on "
+            f"their `val/` files ({info.get('train_agents', '?')} / {info.get('val_agents', '?')} agent windows); "
+            f"test: `all_data/{held}` ({r['n_agents']} agents in {r['n_windows']} windows)\n"
+            f"- protocol: 8 observed (3.2 s) -> 12 predicted (4.8 s), dt 0.4 s, neighbours "
+            f"`{json.dumps(p.get('neighbors'))}`, point of view `{p.get('point_of_view')}`\n"
+            f"- config: K = {p.get('modes')}, encoder {p.get('encoder_size')}, decoder {p.get('decoder_size')} "
+            f"({'bi' if p.get('bi_direc') else 'uni'}directional), nbr_atten {p.get('nbr_atten_embedding_size')}, "
+            f"dyn {p.get('dyn_embedding_size')}, input emb {p.get('input_embedding_size')}, dec_nbr {p.get('dec_nbr_enc_size')}\n"
+            f"- training: EM, {info.get('args', {}).get('pre_epochs', '?')} epochs independent + "
+            f"{info.get('args', {}).get('int_epochs', '?')} interactive, seed {info.get('args', {}).get('seed', '?')}, "
+            f"{info.get('train_minutes', '?')} min on 1 CPU thread (torch {info.get('torch', '?')})\n"
+            f"- parameters: {info.get('n_params', '?')}\n"
+            f"- sha256: `{r['sha256']}`\n")
+    block = (f"{README_BEGIN}\n## Evaluation (generated by `training/evaluate.py --backend {args.backend}`, "
+             f"{datetime.datetime.utcnow().strftime('%Y-%m-%d %H:%M')} UTC, {seconds:.0f} s)\n\n"
+             "Held-out scene of each leave-one-out split; distances in metres, NLL in nats per agent "
+             "trajectory (12 steps, lower is better). minADE_K/minFDE_K: best of the K mode means; "
+             "minADE20/minFDE20: best of 20 samples of the predicted mixture; ML: the most likely mode; "
+             "NLL traj: -log sum_k pi_k prod_t N(y_t) of the rollout's predicted Gaussians; NLL causal: "
+             "the engine's `log_likelihood` (teacher-forced causal factorisation). Constant velocity: "
+             "last displacement extrapolated (its row repeats ADE/FDE in every distance column); its NLL is "
+             "an isotropic Gaussian around it with per-horizon variance fitted on the split's training "
+             "windows.\n\n" + table + "\n\n## Model cards\n\n" + "\n".join(cards) + f"\n{README_END}\n")
+    text = open(path).read() if os.path.exists(path) else "# weights/\n\n"
+    if README_BEGIN in text and README_END in text:
+        a = text.index(README_BEGIN)
+        b = text.index(README_END) + len(README_END) + 1
+        text = text[:a] + block + text[b:]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    with open(path, "w") as f:
+        f.write(text)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,225 @@
+"""The paper's learning algorithm (EM over the latent mode) for MFPNet.
+
+For every agent n and mode k the exact trajectory log-likelihood is
+``L[n,k] = sum_t log N(y_t | mu_kt, Sigma_kt)`` (normalised bivariate normal, log 2*pi and the 1/2 on
+the quadratic term included, so the densities are calibrated nats). E-step: the posterior over
+modes ``w[n] = softmax_k(log pi[n,k] + L[n,k])``, detached. M-step loss (per agent, divided by the
+number of future steps): ``-sum_k w_k L[n,k] + KL(w[n] || pi[n])``; the KL term trains the mode head.
+
+The scene semantics match the engine (docs/model-format.md): a batch is several scenes
+concatenated with block-diagonal neighbour lists, and an agent of a scene in which nobody has a
+neighbour gets exact zeros for the attention and position features (the reference quirk), so a
+model trained on batches behaves identically when the engine runs one scene at a time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+import torch
+
+from .reference import NUM_LAYERS, MFPNet, exact_step_loglik
+
+
+class Batch:
+    """Scenes concatenated: hist [N,H,2], fut [N,T,2], block-diagonal neighbour lists."""
+
+    def __init__(self, scenes: Sequence[dict], dtype=torch.float32):
+        hist, fut, nbrs, mask = [], [], [], []
+        off = 0
+        for sc in scenes:
+            n = sc["hist"].shape[0]
+            hist.append(sc["hist"])
+            fut.append(sc["fut"])
+            has = any(len(l) > 0 for l in sc["nbrs"])
+            for l in sc["nbrs"]:
+                nbrs.append([m + off for m in l])
+            mask.extend([1.0 if has else 0.0] * n)
+            off += n
+        self.hist = torch.as_tensor(np.concatenate(hist), dtype=dtype)
+        self.fut = torch.as_tensor(np.concatenate(fut), dtype=dtype)
+        self.nbrs = nbrs
+        self.mask = torch.as_tensor(mask, dtype=dtype)[:, None]
+        self.n = off
+
+
+def encode(net: MFPNet, b: Batch, y_mean: torch.Tensor):
+    """SceneEncoding of a batch with the per-scene no-neighbour quirk applied."""
+    s = net(b.hist, b.nbrs, y_mean=y_mean)
+    nae = s["nbr_atten_enc"] * b.mask
+    enc = torch.cat([nae, s["hist_enc"]], 1)
+    s["nbr_atten_enc"] = nae
+    s["enc"] = enc
+    s["mode_probs"] = torch.softmax(net.op_modes(enc), dim=1)
+    s["log_prior"] = torch.log_softmax(net.op_modes(enc), dim=1)
+    s.mask = b.mask
+    return s
+
+
+def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None) -> torch.Tensor:
+    """params [K, T, N, 5]. kind: independent | interactive | classmates_causal.
+
+    classmates_causal: neighbours feed their true residual future of the previous step (0 at
+    t = 0), the agent its own previous mean (the paper's classmates forcing, causal indexing).
+    """
+    if kind == "independent":
+        return s.rollout("independent")["params"]
+    enc = s["enc"]
+    n, T = enc.shape[0], net.fut_steps
+    dtype = enc.dtype
+    res = s.residual(fut.to(dtype)) if kind == "classmates_causal" else None
+    dirs = 2 if net.bidirectional else 1
+    zeros = torch.zeros(n, 2, dtype=dtype)
+    out = []
+    for k in range(net.modes):
+        hidden = torch.zeros(NUM_LAYERS * dirs, n, net.dec_size, dtype=dtype)
+        prev = zeros
+        steps = []
+        for t in range(T):
+            if kind == "interactive":
+                q = prev
+            else:
+                q = res[:, t - 1] if t > 0 else zeros
+            pos = net.pos_encoding(s, q) * s.mask
+            x = torch.cat([enc, pos, prev], 1).unsqueeze(0)
+            o, hidden = net.dec_lstm[k](x, hidden)
+            g = net.gaussian(net.op[k](o[0]))
+            prev = g[:, :2]
+            steps.append(g)
+        out.append(torch.stack(steps, 0))
+    return torch.stack(out, 0)
+
+
+def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor):
+    """(loss, traj_nll per agent [N], step loglik [K,T,N]) for rollout params [K,T,N,5]."""
+    target = s.residual(fut.to(params.dtype))
+    ll = exact_step_loglik(params, target, net.p["sigma"])            # [K, T, N]
+    L = ll.sum(1).t()                                                  # [N, K]
+    logp = s["log_prior"]
+    joint = logp + L
+    post = torch.softmax(joint, dim=1).detach()
+    T = params.shape[1]
+    nll_term = -(post * L).sum(1) / T
+    kl = (post * (torch.log(post.clamp_min(1e-12)) - logp)).sum(1)
+    loss = (nll_term + kl / T).mean()
+    traj_nll = -torch.logsumexp(joint, dim=1)
+    return loss, traj_nll.detach(), ll.detach()
+
+
+def compute_y_mean(scenes: Sequence[dict], rotate: bool) -> np.ndarray:
+    """Mean local future displacement (the reference's get_mean), in the model's local frame."""
+    from .reference import estimate_headings
+    acc, cnt = None, 0
+    for sc in scenes:
+        h = sc["hist"]; f = sc["fut"]
+        d = f - h[:, -1:, :]
+        if rotate:
+            th = estimate_headings(torch.as_tensor(h, dtype=torch.float32)).double().numpy()
+            c, si = np.cos(th), np.sin(th)
+            # R^T d: x' = c dx + s dy, y' = -s dx + c dy
+            d = np.stack([c[:, None] * d[..., 0] + si[:, None] * d[..., 1],
+                          -si[:, None] * d[..., 0] + c[:, None] * d[..., 1]], -1)
+        acc = d.sum(0) if acc is None else acc + d.sum(0)
+        cnt += d.shape[0]
+    return (acc / cnt).astype(np.float32)
+
+
+def make_batches(scenes: Sequence[dict], agents_per_batch: int, rng: Optional[np.random.Generator]):
+    order = np.arange(len(scenes)) if rng is None else rng.permutation(len(scenes))
+    out, cur, na = [], [], 0
+    for i in order:
+        cur.append(scenes[i]); na += scenes[i]["hist"].shape[0]
+        if na >= agents_per_batch:
+            out.append(cur); cur, na = [], 0
+    if cur:
+        out.append(cur)
+    return out
+
+
+@torch.no_grad()
+def evaluate(net: MFPNet, scenes, y_mean: torch.Tensor, kind: str = "interactive",
+             agents_per_batch: int = 1024) -> Dict[str, float]:
+    """Validation metrics: traj NLL (nats/agent), minADE over mode means, ADE of the most likely mode."""
+    net.eval()
+    tot = dict(nll=0.0, minade=0.0, mlade=0.0, minfde=0.0, n=0)
+    for group in make_batches(scenes, agents_per_batch, None):
+        b = Batch(group)
+        s = encode(net, b, y_mean)
+        params = rollout(net, s, kind, b.fut)
+        _, nll, _ = em_loss(net, s, params, b.fut)
+        mu = params[..., :2] + y_mean[None, :, None, :]                 # [K,T,N,2] local
+        world = torch.einsum("nij,ktnj->ktni", s.rot, mu) + s.ref[None, None]
+        err = torch.linalg.norm(world - b.fut.permute(1, 0, 2)[None], dim=-1)   # [K,T,N]
+        ade = err.mean(1)                                                # [K,N]
+        best = s["mode_probs"].argmax(1)
+        tot["nll"] += nll.sum().item()
+        tot["minade"] += ade.min(0).values.sum().item()
+        tot["minfde"] += err[:, -1].min(0).values.sum().item()
+        tot["mlade"] += ade[best, torch.arange(b.n)].sum().item()
+        tot["n"] += b.n
+    n = max(tot.pop("n"), 1)
+    net.train()
+    return {k: v / n for k, v in tot.items()}
+
+
+def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: int,
+          pre_epochs: int, int_epochs: int, agents_per_batch: int = 256, lr: float = 1e-3,
+          min_lr: float = 5e-5, milestone_frac: float = 0.75, clip: float = 10.0,
+          classmates_frac: float = 0.0, log=print, max_minutes: Optional[float] = None):
+    """EM training: `pre_epochs` with independent rollouts, then `int_epochs` interactive.
+
+    Adam, lr step decay x0.1 at `milestone_frac` of all updates (floor min_lr), gradient-norm clip.
+    In interactive epochs a fraction `classmates_frac` of the batches uses classmates forcing.
+    Keeps the state with the best validation trajectory NLL of the current rollout phase's
+    final (interactive) kind. Returns (best_state_dict, history).
+    """
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    ym = torch.as_tensor(y_mean, dtype=torch.float32)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    n_batches = len(make_batches(train_scenes, agents_per_batch, None))
+    total = n_batches * (pre_epochs + int_epochs)
+    milestone = int(milestone_frac * total)
+    it = 0
+    best, best_state, history = math.inf, None, []
+    t0 = time.time()
+    for epoch in range(pre_epochs + int_epochs):
+        phase = "independent" if epoch < pre_epochs else "interactive"
+        run_loss, run_nll, nb = 0.0, 0.0, 0
+        for group in make_batches(train_scenes, agents_per_batch, rng):
+            cur_lr = max(lr * (0.1 if it >= milestone else 1.0), min_lr)
+            for g in opt.param_groups:
+                g["lr"] = cur_lr
+            b = Batch(group)
+            s = encode(net, b, ym)
+            kind = phase
+            if phase == "interactive" and classmates_frac > 0 and rng.random() < classmates_frac:
+                kind = "classmates_causal"
+            params = rollout(net, s, kind, b.fut)
+            loss, nll, _ = em_loss(net, s, params, b.fut)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
+            opt.step()
+            run_loss += loss.item(); run_nll += nll.mean().item(); nb += 1; it += 1
+        val_kind = "interactive" if phase == "interactive" else "independent"
+        v = evaluate(net, val_scenes, ym, val_kind)
+        rec = dict(epoch=epoch, phase=phase, lr=cur_lr, train_loss=run_loss / nb,
+                   train_nll=run_nll / nb, minutes=(time.time() - t0) / 60, **{"val_" + k: x for k, x in v.items()})
+        history.append(rec)
+        log(f"epoch {epoch:3d} {phase:11s} lr {cur_lr:.1e} loss {rec['train_loss']:.4f} "
+            f"nll {rec['train_nll']:.2f} | val nll {v['nll']:.2f} minADE {v['minade']:.3f} "
+            f"minFDE {v['minfde']:.3f} mlADE {v['mlade']:.3f} | {rec['minutes']:.1f} min")
+        # Model selection on the final rollout kind only (interactive phase; independent if none).
+        if (phase == "interactive" or int_epochs == 0) and v["nll"] < best:
+            best = v["nll"]
+            best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
+        if max_minutes is not None and (time.time() - t0) / 60 > max_minutes and phase == "interactive":
+            log(f"time budget of {max_minutes} min reached after epoch {epoch}")
+            break
+    if best_state is None:
+        best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
+    return best_state, history

@@ -1,0 +1,117 @@
+"""ETH/UCY pedestrian data: windows of the standard 8 -> 12 protocol (0.4 s steps).
+
+Files are tab separated ``frame pedestrian_id x y`` (metres). A window is 20 consecutive annotated
+frames (frame step 10); its agents are the pedestrians present in all 20 frames (the
+Social-GAN / Social-STGCNN / Trajectron++ convention). Every annotated frame starts a window.
+The data is read from a path given on the command line and never copied into the repository.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Dict, List, Sequence
+
+import numpy as np
+
+OBS, PRED = 8, 12
+SEQ = OBS + PRED
+DT = 0.4
+
+SPLITS: Dict[str, List[str]] = {
+    "eth": ["biwi_eth"],
+    "hotel": ["biwi_hotel"],
+    "univ": ["students001", "students003"],
+    "zara1": ["crowds_zara01"],
+    "zara2": ["crowds_zara02"],
+}
+ALL_SCENES = ["biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "crowds_zara03",
+              "students001", "students003", "uni_examples"]
+
+
+def default_data_dir() -> str:
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    return os.path.normpath(os.path.join(repo, "..", "shared", "data", "eth_ucy"))
+
+
+def read_file(path: str) -> np.ndarray:
+    rows = []
+    with open(path) as f:
+        for line in f:
+            parts = line.strip().split()
+            if len(parts) >= 4:
+                rows.append([float(v) for v in parts[:4]])
+    return np.asarray(rows, dtype=np.float64)
+
+
+def windows_from_array(data: np.ndarray) -> List[np.ndarray]:
+    """Scenes [N, 20, 2] (world frame) of every 20-frame window with >= 1 full-length pedestrian."""
+    frames = np.unique(data[:, 0])
+    if len(frames) < 2:
+        return []
+    step = np.min(np.diff(frames))
+    by_frame = {f: data[data[:, 0] == f] for f in frames}
+    out = []
+    for f0 in frames:
+        fs = [f0 + i * step for i in range(SEQ)]
+        if fs[-1] not in by_frame or any(f not in by_frame for f in fs):
+            continue
+        ids = set(by_frame[fs[0]][:, 1])
+        for f in fs[1:]:
+            ids &= set(by_frame[f][:, 1])
+            if not ids:
+                break
+        if not ids:
+            continue
+        ids = sorted(ids)
+        scene = np.zeros((len(ids), SEQ, 2))
+        for t, f in enumerate(fs):
+            rows = by_frame[f]
+            pos = {r[1]: r[2:4] for r in rows}
+            for i, pid in enumerate(ids):
+                scene[i, t] = pos[pid]
+        out.append(scene)
+    return out
+
+
+def load_windows(data_dir: str, part: str, scenes: Sequence[str]) -> List[np.ndarray]:
+    """part: 'train', 'val' or 'all_data'."""
+    out = []
+    for sc in scenes:
+        name = sc + ".txt" if part == "all_data" else f"{sc}_{part}.txt"
+        out.extend(windows_from_array(read_file(os.path.join(data_dir, part, name))))
+    return out
+
+
+def split_sets(data_dir: str, split: str):
+    """(train, val, test) lists of scenes [N, 20, 2] for a leave-one-scene-out split."""
+    held = SPLITS[split]
+    others = [s for s in ALL_SCENES if s not in held]
+    return (load_windows(data_dir, "train", others), load_windows(data_dir, "val", others),
+            load_windows(data_dir, "all_data", held))
+
+
+def radius_neighbours(cur: np.ndarray, radius: float) -> List[List[int]]:
+    """Neighbour lists (ascending index) of agents whose current positions are within radius."""
+    d = np.linalg.norm(cur[:, None, :] - cur[None, :, :], axis=-1)
+    n = cur.shape[0]
+    return [[m for m in range(n) if m != i and d[i, m] <= radius] for i in range(n)]
+
+
+def constant_velocity(hist: np.ndarray, T: int = PRED) -> np.ndarray:
+    """Last displacement extrapolated: hist [N, H, 2] -> [N, T, 2]."""
+    v = hist[:, -1] - hist[:, -2]
+    return hist[:, -1][:, None, :] + v[:, None, :] * np.arange(1, T + 1)[None, :, None]
+
+
+if __name__ == "__main__":
+    import sys
+    d = sys.argv[1] if len(sys.argv) > 1 else default_data_dir()
+    for split in SPLITS:
+        tr, va, te = split_sets(d, split)
+        ade, fde, n = 0.0, 0.0, 0
+        for s in te:
+            p = constant_velocity(s[:, :OBS])
+            e = np.linalg.norm(p - s[:, OBS:], axis=-1)
+            ade += e.mean(1).sum(); fde += e[:, -1].sum(); n += len(s)
+        print(f"{split}: train {len(tr)} scenes {sum(len(s) for s in tr)} agents, val {len(va)}/"
+              f"{sum(len(s) for s in va)}, test {len(te)}/{n}; CV ADE {ade/n:.2f} FDE {fde/n:.2f}")

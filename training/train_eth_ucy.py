@@ -1,0 +1,127 @@
+"""Train an MFP pedestrian model on ETH/UCY (leave-one-scene-out) with the EM algorithm.
+
+    /work/venv/bin/python training/train_eth_ucy.py --split eth --data ../shared/data/eth_ucy \
+        --out weights/eth_ucy_eth.safetensors
+
+Protocol: 8 observed positions (3.2 s) -> 12 predicted (4.8 s) at 0.4 s; windows of 20 annotated
+frames with the pedestrians present throughout; train on the other scenes' train/ files, validate
+on their val/ files (the held-out scene's all_data/ file is the test set, see training/evaluate.py).
+Writes the model file (--out), and beside it in --ckpt-dir: a .pth checkpoint
+{state_dict, y_mean, params, history} and a JSON training log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from export import export_model  # noqa: E402
+from mfp_train import em  # noqa: E402
+from mfp_train.eth_ucy import OBS, DT, default_data_dir, radius_neighbours, split_sets  # noqa: E402
+from mfp_train.reference import MFPNet  # noqa: E402
+
+
+def to_scenes(windows, radius):
+    return [dict(hist=w[:, :OBS], fut=w[:, OBS:], nbrs=radius_neighbours(w[:, OBS - 1], radius))
+            for w in windows]
+
+
+def model_params(args) -> dict:
+    return {
+        "name": f"eth_ucy_{args.split}",
+        "modes": args.modes,
+        "encoder_size": args.encoder_size,
+        "decoder_size": args.decoder_size,
+        "hist_len_orig_hz": OBS - 1,
+        "fut_len_orig_hz": 12,
+        "subsampling": 1,
+        "dt": DT,
+        "dyn_embedding_size": 32,
+        "input_embedding_size": 32,
+        "nbr_atten_embedding_size": args.nbr_atten_size,
+        "dec_nbr_enc_size": 8,
+        "bi_direc": args.bidirectional,
+        "remove_y_mean": True,
+        "use_gru": True,
+        "use_context": False,
+        "rbf_kernel": "l2",
+        "rbf_scale": 1.0,
+        "point_of_view": args.point_of_view,
+        "sigma": "inverse_std",
+        "neighbors": {"policy": "radius", "radius": args.radius},
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--split", required=True, choices=["eth", "hotel", "univ", "zara1", "zara2"])
+    ap.add_argument("--data", default=default_data_dir())
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--ckpt-dir", default="/work/runs/eth_ucy")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--modes", type=int, default=5)
+    ap.add_argument("--encoder-size", type=int, default=32)
+    ap.add_argument("--decoder-size", type=int, default=48)
+    ap.add_argument("--nbr-atten-size", type=int, default=48)
+    ap.add_argument("--bidirectional", action="store_true")
+    ap.add_argument("--point-of-view", default="rotate", choices=["rotate", "translate"])
+    ap.add_argument("--radius", type=float, default=5.0)
+    ap.add_argument("--pre-epochs", type=int, default=5)
+    ap.add_argument("--int-epochs", type=int, default=10)
+    ap.add_argument("--batch-agents", type=int, default=256)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--min-lr", type=float, default=5e-5)
+    ap.add_argument("--milestone", type=float, default=0.75, help="lr x0.1 after this fraction of updates")
+    ap.add_argument("--classmates-frac", type=float, default=0.0)
+    ap.add_argument("--max-train-scenes", type=int, default=0, help="debug: subsample training scenes")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    t0 = time.time()
+    tr, va, _ = split_sets(args.data, args.split)
+    train_scenes, val_scenes = to_scenes(tr, args.radius), to_scenes(va, args.radius)
+    if args.max_train_scenes:
+        train_scenes = train_scenes[: args.max_train_scenes]
+    print(f"split {args.split}: {len(train_scenes)} train scenes "
+          f"({sum(s['hist'].shape[0] for s in train_scenes)} agents), {len(val_scenes)} val scenes "
+          f"({sum(s['hist'].shape[0] for s in val_scenes)} agents); data {time.time() - t0:.1f} s", flush=True)
+    params = model_params(args)
+    net = MFPNet(params)
+    y_mean = em.compute_y_mean(train_scenes, args.point_of_view == "rotate")
+    n_params = sum(p.numel() for p in net.parameters())
+    print(f"model: {n_params} parameters; y_mean[-1] = {y_mean[-1].tolist()}", flush=True)
+    t1 = time.time()
+    best, history = em.train(net, train_scenes, val_scenes, y_mean, seed=args.seed,
+                             pre_epochs=args.pre_epochs, int_epochs=args.int_epochs,
+                             agents_per_batch=args.batch_agents, lr=args.lr, min_lr=args.min_lr,
+                             classmates_frac=args.classmates_frac, milestone_frac=args.milestone,
+                             log=lambda m: print(m, flush=True))
+    train_minutes = (time.time() - t1) / 60
+    net.load_state_dict(best)
+    os.makedirs(args.ckpt_dir, exist_ok=True)
+    stem = os.path.basename(args.out).split(".")[0]
+    torch.save({"state_dict": best, "y_mean": y_mean, "params": params, "history": history},
+               os.path.join(args.ckpt_dir, stem + ".pth"))
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    export_model(net, params, y_mean, args.out, params["name"])
+    info = {"split": args.split, "args": vars(args), "params": params, "n_params": n_params,
+            "train_minutes": round(train_minutes, 2), "train_agents": sum(s['hist'].shape[0] for s in train_scenes),
+            "val_agents": sum(s['hist'].shape[0] for s in val_scenes), "history": history,
+            "torch": torch.__version__}
+    with open(os.path.join(os.path.dirname(os.path.abspath(args.out)), stem + ".train.json"), "w") as f:
+        json.dump(info, f, indent=1)
+    print(f"wrote {args.out}; training {train_minutes:.1f} min", flush=True)
+
+
+if __name__ == "__main__":
+    main()
