@@ -187,19 +187,22 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
         feeds,
         agents: rows,
     };
-    if !stepwise {
-        threads.for_each(tasks, |t| independent_task(t, &s));
-        return;
-    }
-    threads.for_each(tasks, |t| start_stepwise(t, &s));
-    for step in 0..cfg.fut_steps {
-        let prev_read: &[[f32; 2]] = prev;
-        threads.for_each(tasks, |t| step_task(t, step, &s, prev_read));
-        for t in tasks.iter() {
-            for i in 0..t.rows {
-                let r = &t.raw[(step * t.rows + i) * 5..];
-                prev[t.mode * rows + t.row0 + i] = [r[0], r[1]];
+    let threads: &crate::workspace::Threads = threads;
+    threads.install(|| {
+        if !stepwise {
+            threads.for_each(tasks, |t| independent_task(t, &s));
+            return;
+        }
+        threads.for_each(tasks, |t| start_stepwise(t, &s));
+        for step in 0..cfg.fut_steps {
+            let prev_read: &[[f32; 2]] = prev;
+            threads.for_each(tasks, |t| step_task(t, step, &s, prev_read));
+            for t in tasks.iter() {
+                for i in 0..t.rows {
+                    let r = &t.raw[(step * t.rows + i) * 5..];
+                    prev[t.mode * rows + t.row0 + i] = [r[0], r[1]];
+                }
             }
         }
-    }
+    });
 }

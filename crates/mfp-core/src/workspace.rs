@@ -27,13 +27,21 @@ impl Threads {
         }
     }
 
-    /// Run `f` on every task; which thread runs which task never changes a result, since tasks
-    /// write disjoint rows and each row's arithmetic is fixed.
+    /// Run `f` inside the pool (entered once per prediction: every entry from outside a pool
+    /// queues one job on rayon's injector, whose storage grows in blocks of 63 jobs).
+    pub(crate) fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match self {
+            Threads::Pool(p) => p.install(f),
+            _ => f(),
+        }
+    }
+
+    /// Run `f` on every task (inside [`install`](Self::install)); which thread runs which task
+    /// never changes a result, since tasks write disjoint rows and each row's arithmetic is fixed.
     pub(crate) fn for_each<T: Send, F: Fn(&mut T) + Sync + Send>(&self, tasks: &mut [T], f: F) {
         match self {
             Threads::Sequential => tasks.iter_mut().for_each(f),
-            Threads::Global => tasks.par_iter_mut().for_each(f),
-            Threads::Pool(p) => p.install(|| tasks.par_iter_mut().for_each(f)),
+            _ => tasks.par_iter_mut().for_each(f),
         }
     }
 }

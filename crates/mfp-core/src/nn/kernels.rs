@@ -224,29 +224,37 @@ mod x86 {
             let c0 = p * NR;
             let width = NR.min(w.n - c0);
             let mut r = 0;
-            while r < full {
-                let (x0, x1, x2, x3) = (
-                    xp.add(r * xs),
-                    xp.add((r + 1) * xs),
-                    xp.add((r + 2) * xs),
-                    xp.add((r + 3) * xs),
-                );
-                let (mut a0, mut a1, mut a2, mut a3) = (
-                    _mm512_setzero_ps(),
-                    _mm512_setzero_ps(),
-                    _mm512_setzero_ps(),
-                    _mm512_setzero_ps(),
-                );
+            // Eight-row tiles (eight independent FMA chains), then a four-row tile: both sum
+            // each element over k in the same order, so the split changes no bit.
+            while r + 8 <= full {
+                let xr: [*const f32; 8] = std::array::from_fn(|i| xp.add((r + i) * xs));
+                let mut a = [_mm512_setzero_ps(); 8];
                 for kk in 0..k {
                     let wv = _mm512_loadu_ps(wp.add(kk * NR));
-                    a0 = _mm512_fmadd_ps(_mm512_set1_ps(*x0.add(kk)), wv, a0);
-                    a1 = _mm512_fmadd_ps(_mm512_set1_ps(*x1.add(kk)), wv, a1);
-                    a2 = _mm512_fmadd_ps(_mm512_set1_ps(*x2.add(kk)), wv, a2);
-                    a3 = _mm512_fmadd_ps(_mm512_set1_ps(*x3.add(kk)), wv, a3);
+                    for i in 0..8 {
+                        a[i] = _mm512_fmadd_ps(_mm512_set1_ps(*xr[i].add(kk)), wv, a[i]);
+                    }
                 }
-                for (i, a) in [a0, a1, a2, a3].into_iter().enumerate() {
+                for (i, v) in a.into_iter().enumerate() {
                     let mut acc = [0.0f32; NR];
-                    _mm512_storeu_ps(acc.as_mut_ptr(), a);
+                    _mm512_storeu_ps(acc.as_mut_ptr(), v);
+                    let o = (r + i) * ys + c0;
+                    write_row(&acc, bias, c0, &mut y[o..o + width], accumulate);
+                }
+                r += 8;
+            }
+            while r < full {
+                let xr: [*const f32; MR] = std::array::from_fn(|i| xp.add((r + i) * xs));
+                let mut a = [_mm512_setzero_ps(); MR];
+                for kk in 0..k {
+                    let wv = _mm512_loadu_ps(wp.add(kk * NR));
+                    for i in 0..MR {
+                        a[i] = _mm512_fmadd_ps(_mm512_set1_ps(*xr[i].add(kk)), wv, a[i]);
+                    }
+                }
+                for (i, v) in a.into_iter().enumerate() {
+                    let mut acc = [0.0f32; NR];
+                    _mm512_storeu_ps(acc.as_mut_ptr(), v);
                     let o = (r + i) * ys + c0;
                     write_row(&acc, bias, c0, &mut y[o..o + width], accumulate);
                 }
@@ -343,17 +351,22 @@ mod x86 {
 /// polynomial); saturates outside ±87.
 #[inline(always)]
 pub fn fast_exp(x: f32) -> f32 {
-    let x = x.clamp(-87.0, 87.0);
+    // min/max rather than clamp, and the exponent taken from the rounding constant's bits
+    // rather than an `as i32` cast: both keep the loop free of scalar fallbacks.
+    #[allow(clippy::manual_clamp)] // clamp compiles to branches here; max/min vectorise.
+    let x = x.max(-87.0).min(87.0);
     const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const ROUND: f32 = 12_582_912.0; // 1.5 · 2²³: adding and subtracting rounds to nearest.
-    let n = (x * LOG2E + ROUND) - ROUND;
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2²³: adding it rounds to an integer in the mantissa.
+    let t = x * LOG2E + ROUND;
+    let n = t - ROUND;
     let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
     let p = 1.0
         + r * (1.0
             + r * (0.5
                 + r * (0.166_666_67
                     + r * (0.041_666_41 + r * (0.008_333_452 + r * 0.001_394_275_3)))));
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let ni = t.to_bits().wrapping_sub(ROUND.to_bits());
+    let scale = f32::from_bits(ni.wrapping_add(127) << 23);
     p * scale
 }
 

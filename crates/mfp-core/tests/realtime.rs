@@ -1,0 +1,123 @@
+//! Real-time discipline: a steady-state prediction allocates nothing, and results are bitwise
+//! identical whatever the number of threads.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use mfp_core::{Agent, Model, ModelConfig, Prediction, Rollout, Scene, Workspace};
+
+/// Counts allocations while `COUNTING` is set (on any thread).
+struct Counting;
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn model() -> Model {
+    let mut c = ModelConfig::reference(3);
+    c.fut_steps = 10;
+    c.encoder_size = 16;
+    c.decoder_size = 32;
+    Model::random(&c, 3).unwrap()
+}
+
+fn scene(n: usize) -> Scene {
+    Scene::new(
+        (0..n)
+            .map(|i| {
+                let pts: Vec<[f64; 2]> = (0..16)
+                    .map(|t| [i as f64 * 6.0 + 2.0 * t as f64 * 0.2, (i % 3) as f64 * 3.5])
+                    .collect();
+                Agent::new(&pts)
+            })
+            .collect(),
+    )
+}
+
+fn allocations_of(f: impl FnOnce()) -> usize {
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    f();
+    COUNTING.store(false, Ordering::SeqCst);
+    ALLOCS.load(Ordering::SeqCst)
+}
+
+/// One test, so no other test allocates while counting.
+#[test]
+fn steady_state_predictions_allocate_nothing_and_thread_count_changes_no_bit() {
+    let model = model();
+    let s = scene(13);
+    let fut: Vec<Vec<[f64; 2]>> = (0..13)
+        .map(|i| (0..10).map(|t| [i as f64 + t as f64, 1.0]).collect())
+        .collect();
+    let mut reference: Option<Vec<f32>> = None;
+    for threads in [1, 2, 3] {
+        let mut ws = Workspace::with_threads(threads);
+        let mut out = Prediction::default();
+        let first = allocations_of(|| {
+            model
+                .predict_into(&mut ws, &s, Rollout::Interactive, &mut out)
+                .unwrap();
+        });
+        assert!(
+            first > 0,
+            "the counter sees the first call's buffers being created"
+        );
+        for rollout in [
+            Rollout::Interactive,
+            Rollout::Independent,
+            Rollout::Causal(&fut),
+        ] {
+            let name = format!("{rollout:?}").chars().take(11).collect::<String>();
+            // Warm-up: buffers grow, and pool threads run their first jobs (thread-local setup).
+            for _ in 0..5 {
+                model.predict_into(&mut ws, &s, rollout, &mut out).unwrap();
+            }
+            let calls: usize = 126;
+            let n = allocations_of(|| {
+                for _ in 0..calls {
+                    model.predict_into(&mut ws, &s, rollout, &mut out).unwrap();
+                }
+            });
+            // On the calling thread: nothing. With a pool, entering it from outside queues one
+            // job on rayon's injector, which allocates one 63-job block every 63 entries.
+            let allowed = if threads == 1 { 0 } else { calls.div_ceil(63) };
+            assert!(
+                n <= allowed,
+                "{threads} threads, {name}: {n} allocations in {calls} steady-state calls"
+            );
+        }
+        model
+            .predict_into(&mut ws, &s, Rollout::Interactive, &mut out)
+            .unwrap();
+        match &reference {
+            None => reference = Some(out.raw().to_vec()),
+            Some(r) => assert!(r == out.raw(), "{threads} threads differ from 1 thread"),
+        }
+    }
+    // The allocating convenience path on rayon's global pool agrees too.
+    let p = model.predict(&s, Rollout::Interactive).unwrap();
+    assert!(reference.as_deref() == Some(p.raw()));
+}
