@@ -21,6 +21,15 @@ import numpy as np
 import mfp
 
 
+# Every width 1, one layer, one step: what is left of a call is conversion and dispatch.
+TINY = {
+    "name": "tiny", "modes": 1, "hist_steps": 2, "fut_steps": 1, "input_embedding_size": 1,
+    "encoder_size": 1, "encoder_layers": 1, "dyn_embedding_size": 1, "nbr_atten_embedding_size": 1,
+    "dec_nbr_enc_size": 1, "decoder_size": 1, "decoder_layers": 1, "bidirectional": False,
+    "num_slots": 1, "key_dim": 1, "key_hidden_size": 1, "slot_hidden_size": 1,
+}
+
+
 def scene(n, hist_steps, dt, seed=0):
     """n cars in four lanes at 8-15 m/s, [n, hist_steps, 2], oldest first."""
     rng = np.random.default_rng(seed)
@@ -79,6 +88,12 @@ def main():
             timed(lambda: model.predict(hist).means, args.calls, args.warmup),
         ),
     }
+    # The binding's fixed cost: the same call on a one-unit network, where compute is ~nothing.
+    tiny = mfp.Model.random(TINY, seed=0)
+    tiny_hist = hist[:, -tiny.hist_steps :]
+    results["overhead_tiny_model"] = report(
+        "predict on a 1-unit model (binding floor)", timed(lambda: tiny.predict(tiny_hist), args.calls, args.warmup)
+    )
     batch = [hist] * 16
     many = timed(lambda: model.predict_many(batch), max(10, args.calls // 16), max(2, args.warmup // 16))
     results["predict_many_16_per_scene"] = report("predict_many(16 scenes), per scene", many / len(batch))

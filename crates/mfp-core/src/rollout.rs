@@ -24,7 +24,6 @@ struct Shared<'a> {
     enc: &'a [f32],
     pos: PositionInputs<'a>,
     feeds: &'a FeedBuffers,
-    agents: usize,
 }
 
 /// Copy direction `d` of a `rows × width` state into row block `t` of a sequence buffer.
@@ -95,13 +94,14 @@ fn start_stepwise(t: &mut Task, s: &Shared<'_>) {
     zeroed(&mut t.pos_hist, steps * rows * pe);
 }
 
+/// One step for the task's rows; `prev` holds the previous step's means of all `N` agents of
+/// the task's mode.
 fn step_task(t: &mut Task, step: usize, s: &Shared<'_>, prev: &[[f32; 2]]) {
     let dec = &s.p.decoders[t.mode];
     let gru = &dec.gru;
     let (rows, steps, pe) = (t.rows, s.cfg.fut_steps, s.cfg.dec_nbr_enc_size);
     let (w, gw) = (gru.output_size(), gru.gates_width());
-    let (k, n_all, f) = (t.mode, s.agents, s.feeds);
-    let prev = &prev[k * n_all..(k + 1) * n_all];
+    let f = s.feeds;
     let q = |m: usize| {
         if f.q_fixed[m] {
             f.q[m * steps + step]
@@ -185,22 +185,42 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
             geometry,
         },
         feeds,
-        agents: rows,
     };
     let threads: &crate::workspace::Threads = threads;
     threads.install(|| {
         if !stepwise {
             threads.for_each(tasks, |t| independent_task(t, &s));
-            return;
-        }
-        threads.for_each(tasks, |t| start_stepwise(t, &s));
-        for step in 0..cfg.fut_steps {
-            let prev_read: &[[f32; 2]] = prev;
-            threads.for_each(tasks, |t| step_task(t, step, &s, prev_read));
-            for t in tasks.iter() {
-                for i in 0..t.rows {
-                    let r = &t.raw[(step * t.rows + i) * 5..];
-                    prev[t.mode * rows + t.row0 + i] = [r[0], r[1]];
+        } else if tasks.len() == cfg.modes {
+            // One task per mode: modes never interact, so each task runs its whole horizon and
+            // the pool is synchronised once, not once per step.
+            threads.for_each(tasks, |t| {
+                start_stepwise(t, &s);
+                let mut own = std::mem::take(&mut t.own_prev);
+                own.clear();
+                own.resize(rows, [0.0; 2]);
+                for step in 0..cfg.fut_steps {
+                    step_task(t, step, &s, &own);
+                    for (i, o) in own.iter_mut().enumerate() {
+                        let r = &t.raw[(step * rows + i) * 5..];
+                        *o = [r[0], r[1]];
+                    }
+                }
+                t.own_prev = own;
+            });
+        } else {
+            // Row blocks of one mode need everyone's previous means: a barrier per step.
+            threads.for_each(tasks, |t| start_stepwise(t, &s));
+            for step in 0..cfg.fut_steps {
+                let prev_read: &[[f32; 2]] = prev;
+                threads.for_each(tasks, |t| {
+                    let k = t.mode;
+                    step_task(t, step, &s, &prev_read[k * rows..(k + 1) * rows])
+                });
+                for t in tasks.iter() {
+                    for i in 0..t.rows {
+                        let r = &t.raw[(step * t.rows + i) * 5..];
+                        prev[t.mode * rows + t.row0 + i] = [r[0], r[1]];
+                    }
                 }
             }
         }

@@ -69,6 +69,8 @@ pub(crate) struct Task {
     pub raw: Vec<f32>,
     /// `T × rows × dec_nbr_enc_size`.
     pub pos_hist: Vec<f32>,
+    /// Previous-step means of the mode's agents when the task holds all of them.
+    pub own_prev: Vec<[f32; 2]>,
 }
 
 /// What the interactive rollout feeds back instead of predictions, per agent and step.

@@ -8,7 +8,18 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyString};
 
-use mfp_core::{Agent, MfpError, Model, Path2, Prediction, Rollout, Scene};
+use std::cell::RefCell;
+
+use mfp_core::{
+    Agent, MfpError, Model, NeighborPolicy, Path2, Prediction, Rollout, Scene, Workspace,
+};
+
+thread_local! {
+    /// Per-thread buffers of the core, so repeated predictions of similar scenes allocate little.
+    static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
+    /// The same for `threads=1`: everything on the calling thread, no pool.
+    static SEQUENTIAL: RefCell<Workspace> = RefCell::new(Workspace::with_threads(1));
+}
 
 /// The rollouts offered to Python.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -381,11 +392,54 @@ pub fn parse_given(
     Ok(out)
 }
 
+/// Most attention edges (agent, neighbour) a scene may have: far above real traffic scenes,
+/// low enough that the core's per-edge buffers cannot exhaust memory (which would abort).
+pub const MAX_EDGES: usize = 1 << 24;
+
+/// Number of attention edges the scene will have under the model's policy, refused over
+/// [`MAX_EDGES`].
+fn check_edges(model: &Model, hist: &[Path2], neighbors: &Option<Vec<Vec<usize>>>) -> PyResult<()> {
+    let n = hist.len();
+    let edges = match neighbors {
+        Some(lists) => lists.iter().map(Vec::len).sum(),
+        None => match &model.config().neighbors {
+            NeighborPolicy::None => 0,
+            NeighborPolicy::All => n.saturating_mul(n.saturating_sub(1)),
+            NeighborPolicy::Radius { radius } => {
+                if n > 1 << 16 {
+                    usize::MAX
+                } else {
+                    let last: Vec<[f64; 2]> = hist.iter().map(|h| h[h.len() - 1]).collect();
+                    let r2 = radius * radius;
+                    let mut count = 0usize;
+                    for (a, pa) in last.iter().enumerate() {
+                        for (b, pb) in last.iter().enumerate() {
+                            let (dx, dy) = (pa[0] - pb[0], pa[1] - pb[1]);
+                            count += usize::from(a != b && dx * dx + dy * dy <= r2);
+                        }
+                    }
+                    count
+                }
+            }
+        },
+    };
+    if edges > MAX_EDGES {
+        return Err(value_error(format!(
+            "histories: a scene of {n} agents with {} neighbour edges under the model's neighbour \
+             policy exceeds the limit of {MAX_EDGES} edges per scene; pass sparser `neighbors` lists",
+            if edges == usize::MAX { "too many".to_string() } else { edges.to_string() }
+        )));
+    }
+    Ok(())
+}
+
 pub fn build_scene(
+    model: &Model,
     histories: &[Path2],
     neighbors: Option<Vec<Vec<usize>>>,
     headings: Option<Vec<f64>>,
-) -> Scene {
+) -> PyResult<Scene> {
+    check_edges(model, histories, &neighbors)?;
     let agents = histories
         .iter()
         .enumerate()
@@ -398,10 +452,10 @@ pub fn build_scene(
         })
         .collect();
     let scene = Scene::new(agents);
-    match neighbors {
+    Ok(match neighbors {
         Some(lists) => scene.with_neighbors(lists),
         None => scene,
-    }
+    })
 }
 
 /// One validated prediction request.
@@ -426,19 +480,27 @@ impl Job {
         let headings = parse_headings(headings, rows)?;
         let given = parse_given(given, rows, model.fut_steps(), kind)?;
         Ok(Job {
-            scene: build_scene(&hist, neighbors, headings),
+            scene: build_scene(model, &hist, neighbors, headings)?,
             given,
             kind,
         })
     }
 
-    pub fn run(&self, model: &Model) -> Result<Prediction, MfpError> {
+    /// Predict; `sequential` keeps all work on the calling thread.
+    pub fn run(&self, model: &Model, sequential: bool) -> Result<Prediction, MfpError> {
         let rollout = match self.kind {
             Kind::Independent => Rollout::Independent,
             Kind::Interactive if self.given.is_empty() => Rollout::Interactive,
             Kind::Interactive => Rollout::Hypothetical(&self.given),
         };
-        model.predict(&self.scene, rollout)
+        let mut out = Prediction::default();
+        let local = if sequential { &SEQUENTIAL } else { &WORKSPACE };
+        local.with(|ws| match ws.try_borrow_mut() {
+            Ok(mut ws) => model.predict_into(&mut ws, &self.scene, rollout, &mut out),
+            // Re-entered on this thread (rayon work stealing inside a prediction): fresh buffers.
+            Err(_) => model.predict_into(&mut Workspace::default(), &self.scene, rollout, &mut out),
+        })?;
+        Ok(out)
     }
 }
 

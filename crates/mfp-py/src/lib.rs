@@ -502,11 +502,15 @@ impl PyModel {
     ///     the others react (hypothetical rollout; rollout="interactive" only).
     /// headings: None or [N] radians (world frame), used by rotating-point-of-view models.
     ///
+    /// threads: None or 0 = rayon's pool over all cores (RAYON_NUM_THREADS sets its size),
+    ///     1 = everything on the calling thread.
+    ///
     /// Returns a Prediction. Raises ValueError for malformed input.
-    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None))]
+    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None))]
     #[pyo3(
-        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None)"
+        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None)"
     )]
+    #[allow(clippy::too_many_arguments)]
     fn predict(
         &self,
         py: Python<'_>,
@@ -515,12 +519,22 @@ impl PyModel {
         rollout: Option<&Bound<'_, PyAny>>,
         given: Option<&Bound<'_, PyAny>>,
         headings: Option<&Bound<'_, PyAny>>,
+        threads: Option<usize>,
     ) -> PyResult<PyPrediction> {
         let model = &*self.inner;
         let kind = parse_rollout(rollout)?;
+        let sequential = match threads {
+            None | Some(0) => false,
+            Some(1) => true,
+            Some(n) => {
+                return Err(PyValueError::new_err(format!(
+                    "threads: expected None, 0 (all cores) or 1 (calling thread), got {n}"
+                )))
+            }
+        };
         let job = Job::parse(model, histories, neighbors, headings, given, kind)?;
         let computed = py
-            .detach(|| job.run(model).map(Computed::new))
+            .detach(|| job.run(model, sequential).map(Computed::new))
             .map_err(input_error)?;
         computed.into_py(py, kind)
     }
@@ -552,7 +566,7 @@ impl PyModel {
         }
         let results: Vec<Result<Computed, MfpError>> = py.detach(|| {
             jobs.par_iter()
-                .map(|j| j.run(model).map(Computed::new))
+                .map(|j| j.run(model, false).map(Computed::new))
                 .collect()
         });
         let out = PyList::empty(py);
@@ -639,7 +653,7 @@ impl PyModel {
         for (n, plan) in &given {
             fut[*n] = plan.clone();
         }
-        let scene = build_scene(&hist, neighbors, headings);
+        let scene = build_scene(model, &hist, neighbors, headings)?;
         let l = py
             .detach(|| model.conditional_log_likelihood(&scene, &given, &fut))
             .map_err(input_error)?;

@@ -268,3 +268,14 @@ def test_single_agent_and_large_coordinates(model):
     p = model.predict(base + off)
     assert p.means.shape == (1, 3, model.fut_steps, 2)
     np.testing.assert_allclose(p.means - off, model.predict(base).means, atol=1e-6)
+
+
+def test_neighbour_policy_from_config(hist):
+    r = mfp.Model.random(dict(SMALL, neighbors={"policy": "radius", "radius": 8.0}), seed=3)
+    assert r.config["neighbors"] == {"policy": "radius", "radius": 8.0}
+    last = hist[:, -1]
+    d = np.linalg.norm(last[:, None] - last[None], axis=-1)
+    lists = [[m for m in range(len(hist)) if m != n and d[n, m] <= 8.0] for n in range(len(hist))]
+    np.testing.assert_array_equal(r.predict(hist).means, r.predict(hist, neighbors=lists).means)
+    none = mfp.Model.random(dict(SMALL, neighbors={"policy": "none"}), seed=3)
+    np.testing.assert_array_equal(none.predict(hist).means, none.predict(hist, neighbors=[[]] * 5).means)

@@ -266,3 +266,13 @@ def test_garbage_never_crashes(model):
                 model.predict(h, neighbors=nb)
             except (ValueError, TypeError):
                 pass
+
+
+def test_huge_scenes_are_refused_not_crashing(model):
+    """5000 agents that all see each other: 25M attention edges, refused before any allocation."""
+    h = make_histories(5000, model.hist_steps)
+    raises(r"histories: a scene of 5000 agents with 24995000 neighbour edges .* exceeds the limit", model.predict, h)
+    raises(r"scenes\[0\]: histories: a scene of 5000 agents", model.predict_many, [h])
+    # The same agents with sparse lists are fine.
+    ring = [[(a + 1) % 5000] for a in range(5000)]
+    assert model.predict(h, neighbors=ring, rollout="independent").means.shape == (5000, 3, 8, 2)

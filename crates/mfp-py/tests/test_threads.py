@@ -5,6 +5,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import pytest
 
 import mfp
 from conftest import SMALL, make_futures, make_histories
@@ -71,3 +72,13 @@ def test_gil_is_released_during_computation():
     gaps = np.diff(stamps)
     assert gaps.max() < 0.5 * span["t"], (gaps.max(), span["t"], len(stamps))
     assert len(stamps) > 10
+
+
+def test_thread_count_changes_no_bit(model, hist):
+    pooled = model.predict(hist)
+    alone = model.predict(hist, threads=1)
+    assert np.array_equal(pooled.means, alone.means)
+    assert np.array_equal(pooled.covs, alone.covs)
+    assert np.array_equal(model.predict(hist, threads=0).mode_probs, alone.mode_probs)
+    with pytest.raises(ValueError, match="threads"):
+        model.predict(hist, threads=2)

@@ -80,8 +80,11 @@ class Model:
         rollout: Rollout = "interactive",
         given: Given = None,
         headings: Optional[ArrayLike] = None,
+        threads: Optional[int] = None,
     ) -> Prediction:
-        """Predict every agent's mixture of futures; histories [N, hist_steps, 2]."""
+        """Predict every agent's mixture of futures; histories [N, hist_steps, 2].
+
+        threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only."""
     def predict_many(
         self, scenes: Sequence[Scene], rollout: Rollout = "interactive"
     ) -> List[Prediction]:
