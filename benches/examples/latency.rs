@@ -25,7 +25,17 @@ fn main() {
     } else {
         sizes
     };
+    let base = rss_kib();
     let model = reference_model(3);
+    let params: usize = mfp_core::weights::tensor_layout(model.config())
+        .iter()
+        .map(|(_, s)| s.iter().product::<usize>())
+        .sum();
+    println!(
+        "weights {:.2} MB f32; resident before the model {:.1} MB",
+        params as f64 * 4.0 / 1e6,
+        base as f64 / 1024.0
+    );
     let mut ws = Workspace::with_threads(threads);
     let mut out = Prediction::default();
     println!(
@@ -47,12 +57,37 @@ fn main() {
             .skip(3)
             .collect();
         times.sort_by(|a, b| a.total_cmp(b));
+        let ws_mb = ws.heap_bytes() as f64 / 1e6;
         let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
         println!(
-            "N = {n:4}  median {:8.3} ms  p90 {:8.3} ms  p99 {:8.3} ms",
+            "N = {n:4}  median {:8.3} ms  p90 {:8.3} ms  p99 {:8.3} ms  workspace {ws_mb:.2} MB",
             p(0.5),
             p(0.9),
             p(0.99)
         );
     }
+    println!(
+        "resident now {:.1} MB (+{:.1} MB over the process before loading the model: weights and \
+         workspace); peak {:.1} MB (includes the transient copies while loading)",
+        rss_kib() as f64 / 1024.0,
+        (rss_kib().saturating_sub(base)) as f64 / 1024.0,
+        hwm_kib() as f64 / 1024.0
+    );
+}
+
+fn status_kib(key: &str) -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with(key))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0)
+}
+fn rss_kib() -> u64 {
+    status_kib("VmRSS:")
+}
+fn hwm_kib() -> u64 {
+    status_kib("VmHWM:")
 }

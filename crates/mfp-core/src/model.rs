@@ -20,6 +20,12 @@ use crate::scene::{Neighbors, Scene};
 use crate::weights::{read_config, serialize_model, tensor_layout, ModelParams, TensorStore};
 use crate::workspace::{zeroed, Workspace};
 
+/// Largest distance (model units) between points one agent's point of view must hold in f32:
+/// far beyond any real history or neighbour, small enough that f32 keeps 1 cm resolution.
+pub const MAX_LOCAL_OFFSET: f64 = crate::scene::MAX_NEIGHBOR_DISTANCE;
+/// Most neighbour edges a scene may have (memory grows with them).
+pub const MAX_EDGES: usize = 1 << 22;
+
 /// A world-frame path, one `[x, y]` per future step.
 pub type Path2 = Vec<[f64; 2]>;
 
@@ -211,14 +217,40 @@ impl Model {
         for (n, (a, f)) in scene.agents.iter().zip(&ws.frames).enumerate() {
             for (t, p) in a.history.iter().enumerate() {
                 let l = f.to_local(*p);
+                if l.norm() > MAX_LOCAL_OFFSET {
+                    return Err(MfpError::agent(
+                        n,
+                        format!(
+                            "history position {t} lies {:.3e} from the current position (more \
+                             than {MAX_LOCAL_OFFSET:e}: not a trajectory the network can encode)",
+                            l.norm()
+                        ),
+                    ));
+                }
                 ws.local[(t * rows + n) * 2] = l.x as f32;
                 ws.local[(t * rows + n) * 2 + 1] = l.y as f32;
             }
         }
         encode_histories(&self.params.encoder, cfg, ws, rows);
+        if ws.neighbors.edges() > MAX_EDGES {
+            return Err(MfpError::argument(
+                "neighbors",
+                format!(
+                    "{} neighbour edges in one scene (at most {MAX_EDGES})",
+                    ws.neighbors.edges()
+                ),
+            ));
+        }
         ws.geometry.clear();
         for n in 0..rows {
             for &m in ws.neighbors.of(n) {
+                let d = (ws.frames[m].origin - ws.frames[n].origin).norm();
+                if d > MAX_LOCAL_OFFSET {
+                    return Err(MfpError::Neighbor {
+                        agent: n,
+                        reason: format!("agent {m} is {d:.3e} away (more than {MAX_LOCAL_OFFSET:e})"),
+                    });
+                }
                 ws.geometry
                     .push(EdgeGeometry::between(&ws.frames[n], &ws.frames[m]));
             }

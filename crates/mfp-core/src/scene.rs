@@ -6,6 +6,10 @@ use nalgebra::Vector2;
 use crate::config::NeighborPolicy;
 use crate::error::{MfpError, Result};
 
+/// The `all` policy's reach: agents farther apart than this (model units) cannot share a point
+/// of view in f32 without losing centimetres, and have no say in each other's future.
+pub const MAX_NEIGHBOR_DISTANCE: f64 = 1e5;
+
 /// One agent's observed past.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Agent {
@@ -149,7 +153,9 @@ impl Scene {
                     for m in 0..n {
                         let keep = m != a
                             && match policy {
-                                NeighborPolicy::All => true,
+                                NeighborPolicy::All => {
+                                    (self.agents[m].position() - pa).norm() <= MAX_NEIGHBOR_DISTANCE
+                                }
                                 NeighborPolicy::None => false,
                                 NeighborPolicy::Radius { radius } => {
                                     (self.agents[m].position() - pa).norm() <= *radius

@@ -182,6 +182,64 @@ impl Workspace {
         self.threads.count()
     }
 
+    /// Bytes held by the buffers (capacity), for memory budgets.
+    pub fn heap_bytes(&self) -> usize {
+        fn f(v: &Vec<f32>) -> usize {
+            v.capacity() * 4
+        }
+        let tasks: usize = self
+            .tasks
+            .iter()
+            .map(|t| {
+                [
+                    &t.hidden,
+                    &t.gi_const,
+                    &t.gi,
+                    &t.gh,
+                    &t.dyn_x,
+                    &t.pos_agg,
+                    &t.pos,
+                    &t.seq_a,
+                    &t.seq_b,
+                    &t.raw,
+                    &t.pos_hist,
+                ]
+                .iter()
+                .map(|v| f(v))
+                .sum::<usize>()
+                    + t.own_prev.capacity() * 8
+                    + t.mlp.heap_bytes()
+            })
+            .sum();
+        let bufs = [
+            &self.local,
+            &self.emb,
+            &self.enc_gi,
+            &self.enc_gh,
+            &self.enc_h,
+            &self.enc_seq_a,
+            &self.enc_seq_b,
+            &self.raw_enc,
+            &self.hist_enc,
+            &self.key_pre,
+            &self.key_hid,
+            &self.keys,
+            &self.atten,
+            &self.agg,
+            &self.nbr_atten_enc,
+            &self.enc,
+            &self.mode_logits,
+        ];
+        tasks
+            + bufs.iter().map(|v| f(v)).sum::<usize>()
+            + self.mlp.heap_bytes()
+            + (self.neighbors.offsets.capacity() + self.neighbors.index.capacity()) * 8
+            + self.geometry.capacity() * std::mem::size_of::<EdgeGeometry>()
+            + self.frames.capacity() * std::mem::size_of::<Frame>()
+            + self.prev.capacity() * 8
+            + self.feeds.q.capacity() * 16
+    }
+
     /// Split `rows` agents of `modes` modes into tasks: one per mode, and with several threads
     /// and enough agents also blocks of rows (multiples of 4, the kernel's row tile).
     pub(crate) fn plan_tasks(&mut self, modes: usize, rows: usize) {

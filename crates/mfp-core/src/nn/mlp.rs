@@ -16,6 +16,12 @@ pub struct MlpScratch {
     b: Vec<f32>,
 }
 
+impl MlpScratch {
+    pub fn heap_bytes(&self) -> usize {
+        (self.a.capacity() + self.b.capacity()) * 4
+    }
+}
+
 impl Mlp {
     pub fn new(layers: Vec<Linear>) -> Self {
         Mlp { layers }
