@@ -248,7 +248,9 @@ impl Model {
                 if d > MAX_LOCAL_OFFSET {
                     return Err(MfpError::Neighbor {
                         agent: n,
-                        reason: format!("agent {m} is {d:.3e} away (more than {MAX_LOCAL_OFFSET:e})"),
+                        reason: format!(
+                            "agent {m} is {d:.3e} away (more than {MAX_LOCAL_OFFSET:e})"
+                        ),
                     });
                 }
                 ws.geometry

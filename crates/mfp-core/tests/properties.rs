@@ -235,15 +235,27 @@ fn points_too_far_for_f32_are_refused_with_the_agent() {
     let model = Model::random(&small_config(2, PointOfView::Translate), 8).unwrap();
     let mut s = scene([0.0, 0.0], 3, 6);
     s.agents[1].history[0].x = 1e300;
-    let e = model.predict(&s, Rollout::Interactive).unwrap_err().to_string();
-    assert!(e.contains("agent 1") && e.contains("history position 0"), "{e}");
+    let e = model
+        .predict(&s, Rollout::Interactive)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("agent 1") && e.contains("history position 0"),
+        "{e}"
+    );
     let mut far = scene([0.0, 0.0], 2, 6);
     for p in far.agents[1].history.iter_mut() {
         p.x += 1e9;
     }
     let listed = far.clone().with_neighbors(vec![vec![1], vec![]]);
-    let e = model.predict(&listed, Rollout::Interactive).unwrap_err().to_string();
-    assert!(e.contains("neighbors of agent 0") && e.contains("agent 1"), "{e}");
+    let e = model
+        .predict(&listed, Rollout::Interactive)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("neighbors of agent 0") && e.contains("agent 1"),
+        "{e}"
+    );
     // By policy, agents that far apart are not neighbours: each is encoded in its own frame.
     let alone = far.clone().with_neighbors(vec![vec![], vec![]]);
     let a = model.predict(&alone, Rollout::Interactive).unwrap();
