@@ -61,6 +61,17 @@ def flops(n):
     return 2 * (enc + att + K * T * step)
 
 
+class DenseAggregate(MFPNet):
+    """MFPNet with the slot aggregation written as a one-hot matrix product: ONNX cannot export
+    `index_add_` with repeated indices; the arithmetic is the same sum."""
+
+    @staticmethod
+    def aggregate(atten, owner, values, n):
+        weighted = atten.t().unsqueeze(-1) * values.unsqueeze(1)                  # [E, S, D]
+        onehot = (owner.unsqueeze(0) == torch.arange(n).unsqueeze(1)).to(values.dtype)
+        return torch.mm(onehot, weighted.reshape(weighted.shape[0], -1))
+
+
 class Unrolled(torch.nn.Module):
     """The reference interactive rollout for one fixed neighbour structure, as a traceable module."""
 
@@ -104,6 +115,8 @@ def main():
 
     torch.manual_seed(0)
     net = MFPNet(PARAMS).eval()
+    dense = DenseAggregate(PARAMS).eval()
+    dense.load_state_dict(net.state_dict())
     y_mean = torch.randn(T, 2) * 0.3
     tmp = tempfile.mkdtemp()
     path = os.path.join(tmp, "ref.safetensors")
@@ -136,7 +149,8 @@ def main():
                 runs["torch"] = lambda: unrolled(ht)
                 if ort is not None:
                     onnx_path = os.path.join(tmp, f"mfp_{n}.onnx")
-                    torch.onnx.export(unrolled, (ht,), onnx_path, opset_version=17, dynamo=False)
+                    torch.onnx.export(Unrolled(dense, nbrs, y_mean), (ht,), onnx_path,
+                                      opset_version=17, dynamo=False)
                     so = ort.SessionOptions()
                     so.intra_op_num_threads = threads
                     so.inter_op_num_threads = 1
@@ -145,6 +159,9 @@ def main():
                     runs["onnxruntime"] = lambda: sess.run(None, feed)
                 # Same numbers from all three (a benchmark of wrong answers measures nothing).
                 ref = unrolled(ht).numpy()
+                if "onnxruntime" in runs:
+                    ort_diff = float(np.abs(runs["onnxruntime"]()[0] - ref).max())
+                    assert ort_diff < 1e-3, f"onnxruntime disagrees with torch by {ort_diff}"
                 ours = model.predict(hist, neighbors=nbrs, rollout="interactive", threads=threads)
                 mu = ref[..., :2].transpose(2, 0, 1, 3) + y_mean.numpy()[None, None] + hist[:, -1][:, None, None]
                 diff = float(np.abs(ours.means - mu).max())
