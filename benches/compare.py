@@ -84,7 +84,7 @@ class Unrolled(torch.nn.Module):
         return s.rollout("interactive")["params"]
 
 
-def sgemm_peak(threads, size=2048, reps=5):
+def sgemm_peak(threads, size=2048, reps=10):
     torch.set_num_threads(threads)
     a = torch.randn(size, size)
     b = torch.randn(size, size)
@@ -130,7 +130,9 @@ def main():
             print("onnxruntime not installed: skipping ONNX Runtime", file=sys.stderr)
 
     rows = []
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+             f"load average at start {load:.1f}, "
              f"torch {torch.__version__}, onnxruntime {getattr(ort, '__version__', '-')}, "
              f"mfp {getattr(mfp, '__version__', '?')}"]
     for threads in args.threads:
@@ -141,8 +143,10 @@ def main():
             hist = traffic(n)
             nbrs = [[m for m in range(n) if m != a] for a in range(n)]
             ht = torch.tensor(hist, dtype=torch.float32)
+            # mfp: 1 = the calling thread; otherwise rayon's pool over all cores (2 here).
+            mt = 1 if threads == 1 else None
             runs = {
-                "mfp": lambda: model.predict(hist, neighbors=nbrs, rollout="interactive", threads=threads),
+                "mfp": lambda: model.predict(hist, neighbors=nbrs, rollout="interactive", threads=mt),
             }
             with torch.no_grad():
                 unrolled = Unrolled(net, nbrs, y_mean)
@@ -162,7 +166,7 @@ def main():
                 if "onnxruntime" in runs:
                     ort_diff = float(np.abs(runs["onnxruntime"]()[0] - ref).max())
                     assert ort_diff < 1e-3, f"onnxruntime disagrees with torch by {ort_diff}"
-                ours = model.predict(hist, neighbors=nbrs, rollout="interactive", threads=threads)
+                ours = model.predict(hist, neighbors=nbrs, rollout="interactive", threads=mt)
                 mu = ref[..., :2].transpose(2, 0, 1, 3) + y_mean.numpy()[None, None] + hist[:, -1][:, None, None]
                 diff = float(np.abs(ours.means - mu).max())
                 times = {k: [] for k in runs}

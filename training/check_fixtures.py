@@ -47,6 +47,8 @@ CONFIG_KEYS = {
     "key_hidden_size", "slot_hidden_size", "leaky_relu_slope", "rbf_kernel", "rbf_scale",
     "rbf_temperature", "point_of_view", "sigma", "remove_y_mean", "use_context", "units", "neighbors",
 }
+# Written only by use_context models.
+CONTEXT_CONFIG_KEYS = {"context_height", "context_width"}
 
 FAILURES = []
 
@@ -161,7 +163,23 @@ class NaiveMFP:
     def rot(theta):
         return np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
 
-    def encode(self, hist, nbrs, headings):
+    def conv(self, name, x, stride=2):
+        """Valid 2-d convolution of x [C, H, W] with PyTorch weights [O, C, kh, kw], by windows."""
+        w, b = self.w[name + ".weight"], self.w[name + ".bias"]
+        kh, kw = w.shape[2:]
+        win = np.lib.stride_tricks.sliding_window_view(x, (kh, kw), axis=(1, 2))[:, ::stride, ::stride]
+        return np.einsum("chwij,ocij->ohw", win, w) + b[:, None, None]
+
+    def context(self, img):
+        """relu(conv) -> conv2 -> maxpool (4, 2) -> relu(conv3) -> flatten (c, h, w) -> fc."""
+        x = np.maximum(self.conv("context_conv", img), 0.0)
+        x = self.conv("context_conv2", x)
+        c, h, w = x.shape
+        x = x[:, : h // 4 * 4, : w // 2 * 2].reshape(c, h // 4, 4, w // 2, 2).max(axis=(2, 4))
+        x = np.maximum(self.conv("context_conv3", x), 0.0)
+        return self.lin("context_fc", x.reshape(-1))
+
+    def encode(self, hist, nbrs, headings, context=None):
         c = self.c
         N = hist.shape[0]
         self.N, self.nbrs = N, nbrs
@@ -202,14 +220,19 @@ class NaiveMFP:
             nae.append(self.mlp("sec_hist_net", agg.reshape(-1)) if self.any_edges
                        else np.zeros(c["nbr_atten_embedding_size"]))
         nae = np.array(nae)
-        self.enc = np.concatenate([nae, hist_enc], 1)
+        parts = [nae, hist_enc]
+        extra = {}
+        if context is not None:
+            extra["context_enc"] = np.array([self.context(img) for img in context])
+            parts.append(extra["context_enc"])
+        self.enc = np.concatenate(parts, 1)
         logits = np.array([self.lin("op_modes", e) for e in self.enc])
         logits -= logits.max(1, keepdims=True)
         probs = np.exp(logits) / np.exp(logits).sum(1, keepdims=True)
         atten = (np.concatenate(self.att, 1) if sum(len(l) for l in nbrs) > 0
                  else np.zeros((c["num_slots"], 0)))
         return dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nae, enc=self.enc,
-                    mode_probs=probs)
+                    mode_probs=probs, **extra)
 
     def out(self, k, h):
         raw = self.lin(f"op.{k}", h)
@@ -323,7 +346,8 @@ def check_case(case_path, fdir):
           f"{'bi' if config['bidirectional'] else 'uni'}, {config['point_of_view']}, {config['rbf_kernel']}, "
           f"{config['sigma']})")
     # ---- structure
-    check(set(config) == CONFIG_KEYS, f"{name}: config keys {set(config) ^ CONFIG_KEYS}")
+    keys = CONFIG_KEYS | (CONTEXT_CONFIG_KEYS if config.get("use_context") else set())
+    check(set(config) == keys, f"{name}: config keys {set(config) ^ keys}")
     check(config["name"] == name, f"{name}: config name")
     check((y_mean is not None) == bool(config["remove_y_mean"]), f"{name}: y_mean presence")
     if y_mean is not None:
@@ -336,9 +360,13 @@ def check_case(case_path, fdir):
         "hist": (N, H, 2), "fut": (N, T, 2), "nbr_index": (E,), "nbr_offsets": (N + 1,),
         "raw_enc": (N, 2 * config["encoder_size"]), "hist_enc": (N, config["dyn_embedding_size"]),
         "atten": (S, E), "nbr_atten_enc": (N, config["nbr_atten_embedding_size"]),
-        "enc": (N, config["nbr_atten_embedding_size"] + config["dyn_embedding_size"]),
+        "enc": (N, config["nbr_atten_embedding_size"] + config["dyn_embedding_size"]
+                + (64 if config.get("use_context") else 0)),
         "mode_probs": (N, K),
     }
+    if config.get("use_context"):
+        expect["context"] = (N, 3, config["context_height"], config["context_width"])
+        expect["context_enc"] = (N, 64)
     rot = config["point_of_view"] == "rotate"
     if rot:
         expect["headings" if "headings" in t else "headings_est"] = (N,)
@@ -357,6 +385,7 @@ def check_case(case_path, fdir):
         if k in t:
             check(tuple(t[k].shape) == shp, f"{name}: {k} shape {tuple(t[k].shape)} != {shp}")
             want = (torch.int64 if k in ("nbr_index", "nbr_offsets") else
+                    torch.uint8 if k == "context" else
                     torch.float64 if k.split(".")[-1] in ("traj_loglik", "marginal", "posterior") else torch.float32)
             check(t[k].dtype == want, f"{name}: {k} dtype {t[k].dtype}")
     nbrs = lists_from_csr(t["nbr_index"], t["nbr_offsets"])
@@ -364,6 +393,7 @@ def check_case(case_path, fdir):
 
     hist64, fut64 = t["hist"].double(), t["fut"].double()
     headings = t["headings"].double() if "headings" in t else None
+    context64 = t["context"].double() if "context" in t else None
 
     # ---- module, float64 and float32
     net64 = MFPNet(params_from_config(config)).double()
@@ -373,7 +403,8 @@ def check_case(case_path, fdir):
     with torch.no_grad():
         for dtype, m in ((torch.float64, net64), (torch.float32, net)):
             enc = m(hist64.to(dtype), nbrs, None if headings is None else headings.to(dtype),
-                    None if y_mean is None else y_mean.to(dtype))
+                    None if y_mean is None else y_mean.to(dtype),
+                    context=None if context64 is None else context64.to(dtype))
             tag = "f64" if dtype == torch.float64 else "f32"
             tol = 2e-5 if dtype == torch.float64 else None
             def cmp(key, got):
@@ -382,8 +413,9 @@ def check_case(case_path, fdir):
                 else:
                     errs32[key.split(".")[-1]] = max(errs32.get(key.split(".")[-1], 0.0),
                                                      float((got.double() - t[key].double()).abs().max()) if got.numel() else 0.0)
-            for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "enc", "mode_probs"):
-                cmp(key, enc[key])
+            for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "context_enc", "enc", "mode_probs"):
+                if key in enc:
+                    cmp(key, enc[key])
             if rot and headings is None:
                 cmp("headings_est", enc.headings)
             for r in kinds:
@@ -406,7 +438,8 @@ def check_case(case_path, fdir):
 
     # ---- naive numpy
     nv = NaiveMFP(config, state, y_mean)
-    enc_n = nv.encode(hist64.numpy(), nbrs, None if headings is None else headings.numpy())
+    enc_n = nv.encode(hist64.numpy(), nbrs, None if headings is None else headings.numpy(),
+                      None if context64 is None else context64.numpy())
     for key, v in enc_n.items():
         close(f"{name} naive {key}", v, t[key], 2e-5)
     if rot and headings is None:

@@ -10,7 +10,8 @@ replaced by an empty stub when it is not installed.
 
 Compared (float32, upstream vs stored fixture): independent, interactive, teacher (use_forcing 1)
 and classmates (use_forcing 2) rollouts and mode probabilities, for the translate / l2 /
-inverse_std cases that the upstream code can express. Upstream cannot run scenes with several
+inverse_std cases that the upstream code can express, including the raster-context case
+(``use_context``, 660 x 60 crops, the only crop size upstream supports). Upstream cannot run scenes with several
 agents and no neighbours at all (it concatenates a [1, 80] zero feature), so those are skipped.
 """
 
@@ -85,7 +86,8 @@ def main(argv=None):
             fut_len_orig_hz=cfg["fut_steps"], subsampling=1, dyn_embedding_size=cfg["dyn_embedding_size"],
             input_embedding_size=cfg["input_embedding_size"],
             nbr_atten_embedding_size=cfg["nbr_atten_embedding_size"], dec_nbr_enc_size=cfg["dec_nbr_enc_size"],
-            use_gru=True, bi_direc=cfg["bidirectional"], use_context=False, modes=cfg["modes"], use_forcing=0))
+            use_gru=True, bi_direc=cfg["bidirectional"], use_context=bool(cfg.get("use_context")),
+            modes=cfg["modes"], use_forcing=0))
         up.load_state_dict(state)
         hist = t["hist"].float().permute(1, 0, 2)                         # [H, N, 2]
         rows = [hist[:, m, :] for l in nbrs for m in l]
@@ -97,7 +99,8 @@ def main(argv=None):
         for kind, step, forcing in (("independent", False, 0), ("interactive", True, 0),
                                     ("teacher", True, 1), ("classmates", True, 2)):
             with torch.no_grad():
-                preds, probs = up.forward_mfp(hist, nbr_hist, torch.zeros(1), None, info, fut_res, step,
+                context = t["context"].float() if "context" in t else None    # [N, 3, H, W], 0..255
+                preds, probs = up.forward_mfp(hist, nbr_hist, torch.zeros(1), context, info, fut_res, step,
                                               use_forcing=forcing)
             err = (torch.stack(preds, 0).double() - t[f"{kind}.params"].double()).abs().max().item()
             worst = max(worst, err)

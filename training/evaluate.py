@@ -210,23 +210,26 @@ class Acc:
         return {k: v / self.n for k, v in self.sums.items()}
 
 
-def fit_cv_sigma(windows):
-    """ML isotropic variance per horizon of the CV error on training windows: [T]."""
+def fit_cv_sigma(pairs):
+    """ML isotropic variance per horizon of the CV error on training (hist, fut) pairs: [T]."""
     se, n = 0.0, 0
-    for w in windows:
-        e = constant_velocity(w[:, :OBS]) - w[:, OBS:]
+    for hist, fut in pairs:
+        e = constant_velocity(hist, fut.shape[1]) - fut
         se = se + (e ** 2).sum(-1).sum(0)
-        n += len(w)
+        n += len(hist)
     return se / (2 * n)
+
+
+def eth_pairs(windows):
+    return [(w[:, :OBS], w[:, OBS:]) for w in windows]
 
 
 def evaluate_split(backend, test, cv_var, seed):
     res = {r: Acc() for r in ("interactive", "independent")}
     cv = Acc()
     rng = np.random.default_rng(seed)
-    for i, w in enumerate(test):
-        hist, fut = w[:, :OBS], w[:, OBS:]
-        n = len(w)
+    for i, (hist, fut) in enumerate(test):
+        n = len(hist)
         causal = -backend.loglik(hist, fut)
         for r, acc in res.items():
             probs, means, covs, samples = backend.predict(hist, r, seed + i)
@@ -241,7 +244,7 @@ def evaluate_split(backend, test, cv_var, seed):
             acc.add(n, minade_k=ade_k.min(1), minfde_k=fde_k.min(1), minade20=ade_s.min(0),
                     minfde20=fde_s.min(0), mlade=ade_k[np.arange(n), best], mlfde=fde_k[np.arange(n), best],
                     nll=-tl, nll_t=-mg, nll_causal=causal)
-        p = constant_velocity(hist)
+        p = constant_velocity(hist, fut.shape[1])
         a, f = ade_fde(p, fut)
         lp = -math.log(2 * math.pi) - np.log(cv_var)[None] - ((p - fut) ** 2).sum(-1) / (2 * cv_var[None])
         cv.add(n, ade=a, fde=f, nll=-lp.sum(-1), nll_t=-lp)
@@ -257,7 +260,7 @@ def sha256(path):
     return h.hexdigest()
 
 
-def fmt_tables(results):
+def fmt_tables(results, horizons=HORIZONS, dt=0.4, average=True):
     lines = []
     lines.append("| split | model / rollout | minADE_K | minFDE_K | minADE20 | minFDE20 | ML ADE | ML FDE | NLL traj | NLL causal |")
     lines.append("|---|---|---|---|---|---|---|---|---|---|")
@@ -272,21 +275,21 @@ def fmt_tables(results):
         row = [c["ade"], c["fde"], c["ade"], c["fde"], c["ade"], c["fde"], c["nll"], c["nll"]]
         avg.setdefault("cv", []).append(row)
         lines.append(f"| {split} | constant velocity (Gaussian for NLL) | " + " | ".join(f"{v:.2f}" for v in row) + " |")
-    for name, rows in avg.items():
+    for name, rows in (avg.items() if average else []):
         a = np.mean(np.array(rows), 0)
         label = {"cv": "constant velocity (Gaussian for NLL)"}.get(name, f"MFP {name}")
         lines.append(f"| **average** | {label} | " + " | ".join(f"{v:.2f}" for v in a) + " |")
     lines.append("")
     lines.append("Per-horizon NLL (nats, marginal mixture density at each step):")
     lines.append("")
-    lines.append("| split | model / rollout | " + " | ".join(f"{0.4 * h:.1f} s" for h in HORIZONS) + " |")
-    lines.append("|---|---|" + "---|" * len(HORIZONS))
+    lines.append("| split | model / rollout | " + " | ".join(f"{dt * h:.1f} s" for h in horizons) + " |")
+    lines.append("|---|---|" + "---|" * len(horizons))
     for split, r in results.items():
         for roll in ("interactive", "independent"):
             v = r["model"][roll]["nll_t"]
-            lines.append(f"| {split} | MFP {roll} | " + " | ".join(f"{v[h - 1]:.2f}" for h in HORIZONS) + " |")
+            lines.append(f"| {split} | MFP {roll} | " + " | ".join(f"{v[h - 1]:.2f}" for h in horizons) + " |")
         v = r["cv"]["nll_t"]
-        lines.append(f"| {split} | CV Gaussian | " + " | ".join(f"{v[h - 1]:.2f}" for h in HORIZONS) + " |")
+        lines.append(f"| {split} | CV Gaussian | " + " | ".join(f"{v[h - 1]:.2f}" for h in horizons) + " |")
     return "\n".join(lines)
 
 
@@ -299,6 +302,10 @@ def main(argv=None):
     ap.add_argument("--max-scenes", type=int, default=0, help="debug: first N test windows only")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--vehicle-data", default="/work/runs/highway/data.pkl",
+                    help="make_highway_data.py output (its test seeds are the vehicle test set)")
+    ap.add_argument("--ksweep-dir", default="/work/runs/highway",
+                    help="intersection_k{1..5}.safetensors for the NLL-vs-K table (optional)")
     ap.add_argument("--json", default=None, help="also write the raw results here")
     args = ap.parse_args(argv)
     results = {}
@@ -310,10 +317,10 @@ def main(argv=None):
             continue
         held = SPLITS[split]
         others = [s for s in ALL_SCENES if s not in held]
-        test = load_windows(args.data, "all_data", held)
+        test = eth_pairs(load_windows(args.data, "all_data", held))
         if args.max_scenes:
             test = test[: args.max_scenes]
-        cv_var = fit_cv_sigma(load_windows(args.data, "train", others))
+        cv_var = fit_cv_sigma(eth_pairs(load_windows(args.data, "train", others)))
         backend = BACKENDS[args.backend](path)
         t1 = time.time()
         model, cv, n = evaluate_split(backend, test, cv_var, args.seed)
@@ -327,20 +334,64 @@ def main(argv=None):
               f"minADE20 {m['minade20']:.2f} minFDE20 {m['minfde20']:.2f} ML {m['mlade']:.2f}/{m['mlfde']:.2f} "
               f"NLL {m['nll']:.2f} | CV {cv['ade']:.2f}/{cv['fde']:.2f} NLL {cv['nll']:.2f}", flush=True)
     table = fmt_tables(results)
+    veh = evaluate_vehicles(args)
+    if veh:
+        table += "\n\n### Vehicles (highway-env, held-out seeds)\n\n" + veh["table"]
+        results_v = veh["results"]
+    else:
+        results_v = {}
     print(table)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({k: {**v, "model": {r: {m: np.asarray(x).tolist() for m, x in d.items()} for r, d in v["model"].items()},
                            "cv": {m: np.asarray(x).tolist() for m, x in v["cv"].items()}} for k, v in results.items()}, f, indent=1)
     if not args.no_readme and results:
-        write_readme(args, results, table, time.time() - t0)
+        write_readme(args, results, table, time.time() - t0, veh)
+
+
+def evaluate_vehicles(args):
+    path = os.path.join(args.weights, "vehicles.safetensors")
+    if not (os.path.exists(path) and os.path.exists(args.vehicle_data)):
+        return None
+    import pickle
+    from make_highway_data import add_noise
+    with open(args.vehicle_data, "rb") as f:
+        d = pickle.load(f)
+    d["windows"] = {k: add_noise(v, k) for k, v in d["windows"].items()}
+    results = {}
+    backend = BACKENDS[args.backend](path)
+    info_path = path.replace(".safetensors", ".train.json")
+    info = json.load(open(info_path)) if os.path.exists(info_path) else {}
+    scen = sorted({w["scenario"] for w in d["windows"]["test"]})
+    for sc in scen:
+        test = [(w["hist"], w["fut"]) for w in d["windows"]["test"] if w["scenario"] == sc]
+        cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == sc])
+        t1 = time.time()
+        model, cv, n = evaluate_split(backend, test, cv_var, args.seed)
+        results[sc] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test), modes=info.get("params", {}).get("modes", "?"))
+        print(f"vehicles/{sc}: {n} agents in {time.time() - t1:.0f} s", flush=True)
+    table = fmt_tables(results, horizons=[5, 10, 15, 20, 25], dt=0.2, average=False)
+    ks = []
+    for k in range(1, 6):
+        kp = os.path.join(args.ksweep_dir, f"intersection_k{k}.safetensors")
+        if os.path.exists(kp):
+            test = [(w["hist"], w["fut"]) for w in d["windows"]["test"] if w["scenario"] == "intersection"]
+            cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == "intersection"])
+            m, cv, n = evaluate_split(BACKENDS[args.backend](kp), test, cv_var, args.seed)
+            ks.append((k, m["interactive"]["nll"], m["independent"]["nll"], m["interactive"]["nll_causal"], cv["nll"]))
+    if ks:
+        table += ("\n\nNLL (nats per agent, 25 steps) against the number of modes, intersection test seeds "
+                  "(models trained on intersection only):\n\n| K | NLL interactive | NLL independent | NLL causal | CV Gaussian |\n|---|---|---|---|---|\n"
+                  + "\n".join(f"| {k} | {a:.2f} | {b:.2f} | {c:.2f} | {e:.2f} |" for k, a, b, c, e in ks))
+    return dict(results=results, table=table, info=info, path=path, sha256=sha256(path),
+                n_agents=sum(r["n_agents"] for r in results.values()))
 
 
 README_BEGIN = "<!-- evaluate.py: begin -->"
 README_END = "<!-- evaluate.py: end -->"
 
 
-def write_readme(args, results, table, seconds):
+def write_readme(args, results, table, seconds, veh=None):
     path = os.path.join(args.weights, "README.md")
     cards = []
     for split, r in results.items():
@@ -361,6 +412,22 @@ def write_readme(args, results, table, seconds):
             f"{info.get('train_minutes', '?')} min on 1 CPU thread (torch {info.get('torch', '?')})\n"
             f"- parameters: {info.get('n_params', '?')}\n"
             f"- sha256: `{r['sha256']}`\n")
+    if veh:
+        info, p = veh["info"], veh["info"].get("params", {})
+        cards.append(
+            f"### `vehicles.safetensors` (also `default.safetensors`, the CLI's embedded default)\n"
+            f"- data: highway-env {', '.join(sorted(veh['results']))} (IDM/MOBIL traffic, 10 Hz), "
+            f"{info.get('train_agents', '?')} train / {info.get('val_agents', '?')} val agent windows; "
+            f"test: held-out seeds, {veh['n_agents']} agent windows (`training/make_highway_data.py`)\n"
+            f"- protocol: NGSIM, 3 s history (16 positions at 0.2 s) -> 5 s future (25 steps), neighbours "
+            f"`{json.dumps(p.get('neighbors'))}`, point of view `{p.get('point_of_view')}`\n"
+            f"- config: K = {p.get('modes')}, encoder {p.get('encoder_size')}, decoder {p.get('decoder_size')} "
+            f"(unidirectional), nbr_atten {p.get('nbr_atten_embedding_size')}\n"
+            f"- training: EM, {info.get('args', {}).get('pre_epochs', '?')} epochs independent + "
+            f"{info.get('args', {}).get('int_epochs', '?')} interactive, seed {info.get('args', {}).get('seed', '?')}, "
+            f"{info.get('train_minutes', '?')} min on 1 CPU thread\n"
+            f"- parameters: {info.get('n_params', '?')}\n"
+            f"- sha256: `{veh['sha256']}`\n")
     block = (f"{README_BEGIN}\n## Evaluation (generated by `training/evaluate.py --backend {args.backend}`, "
              f"{datetime.datetime.utcnow().strftime('%Y-%m-%d %H:%M')} UTC, {seconds:.0f} s)\n\n"
              "Held-out scene of each leave-one-out split; distances in metres, NLL in nats per agent "

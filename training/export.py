@@ -4,7 +4,8 @@
 
 PARAMS.json holds the reference hyper-parameter names (modes, encoder_size, ...), ``y_mean``
 (a [fut_steps][2] list, required when remove_y_mean is true) and optionally ``dt``, ``name``,
-``neighbors`` and our extra options (rbf_kernel, rbf_scale, rbf_temperature, point_of_view, sigma).
+``neighbors`` and our extra options (rbf_kernel, rbf_scale, rbf_temperature, point_of_view, sigma,
+context_height and context_width: the crop size of a use_context model, default 660 x 60).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ FORMAT_VERSION = 1
 def make_config(params: dict, name: str) -> dict:
     """The `mfp.config` JSON object for a parameter dict (keys exactly as docs/model-format.md)."""
     p = resolve_params(params)
-    return {
+    config = {
         "format_version": FORMAT_VERSION,
         "name": str(name),
         "hist_steps": int(p["hist_steps"]),
@@ -58,10 +59,14 @@ def make_config(params: dict, name: str) -> dict:
         "point_of_view": str(p["point_of_view"]),
         "sigma": str(p["sigma"]),
         "remove_y_mean": bool(p["remove_y_mean"]),
-        "use_context": False,
+        "use_context": bool(p["use_context"]),
         "units": "m",
         "neighbors": p.get("neighbors", {"policy": "all"}),
     }
+    if p["use_context"]:
+        config["context_height"] = int(p["context_height"])
+        config["context_width"] = int(p["context_width"])
+    return config
 
 
 def export_state_dict(state_dict: dict, params: dict, y_mean, path: str, name: Optional[str] = None) -> dict:
@@ -71,8 +76,8 @@ def export_state_dict(state_dict: dict, params: dict, y_mean, path: str, name: O
         name = p.get("name") or os.path.basename(path).split(".")[0]
     sd = {k[len("module."):] if k.startswith("module.") else k: v for k, v in state_dict.items()}
     extra = [k for k in sd if k.startswith("context_")]
-    if extra:
-        raise ValueError(f"use_context weights are not supported: {extra[:3]}...")
+    if extra and not p["use_context"]:
+        raise ValueError(f"context weights {extra[:3]}... in a state_dict with use_context = false")
     # Strict load into our module: checks every name and shape.
     net = MFPNet(p)
     net.load_state_dict(sd, strict=True)

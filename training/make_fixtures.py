@@ -103,7 +103,7 @@ def all_lists(n):
 
 # ---------------------------------------------------------------------------- weights
 @torch.no_grad()
-def condition_weights(net: MFPNet, hist, nbrs, headings, gen: torch.Generator):
+def condition_weights(net: MFPNet, hist, nbrs, headings, gen: torch.Generator, context=None):
     """Rescale a default-initialised network so that its outputs are in useful ranges.
 
     Positions are metres (tens of them); the default init would saturate every gate. Slot keys are
@@ -125,8 +125,14 @@ def condition_weights(net: MFPNet, hist, nbrs, headings, gen: torch.Generator):
         op.weight[2:4].mul_(1.5)
         op.bias[2:4].copy_(sig_sign * (log_std + 0.3 * torch.randn(2, generator=gen)))
         op.weight[4].mul_(1.5)
+    if net.use_context:
+        # Raw 0..255 pixels through default-initialised convolutions give context features of
+        # ~±20 that saturate every decoder gate; scale the first layer to ~unit features.
+        net.context_conv.weight.mul_(0.03)
+        net.context_conv.bias.mul_(3.0)
+        net.context_fc.weight.mul_(2.0)
     # Slot keys around the keys of this scene's edges.
-    enc = net(hist, nbrs, headings)
+    enc = net(hist, nbrs, headings, context=context)
     if enc.nbr_index.numel() > 0:
         rel = torch.einsum("ei,eij->ej", enc.ref[enc.nbr_index] - enc.ref[enc.owner], enc.rot[enc.owner])
         keys = net.sec_key_net(torch.cat([enc["raw_enc"][enc.nbr_index], rel], 1))
@@ -174,6 +180,12 @@ def case_specs():
         dict(name="ref_k1_uni_single", seed=102, sizes=REF_SIZES, modes=1, bi=False, n=1, nbrs="none",
              given=[], y_mean=ym, heading_spread=0.08, speeds=(7.0, 14.0), yaw_rate_std=0.05,
              description="reference sizes, K=1, unidirectional decoder, a single agent without neighbours"),
+        dict(name="ref_k2_bi_context", seed=103, sizes=dict(REF_SIZES, use_context=True), modes=2, bi=True,
+             n=4, nbrs="all", given=[1], y_mean=ym, heading_spread=0.08, speeds=(7.0, 14.0),
+             yaw_rate_std=0.05, context=(660, 60),
+             description="reference sizes with use_context: 660 x 60 raster crops (random 0..255 "
+                         "pixels, stored as u8 `context` [N, 3, H, W]), K=2, bidirectional, 4 agents; "
+                         "context_enc holds the 64-d context features"),
         dict(name="small_k5_bi_two", seed=201, sizes=SMALL_SIZES, modes=5, bi=True, n=2, nbrs="all",
              given=[1], y_mean=ym, heading_spread=0.4,
              description="small sizes, K=5, bidirectional, two agents that are each other's neighbour"),
@@ -252,15 +264,22 @@ def make_case(spec, out_dir, verbose=True):
                              -s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]], -1)
         y_mean = f32(local.mean(0))                                  # [T, 2], non-zero
 
+    context_u8 = None
+    if p["use_context"]:
+        ch, cw = spec["context"]
+        context_u8 = torch.from_numpy(rng.integers(0, 256, size=(n, 3, ch, cw), dtype=np.uint8))
+    context = None if context_u8 is None else context_u8.double()
+
     net = MFPNet(params)
-    condition_weights(net, hist.float(), nbrs, None if headings_in is None else headings_in.float(), gen)
+    condition_weights(net, hist.float(), nbrs, None if headings_in is None else headings_in.float(), gen,
+                      context=None if context is None else context.float())
     model_file = f"{name}.model.safetensors"
     config = export_model(net, params, y_mean, os.path.join(out_dir, model_file), name)
 
     net64 = copy.deepcopy(net).double()
     ym64 = y_mean.double() if y_mean is not None else None
     with torch.no_grad():
-        enc = net64(hist, nbrs, headings_in, ym64)
+        enc = net64(hist, nbrs, headings_in, ym64, context=context)
         nbr_index, nbr_offsets = neighbours_to_csr(nbrs)
         tensors = {
             "hist": f32(hist), "fut": f32(fut),
@@ -271,8 +290,11 @@ def make_case(spec, out_dir, verbose=True):
                 tensors["headings"] = f32(headings_in)
             else:
                 tensors["headings_est"] = f32(enc.headings)
-        for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "enc", "mode_probs"):
-            tensors[key] = f32(enc[key])
+        if context_u8 is not None:
+            tensors["context"] = context_u8.contiguous()
+        for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "context_enc", "enc", "mode_probs"):
+            if key in enc:
+                tensors[key] = f32(enc[key])
         stats = {}
         for kind in ROLLOUT_KINDS:
             if kind == "hypothetical" and not spec["given"]:
@@ -298,6 +320,9 @@ def make_case(spec, out_dir, verbose=True):
         att = f"atten [{a.min():.2e}, {a.max():.2e}] med {a.median():.2e}" if a.numel() else "atten: no edges"
         print(f"{name}: N={n} E={nbr_index.numel()} {att}; mode_probs [{enc['mode_probs'].min():.3f}, "
               f"{enc['mode_probs'].max():.3f}]")
+        if "context_enc" in enc:
+            ce = enc["context_enc"]
+            print(f"   context_enc mean {ce.mean():.3f} std {ce.std():.3f} max |.| {ce.abs().max():.3f}")
         for kind, (lo, hi, mm) in stats.items():
             post = tensors[f"{kind}.posterior"]
             print(f"   {kind:12s} traj_loglik [{lo:8.1f}, {hi:8.1f}]  mean step marginal {mm:6.2f}  "

@@ -79,6 +79,26 @@ def windows(tracks, stride: int):
     return out
 
 
+NOISE_STD = 0.1   # m: simulated measurement noise added at load time (see add_noise)
+
+
+def add_noise(windows, split: str, std: float = NOISE_STD):
+    """Copies of the windows with i.i.d. Gaussian position noise (std metres), seeded per split.
+
+    The simulator's positions are exact (83 % of the highway vehicles keep a lateral coordinate
+    that is constant to the last bit), which makes the trajectory density unbounded; a tracker's
+    noise makes it well posed. Train, validation and test all use it (seeds 0 / 1 / 2).
+    """
+    rng = np.random.default_rng({"train": 0, "val": 1, "test": 2}[split])
+    out = []
+    for w in windows:
+        w = dict(w)
+        w["hist"] = w["hist"] + rng.normal(0.0, std, w["hist"].shape)
+        w["fut"] = w["fut"] + rng.normal(0.0, std, w["fut"].shape)
+        out.append(w)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)

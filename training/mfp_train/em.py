@@ -223,3 +223,27 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
     if best_state is None:
         best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
     return best_state, history
+
+
+def rescale_state_dict(sd: Dict[str, torch.Tensor], scale: float, modes: int,
+                       bidirectional: bool = False) -> Dict[str, torch.Tensor]:
+    """Convert a network trained on positions divided by `scale` into one that takes metres.
+
+    Exact: every position input column is divided by `scale` (ip_emb, the relative-position
+    columns of sec_key_net.0, all of sec_pos_net.0, the ego columns of each decoder's first
+    layer), the mean rows of each op.k are multiplied by it and the log inverse-std biases are
+    shifted by -log(scale). y_mean must be multiplied by `scale` separately. (Only the heading
+    estimate's 1e-3 stationarity threshold is not rescaled.)
+    """
+    out = {k: v.detach().clone() for k, v in sd.items()}
+    s = float(scale)
+    out["ip_emb.weight"] = out["ip_emb.weight"] / s
+    w = out["sec_key_net.0.weight"]; w[:, -2:] = w[:, -2:] / s
+    out["sec_pos_net.0.weight"] = out["sec_pos_net.0.weight"] / s
+    for k in range(modes):
+        for sfx in ([""] + (["_reverse"] if bidirectional else [])):
+            w = out[f"dec_lstm.{k}.weight_ih_l0{sfx}"]; w[:, -2:] = w[:, -2:] / s
+        w, b = out[f"op.{k}.weight"], out[f"op.{k}.bias"]
+        w[:2] = w[:2] * s; b[:2] = b[:2] * s
+        b[2:4] = b[2:4] - math.log(s)
+    return out

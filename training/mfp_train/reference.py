@@ -40,7 +40,27 @@ _DEFAULTS = {
     "remove_y_mean": True,
     "use_gru": True,
     "use_context": False,
+    "context_height": 660,
+    "context_width": 60,
 }
+
+# Raster context (use_context): feature width and the channels of every convolution.
+CONTEXT_FEATURES = 64
+CONTEXT_CONV_CHANNELS = 16
+
+
+def context_flat_size(height: int, width: int) -> int:
+    """Inputs of context_fc for a height x width crop: 16 * h * w after the last convolution.
+
+    660 x 60 -> 329 x 29 -> 164 x 14 -> pool (4, 2) -> 41 x 7 -> 20 x 3: 16 * 20 * 3 = 960, the
+    reference's hard-coded size.
+    """
+    conv = lambda n: (n - 3) // 2 + 1 if n >= 3 else 0  # noqa: E731
+    h, w = conv(conv(height)) // 4, conv(conv(width)) // 2
+    h, w = conv(h), conv(w)
+    if h <= 0 or w <= 0:
+        raise ValueError(f"context crop {height} x {width} is too small for the context network")
+    return CONTEXT_CONV_CHANNELS * h * w
 
 
 def resolve_params(params: dict) -> dict:
@@ -58,7 +78,7 @@ def resolve_params(params: dict) -> dict:
     if not p["use_gru"]:
         raise ValueError("only use_gru = true is supported")
     if p["use_context"]:
-        raise ValueError("use_context = true is not supported")
+        context_flat_size(int(p["context_height"]), int(p["context_width"]))
     if p["rbf_kernel"] not in ("l2", "squared"):
         raise ValueError(f"rbf_kernel must be 'l2' or 'squared', got {p['rbf_kernel']!r}")
     if p["point_of_view"] not in ("translate", "rotate"):
@@ -137,7 +157,9 @@ class MFPNet(nn.Module):
         hist_out = int(p["nbr_atten_embedding_size"])
         pos_out = int(p["dec_nbr_enc_size"])
         self.pos_enc_dim = pos_out
-        self.enc_dim = hist_out + int(p["dyn_embedding_size"])
+        self.use_context = bool(p["use_context"])
+        self.context_dim = CONTEXT_FEATURES if self.use_context else 0
+        self.enc_dim = hist_out + int(p["dyn_embedding_size"]) + self.context_dim
         dec_in = self.enc_dim + pos_out + 2
 
         # Registration order mirrors the reference state_dict order.
@@ -158,6 +180,14 @@ class MFPNet(nn.Module):
         )
         self.op = nn.ModuleList([nn.Linear(self.dec_size * dirs, 5) for _ in range(self.modes)])
         self.op_modes = nn.Linear(self.enc_dim, self.modes)
+        if self.use_context:
+            ch = CONTEXT_CONV_CHANNELS
+            self.context_conv = nn.Conv2d(3, ch, kernel_size=3, stride=2)
+            self.context_conv2 = nn.Conv2d(ch, ch, kernel_size=3, stride=2)
+            self.context_maxpool = nn.MaxPool2d(kernel_size=(4, 2))
+            self.context_conv3 = nn.Conv2d(ch, ch, kernel_size=3, stride=2)
+            self.context_fc = nn.Linear(
+                context_flat_size(int(p["context_height"]), int(p["context_width"])), CONTEXT_FEATURES)
 
     # ------------------------------------------------------------------ pieces
     def _leaky(self, x: torch.Tensor) -> torch.Tensor:
@@ -166,6 +196,14 @@ class MFPNet(nn.Module):
     def slots(self) -> torch.Tensor:
         """Slot keys stacked as [S, KEY_DIM]."""
         return torch.stack([s[:, 0] for s in self.slot_keys], 0)
+
+    def encode_context(self, context: torch.Tensor) -> torch.Tensor:
+        """Context feature [N, 64] of crops [N, 3, H, W] (raw 0..255 values), as the reference:
+        relu(conv) -> conv2 -> maxpool -> relu(conv3) -> flatten (channel-major) -> fc."""
+        x = F.relu(self.context_conv(context))
+        x = self.context_maxpool(self.context_conv2(x))
+        x = F.relu(self.context_conv3(x))
+        return self.context_fc(x.reshape(x.shape[0], -1))
 
     def encode_histories(self, local_hist: torch.Tensor) -> torch.Tensor:
         """Raw encoding [N, 2*enc] = final hidden [layer0; layer1] for local histories [N, H, 2]."""
@@ -196,12 +234,14 @@ class MFPNet(nn.Module):
     # ------------------------------------------------------------------ forward
     def forward(self, hist: torch.Tensor, nbrs: Sequence[Sequence[int]],
                 headings: Optional[torch.Tensor] = None,
-                y_mean: Optional[torch.Tensor] = None) -> "SceneEncoding":
+                y_mean: Optional[torch.Tensor] = None,
+                context: Optional[torch.Tensor] = None) -> "SceneEncoding":
         """Encode a scene.
 
         hist: [N, H, 2] world-frame histories (oldest first); nbrs: neighbour lists;
         headings: [N] (rotate only, estimated from hist when None); y_mean: [T, 2]
-        (used only when remove_y_mean; zeros when None).
+        (used only when remove_y_mean; zeros when None); context: [N, 3, H, W] crops, required
+        with use_context.
         """
         dtype = self.ip_emb.weight.dtype
         hist = hist.to(dtype)
@@ -235,14 +275,23 @@ class MFPNet(nn.Module):
         else:
             atten = torch.zeros(NUM_SLOTS, 0, dtype=dtype)
             nbr_atten_enc = torch.zeros(n, int(self.p["nbr_atten_embedding_size"]), dtype=dtype)
-        enc = torch.cat([nbr_atten_enc, hist_enc], 1)
+        parts = [nbr_atten_enc, hist_enc]
+        extra = {}
+        if self.use_context:
+            if context is None or context.shape[0] != n:
+                raise ValueError("use_context: one [3, H, W] context crop per agent is required")
+            extra["context_enc"] = self.encode_context(context.to(dtype))
+            parts.append(extra["context_enc"])
+        elif context is not None:
+            raise ValueError("the model has no context network (use_context = false)")
+        enc = torch.cat(parts, 1)
         mode_probs = torch.softmax(self.op_modes(enc), dim=1)
 
         if y_mean is None or not self.remove_y_mean:
             y_mean = torch.zeros(self.fut_steps, 2, dtype=dtype)
         return SceneEncoding(
             self, dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nbr_atten_enc,
-                       enc=enc, mode_probs=mode_probs),
+                       enc=enc, mode_probs=mode_probs, **extra),
             ref=ref, rot=rot, headings=headings, owner=owner, nbr_index=nbr_index,
             nbr_offsets=nbr_offsets, y_mean=y_mean.to(dtype),
         )
@@ -406,6 +455,8 @@ def params_from_config(config: dict) -> dict:
         "remove_y_mean": config["remove_y_mean"],
         "use_gru": True,
         "use_context": config["use_context"],
+        "context_height": config.get("context_height", 660),
+        "context_width": config.get("context_width", 60),
         "rbf_kernel": config["rbf_kernel"],
         "rbf_scale": config["rbf_scale"],
         "rbf_temperature": config["rbf_temperature"],

@@ -28,6 +28,8 @@ const USED: &[&str] = &[
     "use_gru",
     "bi_direc",
     "use_context",
+    "context_height",
+    "context_width",
     "remove_y_mean",
     "y_mean",
     "dt",
@@ -163,12 +165,7 @@ fn config_from_params(
             p.file
         );
     }
-    if p.flag("use_context", Some(false))? {
-        fail!(
-            "{}: use_context = true (raster context CNN) is not supported: only models without context can be imported",
-            p.file
-        );
-    }
+    let use_context = p.flag("use_context", Some(false))?;
     let subsampling = p.size("subsampling")?;
     let hist_len = match p.get("hist_len_orig_hz").and_then(Value::as_u64) {
         Some(h) => h as usize,
@@ -212,7 +209,15 @@ fn config_from_params(
         )?,
         sigma: p.typed("sigma", reference.sigma, "\"inverse_std\" or \"std\"")?,
         remove_y_mean: p.flag("remove_y_mean", Some(true))?,
-        use_context: false,
+        use_context,
+        context_height: match p.get("context_height") {
+            Some(_) => p.size("context_height")?,
+            None => reference.context_height,
+        },
+        context_width: match p.get("context_width") {
+            Some(_) => p.size("context_width")?,
+            None => reference.context_width,
+        },
         units: p.typed("units", reference.units.clone(), "a string")?,
         neighbors: p.typed(
             "neighbors",
@@ -317,8 +322,21 @@ pub fn run(args: &ImportArgs<'_>) -> CliResult<()> {
     if let Some(c) = names
         .iter()
         .find(|n| n.strip_prefix(prefix).unwrap_or(n).starts_with("context_"))
+        .filter(|_| !config.use_context)
     {
-        fail!("{sd_file}: tensor `{c}` belongs to the raster context (use_context), which is not supported");
+        fail!(
+            "{sd_file}: tensor `{c}` belongs to the raster context, but {} has use_context = false",
+            args.params
+        );
+    }
+    let has_context = names
+        .iter()
+        .any(|n| n.strip_prefix(prefix).unwrap_or(n).starts_with("context_"));
+    if config.use_context && !has_context {
+        fail!(
+            "{sd_file}: tensor `context_conv.weight` is missing from the state dict ({} has use_context = true, but no context_* tensor is present)",
+            args.params
+        );
     }
     let mut tensors = Vec::new();
     for (name, shape) in tensor_layout(&config) {

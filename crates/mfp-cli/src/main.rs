@@ -1,11 +1,19 @@
-//! `mfp-cli`: import reference checkpoints, predict futures, evaluate likelihoods.
+//! `mfp-cli`: import reference checkpoints, predict futures, evaluate likelihoods, replay MCAP
+//! logs.
 //!
 //! Every failure exits non-zero with one line on stderr: `mfp-cli: error: <what, where>`.
 
+mod convert;
 mod error;
 mod import;
+mod mcap_in;
+mod mcap_out;
 mod output;
+mod plot;
+mod raster;
+mod replay;
 mod scene_json;
+mod viz;
 
 use std::process::ExitCode;
 
@@ -34,8 +42,91 @@ enum RolloutArg {
     Independent,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum FormatArg {
+    /// ETH/UCY `frame ped x y` (frames step by 10 at 2.5 Hz: 0.4 s).
+    EthUcy,
+    /// NGSIM FHWA trajectories (feet → metres, Global_Time in ms).
+    Ngsim,
+    /// Argoverse-2-style CSV `track_id,timestep,position_x,position_y[,heading]` (10 Hz).
+    Argoverse,
+}
+
+/// The model compiled into the binary (`weights/default.safetensors` at build time).
+#[cfg(mfp_default_model)]
+const DEFAULT_MODEL: Option<&[u8]> = Some(include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../weights/default.safetensors"
+)));
+#[cfg(not(mfp_default_model))]
+const DEFAULT_MODEL: Option<&[u8]> = None;
+
 #[derive(Subcommand)]
 enum Command {
+    /// Predict every agent of an MCAP log at every model tick, write the predictions (and a
+    /// Foxglove scene) into a new MCAP, and score them against the log's real future.
+    Replay {
+        #[arg(value_name = "LOG.mcap")]
+        input: String,
+        /// Output (default: `<input stem>.mfp.mcap` beside the input).
+        #[arg(long, value_name = "OUT.mcap")]
+        out: Option<String>,
+        /// Model file (default: the model compiled into this binary).
+        #[arg(long, value_name = "MODEL")]
+        model: Option<String>,
+        /// Topic with the agent states (default: every channel with schema `mfp.AgentStates`).
+        #[arg(long, value_name = "NAME")]
+        topic: Option<String>,
+        /// Predict at every N-th model tick.
+        #[arg(long, value_name = "N", default_value_t = 1)]
+        every: u64,
+        /// Predict agents with a short history too, repeating their oldest position.
+        #[arg(long)]
+        pad: bool,
+        #[arg(long, value_enum, default_value = "interactive")]
+        rollout: RolloutArg,
+        /// Write the summary and scoring table as JSON.
+        #[arg(long, value_name = "PATH")]
+        metrics_json: Option<String>,
+        /// Threads for a prediction (default: all cores; 1: the calling thread only).
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
+        /// Seconds without an observation after which an agent is dropped.
+        #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+        timeout: f64,
+        /// frame_id of the published scene.
+        #[arg(long, value_name = "FRAME", default_value = "map")]
+        frame_id: String,
+    },
+    /// Convert a trajectory dataset into an `mfp.AgentStates` MCAP log.
+    Convert {
+        #[arg(long, value_enum)]
+        format: FormatArg,
+        #[arg(value_name = "INPUT")]
+        input: String,
+        #[arg(long, value_name = "LOG.mcap")]
+        out: String,
+        /// Seconds per frame step (default: 0.4 for eth-ucy, 0.1 otherwise).
+        #[arg(long, value_name = "SECONDS")]
+        dt: Option<f64>,
+        /// Topic to write the agent states on.
+        #[arg(long, value_name = "NAME", default_value = "/agents")]
+        topic: String,
+    },
+    /// Render one tick of a replay output (agents, histories, modes, ellipses) to a PNG.
+    Plot {
+        #[arg(value_name = "LOG.mfp.mcap")]
+        input: String,
+        #[arg(long, value_name = "FRAME.png")]
+        out: String,
+        /// Seconds since the log's first message (default: the tick with the most agents).
+        #[arg(long, value_name = "T")]
+        time: Option<f64>,
+        #[arg(long, default_value_t = 1000)]
+        width: u32,
+        #[arg(long, default_value_t = 800)]
+        height: u32,
+    },
     /// Convert a reference state_dict (safetensors) plus PARAMS.json into a model file.
     Import {
         #[arg(long, value_name = "SD.safetensors")]
@@ -78,6 +169,45 @@ enum Command {
         #[arg(long, value_name = "OUT.json")]
         out: Option<String>,
     },
+    /// Draw every agent's context crop (for use_context models) from lane polylines or a road
+    /// image, as the reference pipeline does; writes OUT_DIR/crop_N.png and OUT_DIR/scene.json
+    /// (the scene with each agent's `context` set). See docs/context.md.
+    Rasterize {
+        #[arg(long, value_name = "SCENE.json")]
+        scene: String,
+        #[arg(long, value_name = "OUT_DIR")]
+        out_dir: String,
+        /// A use_context model: its crop size and neighbour policy are used.
+        #[arg(long, value_name = "MODEL")]
+        model: Option<String>,
+        /// LANES.json: `{"lanes": [[[x, y], ...], ...]}` (world frame), drawn into blue.
+        #[arg(long, value_name = "LANES.json")]
+        lanes: Option<String>,
+        /// A grey road / occupancy PNG (columns along +x, rows along +y), sampled into blue.
+        #[arg(long, value_name = "MAP.png")]
+        occupancy: Option<String>,
+        /// World position of the occupancy image's top-left pixel.
+        #[arg(long, value_name = "X,Y", value_parser = parse_xy, allow_hyphen_values = true)]
+        map_origin: Option<[f64; 2]>,
+        /// Metres per occupancy pixel.
+        #[arg(long, value_name = "M")]
+        map_resolution: Option<f64>,
+        /// Crop height in pixels (default: the model's, else 660).
+        #[arg(long)]
+        height: Option<usize>,
+        /// Crop width in pixels (default: the model's, else 60).
+        #[arg(long)]
+        width: Option<usize>,
+        /// Metres per crop pixel (default 0.1524, the reference's 0.5 ft).
+        #[arg(long, value_name = "M")]
+        resolution: Option<f64>,
+        /// Turn each crop so the agent's heading points down the rows (reference: world axes).
+        #[arg(long)]
+        heading_up: bool,
+        /// Lane line thickness in pixels.
+        #[arg(long, value_name = "PX", default_value_t = 1.0)]
+        lane_width: f64,
+    },
     /// Print a model's config, parameter count and hash.
     Info {
         #[arg(long, value_name = "MODEL")]
@@ -97,7 +227,7 @@ fn predict(
     out: Option<&str>,
 ) -> CliResult<()> {
     let model = load_model(model)?;
-    let sf = SceneFile::read(scene, model.hist_steps())?;
+    let sf = SceneFile::read_for_model(scene, &model)?;
     let plans: Vec<(usize, Path2)> = match given {
         Some(g) => {
             if matches!(rollout, RolloutArg::Independent) {
@@ -133,7 +263,7 @@ fn loglik(
     out: Option<&str>,
 ) -> CliResult<()> {
     let model = load_model(model)?;
-    let sf = SceneFile::read(scene, model.hist_steps())?;
+    let sf = SceneFile::read_for_model(scene, &model)?;
     let plans = match given {
         Some(g) => sf.read_futures(g, model.fut_steps())?,
         None => Vec::new(),
@@ -162,8 +292,92 @@ fn loglik(
     output::emit(&doc, out, false)
 }
 
+fn replay_model(model: Option<&str>) -> CliResult<Model> {
+    match (model, DEFAULT_MODEL) {
+        (Some(path), _) => load_model(path),
+        (None, Some(bytes)) => Model::from_bytes(bytes)
+            .map_err(|e| CliError(format!("the bundled default model is invalid: {e}"))),
+        (None, None) => Err(CliError(
+            "no default model is bundled in this build (weights/default.safetensors was absent when it was compiled); pass --model PATH".into(),
+        )),
+    }
+}
+
 fn run(cli: Cli) -> CliResult<()> {
     match cli.command {
+        Command::Replay {
+            input,
+            out,
+            model,
+            topic,
+            every,
+            pad,
+            rollout,
+            metrics_json,
+            threads,
+            timeout,
+            frame_id,
+        } => {
+            if !(timeout.is_finite() && timeout > 0.0) {
+                fail!("--timeout must be a positive number of seconds");
+            }
+            let model = replay_model(model.as_deref())?;
+            replay::run(&replay::ReplayArgs {
+                input: &input,
+                out: out.as_deref(),
+                model,
+                topic: topic.as_deref(),
+                every,
+                pad,
+                independent: matches!(rollout, RolloutArg::Independent),
+                metrics_json: metrics_json.as_deref(),
+                threads,
+                timeout,
+                frame_id: &frame_id,
+            })
+        }
+        Command::Convert {
+            format,
+            input,
+            out,
+            dt,
+            topic,
+        } => {
+            let format = match format {
+                FormatArg::EthUcy => convert::Format::EthUcy,
+                FormatArg::Ngsim => convert::Format::Ngsim,
+                FormatArg::Argoverse => convert::Format::Argoverse,
+            };
+            let (frames, rows, agents) = convert::run(&convert::ConvertArgs {
+                format,
+                input: &input,
+                out: &out,
+                dt,
+                topic: &topic,
+            })?;
+            {
+                use std::io::Write as _;
+                let _ = writeln!(
+                    std::io::stdout(),
+                    "{out}: {frames} frames, {rows} agent states, {agents} agents"
+                );
+            }
+            Ok(())
+        }
+        Command::Plot {
+            input,
+            out,
+            time,
+            width,
+            height,
+        } => {
+            let line = plot::run(&input, &out, time, width, height)?;
+            {
+                use std::io::Write as _;
+                let _ = writeln!(std::io::stdout(), "{line}");
+            }
+            Ok(())
+        }
         Command::Import {
             state_dict,
             params,
@@ -189,10 +403,49 @@ fn run(cli: Cli) -> CliResult<()> {
             given,
             out,
         } => loglik(&model, &scene, &futures, given.as_deref(), out.as_deref()),
+        Command::Rasterize {
+            scene,
+            out_dir,
+            model,
+            lanes,
+            occupancy,
+            map_origin,
+            map_resolution,
+            height,
+            width,
+            resolution,
+            heading_up,
+            lane_width,
+        } => raster::run(&raster::RasterArgs {
+            scene: &scene,
+            out_dir: &out_dir,
+            model: model.as_deref(),
+            lanes: lanes.as_deref(),
+            occupancy: occupancy.as_deref(),
+            map_origin,
+            map_resolution,
+            height,
+            width,
+            resolution,
+            heading_up,
+            lane_width,
+        }),
         Command::Info { model } => {
             let model = load_model(&model)?;
             output::emit(&output::info(&model), None, true)
         }
+    }
+}
+
+/// `X,Y` → `[x, y]`.
+fn parse_xy(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    match parts.as_slice() {
+        [x, y] => match (x.parse::<f64>(), y.parse::<f64>()) {
+            (Ok(x), Ok(y)) if x.is_finite() && y.is_finite() => Ok([x, y]),
+            _ => Err(format!("`{s}` is not two finite numbers X,Y")),
+        },
+        _ => Err(format!("`{s}` is not X,Y")),
     }
 }
 
@@ -223,7 +476,7 @@ fn main() -> ExitCode {
                     return ExitCode::SUCCESS;
                 }
                 ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
-                    eprintln!("mfp-cli: error: no command given: import, predict, loglik or info (see mfp-cli --help)");
+                    eprintln!("mfp-cli: error: no command given: replay, convert, plot, import, predict, loglik, rasterize or info (see mfp-cli --help)");
                     return ExitCode::from(2);
                 }
                 _ => {}

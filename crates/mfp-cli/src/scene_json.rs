@@ -2,8 +2,9 @@
 //! and the scene's own agent id.
 
 use std::collections::HashMap;
+use std::path::Path;
 
-use mfp_core::{Agent, Path2, Scene};
+use mfp_core::{Agent, Model, Path2, Scene};
 use serde_json::{Map, Value};
 
 use crate::error::{CliError, CliResult};
@@ -154,12 +155,26 @@ impl AgentId {
     }
 }
 
+/// `rel` resolved against the directory of `file` (absolute paths stay as they are).
+pub fn resolve_beside(file: &str, rel: &str) -> String {
+    let p = Path::new(rel);
+    if p.is_absolute() {
+        return rel.to_string();
+    }
+    match Path::new(file).parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.join(p).to_string_lossy().into_owned(),
+        _ => rel.to_string(),
+    }
+}
+
 /// A scene read from SCENE.json.
 pub struct SceneFile {
     pub path: String,
     pub scene: Scene,
     pub ids: Vec<AgentId>,
     index: HashMap<String, usize>,
+    /// Per agent, the `context` PNG as written and resolved against the scene's directory.
+    pub context_files: Vec<Option<(String, String)>>,
 }
 
 impl SceneFile {
@@ -167,6 +182,54 @@ impl SceneFile {
     pub fn read(path: &str, hist_steps: usize) -> CliResult<Self> {
         let v = read_json(path)?;
         Self::from_value(path, &v, hist_steps)
+    }
+
+    /// Read SCENE.json for `model`, loading the agents' `context` crops when the model uses
+    /// raster context (and refusing them when it does not).
+    pub fn read_for_model(path: &str, model: &Model) -> CliResult<Self> {
+        let mut sf = Self::read(path, model.hist_steps())?;
+        sf.load_contexts(model)?;
+        Ok(sf)
+    }
+
+    /// Load every agent's context PNG into the scene, checked against the model's crop size.
+    pub fn load_contexts(&mut self, model: &Model) -> CliResult<()> {
+        let c = model.config();
+        let file = &self.path;
+        if !c.use_context {
+            if let Some(n) = self.context_files.iter().position(Option::is_some) {
+                fail!(
+                    "{file}: {} has a `context` image, but model {} has no raster context (use_context = false)",
+                    self.who(n),
+                    model.name()
+                );
+            }
+            return Ok(());
+        }
+        let (h, w) = (c.context_height, c.context_width);
+        let mut images = Vec::with_capacity(self.len());
+        for n in 0..self.len() {
+            let Some((_, resolved)) = &self.context_files[n] else {
+                fail!(
+                    "{file}: {} has no `context`: model {} uses raster context and needs an RGB PNG of {w} x {h} pixels (width x height) per agent",
+                    self.who(n),
+                    model.name()
+                );
+            };
+            let img = crate::raster::read_context_png(resolved)?;
+            if (img.height, img.width) != (h, w) {
+                fail!(
+                    "{resolved}: context of {} is {} x {} pixels (width x height), model {} needs {w} x {h}",
+                    self.who(n),
+                    img.width,
+                    img.height,
+                    model.name()
+                );
+            }
+            images.push(img);
+        }
+        self.scene.contexts = Some(images);
+        Ok(())
     }
 
     pub fn from_value(file: &str, v: &Value, hist_steps: usize) -> CliResult<Self> {
@@ -183,6 +246,7 @@ impl SceneFile {
         let mut ids = Vec::with_capacity(agents.len());
         let mut index = HashMap::new();
         let mut out = Vec::with_capacity(agents.len());
+        let mut context_files = Vec::with_capacity(agents.len());
         for (n, a) in agents.iter().enumerate() {
             let obj = object(a, file, &format!("agent {n}"))?;
             let id = match obj.get("id") {
@@ -194,7 +258,7 @@ impl SceneFile {
             let who = format!("{file}: agent {n} (id {})", id.display());
             check_keys(
                 obj,
-                &["id", "history", "heading"],
+                &["id", "history", "heading", "context"],
                 file,
                 &format!("agent {n} (id {}): ", id.display()),
             )?;
@@ -220,6 +284,14 @@ impl SceneFile {
                     agent = agent.with_heading(h);
                 }
             }
+            context_files.push(match obj.get("context") {
+                None | Some(Value::Null) => None,
+                Some(Value::String(p)) => Some((p.clone(), resolve_beside(file, p))),
+                Some(other) => fail!(
+                    "{who}: `context` is {}, expected the path of a PNG (relative to the scene file)",
+                    kind(other)
+                ),
+            });
             ids.push(id);
             out.push(agent);
         }
@@ -229,6 +301,7 @@ impl SceneFile {
             scene: Scene::default(),
             ids,
             index,
+            context_files,
         };
         match top.get("neighbors") {
             None | Some(Value::Null) => {}
@@ -247,7 +320,7 @@ impl SceneFile {
         self.ids.iter().map(AgentId::display).collect()
     }
 
-    fn who(&self, n: usize) -> String {
+    pub fn who(&self, n: usize) -> String {
         format!("agent {n} (id {})", self.ids[n].display())
     }
 

@@ -499,11 +499,12 @@ fn import_refuses_lstm_and_context() {
     let (out, o) = fx.import(&sd, &p, &[]);
     assert_fails(&o, &["params.json", "use_gru", "LSTM"]);
     assert!(!Path::new(&out).exists());
+    // use_context is accepted, and then the context network's tensors are required.
     let mut p = fx.params();
     p["use_context"] = json!(true);
     assert_fails(
         &fx.import(&sd, &p, &[]).1,
-        &["use_context", "not supported"],
+        &["sd.safetensors", "`context_conv.weight`", "missing"],
     );
 }
 

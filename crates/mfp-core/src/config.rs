@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::context::{ContextShape, CONTEXT_FEATURES};
 use crate::error::{MfpError, Result};
 
 /// Current version of the on-disk config.
@@ -81,6 +82,23 @@ fn default_key_dim() -> usize {
 fn default_hidden32() -> usize {
     32
 }
+fn default_context_height() -> usize {
+    660
+}
+fn default_context_width() -> usize {
+    60
+}
+// Defaults are not written, so configs of models without context stay as they were.
+fn is_default_context_height(v: &usize) -> bool {
+    *v == default_context_height()
+}
+fn is_default_context_width(v: &usize) -> bool {
+    *v == default_context_width()
+}
+
+/// Largest context crop side and area (pixels): bounds the convolution buffers (~60 MB at most).
+const MAX_CONTEXT_SIDE: usize = 4096;
+const MAX_CONTEXT_PIXELS: usize = 1 << 21;
 
 /// A model's configuration. Field names follow `docs/model-format.md`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,6 +145,18 @@ pub struct ModelConfig {
     pub remove_y_mean: bool,
     #[serde(default)]
     pub use_context: bool,
+    /// Context crop height (rows) in pixels; only used with `use_context` (reference: 660).
+    #[serde(
+        default = "default_context_height",
+        skip_serializing_if = "is_default_context_height"
+    )]
+    pub context_height: usize,
+    /// Context crop width (columns) in pixels; only used with `use_context` (reference: 60).
+    #[serde(
+        default = "default_context_width",
+        skip_serializing_if = "is_default_context_width"
+    )]
+    pub context_width: usize,
     #[serde(default = "default_units")]
     pub units: String,
     #[serde(default = "default_policy")]
@@ -164,6 +194,8 @@ impl ModelConfig {
             sigma: SigmaConvention::InverseStd,
             remove_y_mean: true,
             use_context: false,
+            context_height: default_context_height(),
+            context_width: default_context_width(),
             units: default_units(),
             neighbors: NeighborPolicy::All,
         }
@@ -256,9 +288,17 @@ impl ModelConfig {
             return Err(MfpError::config("rbf_temperature must be positive"));
         }
         if self.use_context {
-            return Err(MfpError::config(
-                "use_context = true (raster context) is not supported yet",
-            ));
+            let (h, w) = (self.context_height, self.context_width);
+            if h > MAX_CONTEXT_SIDE || w > MAX_CONTEXT_SIDE || h * w > MAX_CONTEXT_PIXELS {
+                return Err(MfpError::config(format!(
+                    "context crop {h} x {w} is too large (at most {MAX_CONTEXT_SIDE} per side and {MAX_CONTEXT_PIXELS} pixels)"
+                )));
+            }
+            if ContextShape::of(h, w).is_none() {
+                return Err(MfpError::config(format!(
+                    "context crop {h} x {w} is too small for the context network (needs at least 51 x 27, height x width)"
+                )));
+            }
         }
         if let NeighborPolicy::Radius { radius } = self.neighbors {
             if !(radius.is_finite() && radius >= 0.0) {
@@ -274,9 +314,25 @@ impl ModelConfig {
     pub fn raw_enc_size(&self) -> usize {
         self.encoder_layers * self.encoder_size
     }
-    /// Width of `enc = [nbr_atten_enc; hist_enc]`, the input of the mode head.
+    /// Width of the raster-context feature: 64 with `use_context`, else 0.
+    pub fn context_size(&self) -> usize {
+        if self.use_context {
+            CONTEXT_FEATURES
+        } else {
+            0
+        }
+    }
+    /// Stage sizes of the context network for the configured crop (`None` without context).
+    pub fn context_shape(&self) -> Option<ContextShape> {
+        if self.use_context {
+            ContextShape::of(self.context_height, self.context_width)
+        } else {
+            None
+        }
+    }
+    /// Width of `enc = [nbr_atten_enc; hist_enc; context]`, the input of the mode head.
     pub fn enc_size(&self) -> usize {
-        self.nbr_atten_embedding_size + self.dyn_embedding_size
+        self.nbr_atten_embedding_size + self.dyn_embedding_size + self.context_size()
     }
     /// Width of the decoder input `[enc; pos_enc; ego]`.
     pub fn dec_input_size(&self) -> usize {
@@ -306,6 +362,25 @@ mod tests {
         assert_eq!(c, back);
         assert_eq!(c.dec_input_size(), 122);
         assert_eq!(c.enc_size(), 112);
+        let mut c = ModelConfig::reference(3);
+        c.use_context = true;
+        let back = ModelConfig::from_json(&c.to_json()).unwrap();
+        assert_eq!(back.enc_size(), 176);
+        assert_eq!(back.dec_input_size(), 186);
+        assert_eq!(back.context_shape().unwrap().flat_size(), 960);
+    }
+
+    #[test]
+    fn context_crop_sizes_are_checked() {
+        let mut c = ModelConfig::reference(2);
+        c.use_context = true;
+        c.context_height = 20;
+        assert!(c.validate().unwrap_err().to_string().contains("too small"));
+        c.context_height = 100_000;
+        assert!(c.validate().unwrap_err().to_string().contains("too large"));
+        // Without context the crop size is not looked at.
+        c.use_context = false;
+        assert!(c.validate().is_ok());
     }
 
     #[test]

@@ -23,23 +23,33 @@
 //! # Ok::<(), mfp_core::MfpError>(())
 //! ```
 
+// Unsafe code lives only in the SIMD kernels (`nn::kernels`), each block with its argument;
+// library code never unwraps: untrusted input gets a typed error, not a panic.
+#![deny(unsafe_code)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod attention;
 pub mod config;
+pub mod context;
 pub mod encoder;
 pub mod error;
 pub mod gaussian;
 pub mod model;
 pub mod nn;
+pub mod online;
 pub mod pov;
 pub mod prediction;
+pub mod raster;
 pub mod rollout;
 pub mod scene;
 pub mod weights;
 pub mod workspace;
 
 pub use config::{ModelConfig, NeighborPolicy, PointOfView, RbfKernel, SigmaConvention};
+pub use context::ContextImage;
 pub use error::{MfpError, Result};
 pub use model::{Encoding, Model, Path2, Rollout};
+pub use online::{AgentId, Tracker, TrackerConfig};
 pub use prediction::{Likelihood, Prediction};
 pub use scene::{Agent, Neighbors, Scene};
 pub use workspace::Workspace;

@@ -10,6 +10,7 @@ use sha2::{Digest, Sha256};
 
 use crate::attention::{attention_weights, history_feature, EdgeGeometry};
 use crate::config::{ModelConfig, PointOfView};
+use crate::context::encode_contexts;
 use crate::encoder::encode_histories;
 use crate::error::{MfpError, Result};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
@@ -64,7 +65,9 @@ pub struct Encoding {
     pub atten: Vec<f32>,
     /// `[N, nbr_atten_embedding_size]`.
     pub nbr_atten_enc: Vec<f32>,
-    /// `[N, enc_size]` = `[nbr_atten_enc; hist_enc]`.
+    /// `[N, 64]` raster-context features (empty without `use_context`).
+    pub context_enc: Vec<f32>,
+    /// `[N, enc_size]` = `[nbr_atten_enc; hist_enc]` (`; context_enc` with `use_context`).
     pub enc: Vec<f32>,
     /// `[N, K]` mode-head logits.
     pub mode_logits: Vec<f32>,
@@ -146,6 +149,7 @@ impl Model {
             geometry: ws.geometry,
             atten: ws.atten,
             nbr_atten_enc: ws.nbr_atten_enc,
+            context_enc: ws.context_enc,
             enc: ws.enc,
             mode_logits: ws.mode_logits,
         })
@@ -184,6 +188,7 @@ impl Model {
         ws.geometry.clone_from(&enc.geometry);
         ws.atten.clone_from(&enc.atten);
         ws.nbr_atten_enc.clone_from(&enc.nbr_atten_enc);
+        ws.context_enc.clone_from(&enc.context_enc);
         ws.enc.clone_from(&enc.enc);
         ws.mode_logits.clone_from(&enc.mode_logits);
         let mut out = Prediction::default();
@@ -194,6 +199,10 @@ impl Model {
     fn encode_into(&self, ws: &mut Workspace, scene: &Scene) -> Result<()> {
         let cfg = &self.config;
         scene.validate(cfg.hist_steps)?;
+        scene.validate_contexts(
+            cfg.use_context
+                .then_some((cfg.context_height, cfg.context_width)),
+        )?;
         scene.neighbor_lists_into(&cfg.neighbors, &mut ws.neighbors)?;
         let rows = scene.len();
         ws.headings.clear();
@@ -259,12 +268,23 @@ impl Model {
         }
         attention_weights(&self.params.attention, cfg, ws, rows);
         history_feature(&self.params.attention, cfg, ws, rows);
-        let (na, dy) = (cfg.nbr_atten_embedding_size, cfg.dyn_embedding_size);
-        zeroed(&mut ws.enc, rows * (na + dy));
+        let (na, dy, cx) = (
+            cfg.nbr_atten_embedding_size,
+            cfg.dyn_embedding_size,
+            cfg.context_size(),
+        );
+        match (&self.params.context, &scene.contexts) {
+            // validate_contexts checked one image per agent.
+            (Some(ctx), Some(images)) => encode_contexts(ctx, &images[..rows], ws),
+            _ => zeroed(&mut ws.context_enc, 0),
+        }
+        let e = na + dy + cx;
+        zeroed(&mut ws.enc, rows * e);
         for n in 0..rows {
-            let row = &mut ws.enc[n * (na + dy)..(n + 1) * (na + dy)];
+            let row = &mut ws.enc[n * e..(n + 1) * e];
             row[..na].copy_from_slice(&ws.nbr_atten_enc[n * na..(n + 1) * na]);
-            row[na..].copy_from_slice(&ws.hist_enc[n * dy..(n + 1) * dy]);
+            row[na..na + dy].copy_from_slice(&ws.hist_enc[n * dy..(n + 1) * dy]);
+            row[na + dy..].copy_from_slice(&ws.context_enc[n * cx..(n + 1) * cx]);
         }
         zeroed(&mut ws.mode_logits, rows * cfg.modes);
         self.params
@@ -493,7 +513,11 @@ pub fn random_model_bytes(config: &ModelConfig, seed: u64) -> Result<Vec<u8>> {
                 1.0
             } else {
                 // fan_in of weights, or of the matching weight for biases (PyTorch's rule).
-                let fan_in = if shape.len() == 2 { shape[1] } else { shape[0] };
+                let fan_in = if shape.len() >= 2 {
+                    shape[1..].iter().product()
+                } else {
+                    shape[0]
+                };
                 1.0 / (fan_in.max(1) as f32).sqrt()
             };
             let u = Uniform::new_inclusive(-bound, bound);

@@ -4,6 +4,7 @@
 use nalgebra::Vector2;
 
 use crate::config::NeighborPolicy;
+use crate::context::ContextImage;
 use crate::error::{MfpError, Result};
 
 /// The `all` policy's reach: agents farther apart than this (model units) cannot share a point
@@ -43,6 +44,9 @@ pub struct Scene {
     /// `neighbors[n]`: indices of the agents routed into agent n's point of view. `None`: the
     /// model's default policy.
     pub neighbors: Option<Vec<Vec<usize>>>,
+    /// `contexts[n]`: agent n's raster-context crop, required by (and only accepted by) models
+    /// with `use_context`.
+    pub contexts: Option<Vec<ContextImage>>,
 }
 
 impl Scene {
@@ -50,7 +54,13 @@ impl Scene {
         Scene {
             agents,
             neighbors: None,
+            contexts: None,
         }
+    }
+    /// Attach one context image per agent (agent order).
+    pub fn with_contexts(mut self, contexts: Vec<ContextImage>) -> Self {
+        self.contexts = Some(contexts);
+        self
     }
     pub fn with_neighbors(mut self, neighbors: Vec<Vec<usize>>) -> Self {
         self.neighbors = Some(neighbors);
@@ -95,6 +105,54 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// Check the context images against a model's crop size (`None`: the model has no context).
+    pub fn validate_contexts(&self, crop: Option<(usize, usize)>) -> Result<()> {
+        match (crop, &self.contexts) {
+            (None, None) => Ok(()),
+            (None, Some(_)) => Err(MfpError::argument(
+                "context",
+                "the model has no raster context (use_context = false); remove the context images",
+            )),
+            (Some((h, w)), contexts) => {
+                let given = contexts.as_deref().unwrap_or(&[]);
+                for n in 0..self.agents.len() {
+                    let Some(img) = given.get(n) else {
+                        return Err(MfpError::agent(
+                            n,
+                            format!("the model uses raster context (use_context): every agent needs a 3 x {h} x {w} context image, this one has none"),
+                        ));
+                    };
+                    if (img.height, img.width) != (h, w) || img.data.len() != 3 * h * w {
+                        return Err(MfpError::agent(
+                            n,
+                            format!(
+                                "context image is {} x {} (height x width), the model needs {h} x {w}",
+                                img.height, img.width
+                            ),
+                        ));
+                    }
+                    if let Some(i) = img.data.iter().position(|v| !v.is_finite()) {
+                        return Err(MfpError::agent(
+                            n,
+                            format!("context image value {i} is not finite"),
+                        ));
+                    }
+                }
+                if given.len() > self.agents.len() {
+                    return Err(MfpError::argument(
+                        "context",
+                        format!(
+                            "{} context images for {} agents",
+                            given.len(),
+                            self.agents.len()
+                        ),
+                    ));
+                }
+                Ok(())
+            }
+        }
     }
 
     /// Neighbour lists in CSR form (offsets, indices), from the scene or the policy.

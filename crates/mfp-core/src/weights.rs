@@ -8,6 +8,7 @@ use safetensors::{Dtype, SafeTensors};
 
 use crate::attention::KeyNet;
 use crate::config::ModelConfig;
+use crate::context::{ContextParams, CONTEXT_CHANNELS, CONTEXT_CONV_CHANNELS, CONTEXT_FEATURES};
 use crate::error::{MfpError, Result};
 use crate::nn::gru::CellWeights;
 use crate::nn::{Gru, Linear, Mlp};
@@ -50,7 +51,17 @@ pub struct ModelParams {
     pub op_modes: Linear,
     /// `[fut_steps]` of (x, y); zeros when the model does not remove the future mean.
     pub y_mean: Vec<[f32; 2]>,
+    /// The raster-context network, with `use_context`.
+    pub context: Option<ContextParams>,
 }
+
+/// Reference names of the context convolutions, in order, and their input channels.
+const CONTEXT_CONVS: [(&str, usize); 3] = [
+    ("context_conv", CONTEXT_CHANNELS),
+    ("context_conv2", CONTEXT_CONV_CHANNELS),
+    ("context_conv3", CONTEXT_CONV_CHANNELS),
+];
+const CONTEXT_FC: &str = "context_fc";
 
 /// Reads named tensors out of a safetensors buffer, converting to f32 and checking shapes and
 /// finiteness, and remembers which names were used so leftovers can be reported.
@@ -263,6 +274,29 @@ impl ModelParams {
             })
             .collect::<Result<Vec<_>>>()?;
         let op_modes = store.linear("op_modes", c.enc_size(), c.modes)?;
+        let context = match c.context_shape() {
+            Some(shape) => {
+                let conv = |i: usize| -> Result<(Vec<f32>, Vec<f32>)> {
+                    let (name, inc) = CONTEXT_CONVS[i];
+                    let ch = CONTEXT_CONV_CHANNELS;
+                    Ok((
+                        store.take(&format!("{name}.weight"), &[ch, inc, 3, 3])?,
+                        store.take(&format!("{name}.bias"), &[ch])?,
+                    ))
+                };
+                let flat = shape.flat_size();
+                let fc = (
+                    store.take(&format!("{CONTEXT_FC}.weight"), &[CONTEXT_FEATURES, flat])?,
+                    store.take(&format!("{CONTEXT_FC}.bias"), &[CONTEXT_FEATURES])?,
+                );
+                Some(ContextParams::new(
+                    shape,
+                    [conv(0)?, conv(1)?, conv(2)?],
+                    fc,
+                )?)
+            }
+            None => None,
+        };
         let y_mean = if c.remove_y_mean {
             store
                 .take(Y_MEAN, &[c.fut_steps, 2])?
@@ -281,6 +315,7 @@ impl ModelParams {
             decoders,
             op_modes,
             y_mean,
+            context,
         })
     }
 }
@@ -349,6 +384,14 @@ pub fn tensor_layout(c: &ModelConfig) -> Vec<(String, Vec<usize>)> {
         linear(&mut out, &format!("op.{k}"), c.dec_output_size(), 5);
     }
     linear(&mut out, "op_modes", c.enc_size(), c.modes);
+    if let Some(shape) = c.context_shape() {
+        for (name, inc) in CONTEXT_CONVS {
+            let ch = CONTEXT_CONV_CHANNELS;
+            out.push((format!("{name}.weight"), vec![ch, inc, 3, 3]));
+            out.push((format!("{name}.bias"), vec![ch]));
+        }
+        linear(&mut out, CONTEXT_FC, shape.flat_size(), CONTEXT_FEATURES);
+    }
     if c.remove_y_mean {
         out.push((Y_MEAN.to_string(), vec![c.fut_steps, 2]));
     }

@@ -4,6 +4,7 @@
 use rayon::prelude::*;
 
 use crate::attention::EdgeGeometry;
+use crate::context::ContextTask;
 use crate::nn::mlp::MlpScratch;
 use crate::pov::Frame;
 use crate::scene::Neighbors;
@@ -119,6 +120,9 @@ pub struct Workspace {
     pub(crate) agg: Vec<f32>,
     pub(crate) nbr_atten_enc: Vec<f32>,
     pub(crate) mlp: MlpScratch,
+    /// `[N, 64]` raster-context features (models with `use_context`).
+    pub(crate) context_enc: Vec<f32>,
+    pub(crate) context_tasks: Vec<ContextTask>,
     pub(crate) enc: Vec<f32>,
     pub(crate) mode_logits: Vec<f32>,
     pub(crate) feeds: FeedBuffers,
@@ -170,6 +174,8 @@ impl Workspace {
             agg: Vec::new(),
             nbr_atten_enc: Vec::new(),
             mlp: MlpScratch::default(),
+            context_enc: Vec::new(),
+            context_tasks: Vec::new(),
             enc: Vec::new(),
             mode_logits: Vec::new(),
             feeds: FeedBuffers::default(),

@@ -193,6 +193,15 @@ fn encodings_match_the_reference() {
             &case.f64s("nbr_atten_enc"),
             ENC_TOL,
         );
+        if case.has("context_enc") {
+            check(
+                &case,
+                "context_enc",
+                &to64(&enc.context_enc),
+                &case.f64s("context_enc"),
+                ENC_TOL,
+            );
+        }
         check(&case, "enc", &to64(&enc.enc), &case.f64s("enc"), ENC_TOL);
         let pred = model.decode(&enc, Rollout::Independent).unwrap();
         let probs: Vec<f64> = (0..case.n_agents())

@@ -11,7 +11,8 @@ use pyo3::types::{PyBytes, PyDict, PyString};
 use std::cell::RefCell;
 
 use mfp_core::{
-    Agent, MfpError, Model, NeighborPolicy, Path2, Prediction, Rollout, Scene, Workspace,
+    Agent, ContextImage, MfpError, Model, NeighborPolicy, Path2, Prediction, Rollout, Scene,
+    Workspace,
 };
 
 thread_local! {
@@ -458,6 +459,65 @@ pub fn build_scene(
     })
 }
 
+/// `context` `[N, 3, H, W]` (uint8 or float, raw 0..255 values as the reference feeds) as
+/// per-agent images; required by models with `use_context`, refused by the others.
+pub fn parse_context(
+    obj: Option<&Bound<'_, PyAny>>,
+    model: &Model,
+    rows: usize,
+) -> PyResult<Option<Vec<ContextImage>>> {
+    let c = model.config();
+    let (h, w) = (c.context_height, c.context_width);
+    let expected = format!("[N={rows}, 3, {h}, {w}] (uint8 or float, channels R, G, B)");
+    let Some(obj) = obj else {
+        if c.use_context {
+            return Err(value_error(format!(
+                "context: model {:?} uses raster context (use_context): pass context=array of shape {expected}",
+                model.name()
+            )));
+        }
+        return Ok(None);
+    };
+    if !c.use_context {
+        return Err(value_error(format!(
+            "context: model {:?} has no raster context (use_context = false); pass context=None",
+            model.name()
+        )));
+    }
+    let (shape, data): (Vec<usize>, Vec<f32>) =
+        if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, u8>>() {
+            let a = a.as_array();
+            (
+                a.shape().to_vec(),
+                a.iter().map(|&v| f32::from(v)).collect(),
+            )
+        } else if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f32>>() {
+            let a = a.as_array();
+            (a.shape().to_vec(), a.iter().copied().collect())
+        } else {
+            let a = float_array(obj, "context", &expected)?;
+            (a.shape().to_vec(), a.iter().map(|&v| v as f32).collect())
+        };
+    if shape != [rows, 3, h, w] {
+        return Err(value_error(format!(
+            "context: expected an array of shape {expected}, got shape {}",
+            shape_str(&shape)
+        )));
+    }
+    let per = 3 * h * w;
+    if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+        return Err(value_error(format!(
+            "context: agent {} holds a non-finite value; NaN and inf are refused",
+            i / per
+        )));
+    }
+    // Rows of a C-order iteration are the agents' [3, H, W] blocks.
+    data.chunks_exact(per)
+        .map(|d| ContextImage::new(h, w, d.to_vec()).map_err(|e| value_error(e.to_string())))
+        .collect::<PyResult<Vec<_>>>()
+        .map(Some)
+}
+
 /// One validated prediction request.
 pub struct Job {
     pub scene: Scene,
@@ -484,6 +544,18 @@ impl Job {
             given,
             kind,
         })
+    }
+
+    /// Attach the `context` argument (see [`parse_context`]).
+    pub fn with_context(
+        mut self,
+        model: &Model,
+        context: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Job> {
+        if let Some(c) = parse_context(context, model, self.scene.len())? {
+            self.scene = std::mem::take(&mut self.scene).with_contexts(c);
+        }
+        Ok(self)
     }
 
     /// Predict; `sequential` keeps all work on the calling thread.

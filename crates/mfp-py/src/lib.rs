@@ -26,8 +26,8 @@ use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction};
 mod input;
 
 use input::{
-    build_scene, input_error, parse_futures, parse_given, parse_headings, parse_histories,
-    parse_neighbors, parse_rollout, prefixed, value_error, Job, Kind,
+    build_scene, input_error, parse_context, parse_futures, parse_given, parse_headings,
+    parse_histories, parse_neighbors, parse_rollout, prefixed, value_error, Job, Kind,
 };
 
 pyo3::create_exception!(
@@ -357,6 +357,7 @@ impl PyModel {
         futures: &Bound<'_, PyAny>,
         neighbors: Option<&Bound<'_, PyAny>>,
         headings: Option<&Bound<'_, PyAny>>,
+        context: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Likelihood> {
         let model = &*self.inner;
         let job = Job::parse(
@@ -366,7 +367,8 @@ impl PyModel {
             headings,
             None,
             Kind::Interactive,
-        )?;
+        )?
+        .with_context(model, context)?;
         let fut = parse_futures(futures, job.scene.len(), model.fut_steps(), &[])?;
         py.detach(|| model.log_likelihood(&job.scene, &fut))
             .map_err(input_error)
@@ -501,14 +503,17 @@ impl PyModel {
     /// given: None or {agent_index: array [fut_steps, 2]}: those agents follow their plans and
     ///     the others react (hypothetical rollout; rollout="interactive" only).
     /// headings: None or [N] radians (world frame), used by rotating-point-of-view models.
+    /// context: None or [N, 3, H, W] raster crops (uint8 or float, raw 0..255, channels R, G, B;
+    ///     H x W = the model's context_height x context_width), required by use_context models
+    ///     (see `mfp.rasterize`).
     ///
     /// threads: None or 0 = rayon's pool over all cores (RAYON_NUM_THREADS sets its size),
     ///     1 = everything on the calling thread.
     ///
     /// Returns a Prediction. Raises ValueError for malformed input.
-    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None))]
+    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None, context=None))]
     #[pyo3(
-        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None)"
+        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None, context=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn predict(
@@ -520,6 +525,7 @@ impl PyModel {
         given: Option<&Bound<'_, PyAny>>,
         headings: Option<&Bound<'_, PyAny>>,
         threads: Option<usize>,
+        context: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyPrediction> {
         let model = &*self.inner;
         let kind = parse_rollout(rollout)?;
@@ -532,7 +538,8 @@ impl PyModel {
                 )))
             }
         };
-        let job = Job::parse(model, histories, neighbors, headings, given, kind)?;
+        let job = Job::parse(model, histories, neighbors, headings, given, kind)?
+            .with_context(model, context)?;
         let computed = py
             .detach(|| job.run(model, sequential).map(Computed::new))
             .map_err(input_error)?;
@@ -541,7 +548,8 @@ impl PyModel {
 
     /// Predict many scenes in parallel (rayon, GIL released); returns a list of Prediction.
     ///
-    /// Each scene is a dict {"histories": ..., "neighbors": ..., "headings": ..., "given": ...}
+    /// Each scene is a dict {"histories": ..., "neighbors": ..., "headings": ..., "given": ...,
+    /// "context": ...}
     /// (only "histories" required; same meaning as in `predict`) or just a histories array.
     /// All scenes use `rollout`. Errors name the scene: "scenes[3]: histories: ...".
     #[pyo3(signature = (scenes, rollout=None))]
@@ -581,7 +589,7 @@ impl PyModel {
     /// log sum_k pi_k prod_t N(y_t | mu_kt, Sigma_kt), under the causal teacher-forced rollout.
     ///
     /// futures: array-like [N, fut_steps, 2] (world frame).
-    #[pyo3(signature = (histories, futures, neighbors=None, headings=None))]
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None))]
     fn log_likelihood<'py>(
         &self,
         py: Python<'py>,
@@ -589,15 +597,16 @@ impl PyModel {
         futures: &Bound<'py, PyAny>,
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
+        context: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let l = self.likelihood(py, histories, futures, neighbors, headings)?;
+        let l = self.likelihood(py, histories, futures, neighbors, headings, context)?;
         let n = l.trajectory.len();
         array(py, &[n], l.trajectory)
     }
 
     /// Marginal log-density of each agent's future position at each horizon, [N, T] float64
     /// (nats): log sum_k pi_k N(y_t | mu_kt, Sigma_kt). Arguments as in `log_likelihood`.
-    #[pyo3(signature = (histories, futures, neighbors=None, headings=None))]
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None))]
     fn marginal_log_density<'py>(
         &self,
         py: Python<'py>,
@@ -605,15 +614,16 @@ impl PyModel {
         futures: &Bound<'py, PyAny>,
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
+        context: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let l = self.likelihood(py, histories, futures, neighbors, headings)?;
+        let l = self.likelihood(py, histories, futures, neighbors, headings, context)?;
         let n = l.trajectory.len();
         array(py, &[n, self.inner.fut_steps()], l.marginal)
     }
 
     /// Posterior over modes given each agent's whole future, [N, K] float64 (rows sum to 1).
     /// Arguments as in `log_likelihood`.
-    #[pyo3(signature = (histories, futures, neighbors=None, headings=None))]
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None))]
     fn mode_posterior<'py>(
         &self,
         py: Python<'py>,
@@ -621,8 +631,9 @@ impl PyModel {
         futures: &Bound<'py, PyAny>,
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
+        context: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let l = self.likelihood(py, histories, futures, neighbors, headings)?;
+        let l = self.likelihood(py, histories, futures, neighbors, headings, context)?;
         let n = l.trajectory.len();
         array(py, &[n, self.inner.modes()], l.posterior)
     }
@@ -632,7 +643,8 @@ impl PyModel {
     ///
     /// futures: [N, fut_steps, 2]; the rows of given agents are ignored (may be NaN).
     /// given: {agent_index: plan [fut_steps, 2]}.
-    #[pyo3(signature = (histories, futures, given, neighbors=None, headings=None))]
+    #[pyo3(signature = (histories, futures, given, neighbors=None, headings=None, context=None))]
+    #[allow(clippy::too_many_arguments)]
     fn conditional_log_likelihood<'py>(
         &self,
         py: Python<'py>,
@@ -641,6 +653,7 @@ impl PyModel {
         given: Option<&Bound<'py, PyAny>>,
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
+        context: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let model = &*self.inner;
         let hist = parse_histories(histories, model.hist_steps())?;
@@ -653,7 +666,10 @@ impl PyModel {
         for (n, plan) in &given {
             fut[*n] = plan.clone();
         }
-        let scene = build_scene(model, &hist, neighbors, headings)?;
+        let mut scene = build_scene(model, &hist, neighbors, headings)?;
+        if let Some(c) = parse_context(context, model, rows)? {
+            scene = scene.with_contexts(c);
+        }
         let l = py
             .detach(|| model.conditional_log_likelihood(&scene, &given, &fut))
             .map_err(input_error)?;
@@ -674,11 +690,11 @@ impl PyModel {
     }
 }
 
-const SCENE_KEYS: [&str; 4] = ["histories", "neighbors", "headings", "given"];
+const SCENE_KEYS: [&str; 5] = ["histories", "neighbors", "headings", "given", "context"];
 
 fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<Job> {
     let Ok(dict) = scene.cast::<PyDict>() else {
-        return Job::parse(model, scene, None, None, None, kind);
+        return Job::parse(model, scene, None, None, None, kind)?.with_context(model, None);
     };
     for key in dict.keys() {
         let k: Option<String> = key.extract().ok();
@@ -698,6 +714,7 @@ fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<
     let neighbors = get("neighbors")?;
     let headings = get("headings")?;
     let given = get("given")?;
+    let context = get("context")?;
     Job::parse(
         model,
         &histories,
@@ -705,7 +722,8 @@ fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<
         headings.as_ref(),
         given.as_ref(),
         kind,
-    )
+    )?
+    .with_context(model, context.as_ref())
 }
 
 /// Bytes of a model file with seeded random weights (see `Model.random` for `config`), e.g.
@@ -729,6 +747,148 @@ fn random_model_bytes<'py>(
     Ok(PyBytes::new(py, &bytes))
 }
 
+/// Agent-centred raster-context crops for `use_context` models, drawn as the reference NGSIM
+/// pipeline does (see docs/context.md): [N, 3, height, width] uint8, channels R (neighbours'
+/// histories), G (the agent's own history), B (the map).
+///
+/// histories: [N, T, 2] world-frame histories (any T >= 1), oldest first.
+/// lanes: None or a list of polylines [M_i, 2] (world frame), drawn `lane_width` px thick.
+/// occupancy: None or a grey image [rows, cols] (uint8, or float 0..255): pixel (r, c) covers
+///     the world point map_origin + map_resolution * (c, r); sampled nearest-neighbour.
+/// height, width: crop size in pixels (a model's context_height, context_width).
+/// resolution: metres per crop pixel (reference: 0.1524, i.e. 0.5 ft).
+/// neighbors: None (every other agent) or N lists of agent indices drawn in red.
+/// headings: None or [N] radians, used with heading_up.
+/// heading_up: turn each crop so the agent's heading points down the rows (reference: world
+///     axes, +y down the rows).
+#[pyfunction]
+#[pyo3(signature = (histories, lanes=None, occupancy=None, map_origin=None, map_resolution=None, height=660, width=60, resolution=0.1524, neighbors=None, headings=None, heading_up=false, lane_width=1.0))]
+#[allow(clippy::too_many_arguments)]
+fn rasterize<'py>(
+    py: Python<'py>,
+    histories: &Bound<'py, PyAny>,
+    lanes: Option<&Bound<'py, PyAny>>,
+    occupancy: Option<&Bound<'py, PyAny>>,
+    map_origin: Option<(f64, f64)>,
+    map_resolution: Option<f64>,
+    height: usize,
+    width: usize,
+    resolution: f64,
+    neighbors: Option<&Bound<'py, PyAny>>,
+    headings: Option<&Bound<'py, PyAny>>,
+    heading_up: bool,
+    lane_width: f64,
+) -> PyResult<Bound<'py, PyArrayDyn<u8>>> {
+    use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
+    let h = input::float_array(histories, "histories", "[N, T, 2]")?;
+    if h.ndim() != 3 || h.shape()[0] == 0 || h.shape()[1] == 0 || h.shape()[2] != 2 {
+        return Err(value_error(format!(
+            "histories: expected an array of shape [N, T, 2] with N, T >= 1, got shape {}",
+            input::shape_str(h.shape())
+        )));
+    }
+    let (n, t) = (h.shape()[0], h.shape()[1]);
+    let agents: Vec<mfp_core::Agent> = (0..n)
+        .map(|a| {
+            let pts: Vec<[f64; 2]> = (0..t).map(|s| [h[[a, s, 0]], h[[a, s, 1]]]).collect();
+            mfp_core::Agent::new(&pts)
+        })
+        .collect();
+    let mut scene = mfp_core::Scene::new(agents);
+    if let Some(hs) = parse_headings(headings, n)? {
+        for (a, hd) in scene.agents.iter_mut().zip(hs) {
+            a.heading = Some(hd);
+        }
+    }
+    let lists = parse_neighbors(neighbors, n)?;
+    if let Some(l) = lists {
+        scene = scene.with_neighbors(l);
+    }
+    let polylines: Option<Vec<Vec<[f64; 2]>>> = match lanes {
+        None => None,
+        Some(obj) => {
+            let items: Vec<Bound<'_, PyAny>> = obj
+                .try_iter()
+                .map_err(|_| value_error("lanes: expected a list of [M, 2] polylines"))?
+                .collect::<PyResult<_>>()?;
+            let mut out = Vec::with_capacity(items.len());
+            for (i, it) in items.iter().enumerate() {
+                let name = format!("lanes[{i}]");
+                let a = input::float_array(it, &name, "[M, 2]")?;
+                if a.ndim() != 2 || a.shape()[1] != 2 {
+                    return Err(value_error(format!(
+                        "{name}: expected a polyline of shape [M, 2], got shape {}",
+                        input::shape_str(a.shape())
+                    )));
+                }
+                out.push((0..a.shape()[0]).map(|k| [a[[k, 0]], a[[k, 1]]]).collect());
+            }
+            Some(out)
+        }
+    };
+    let grid: Option<(Vec<u8>, usize, usize)> = match occupancy {
+        None => None,
+        Some(obj) => {
+            let a = input::float_array(obj, "occupancy", "[rows, cols]")?;
+            if a.ndim() != 2 {
+                return Err(value_error(format!(
+                    "occupancy: expected a grey image of shape [rows, cols], got shape {}",
+                    input::shape_str(a.shape())
+                )));
+            }
+            let (r, c) = (a.shape()[0], a.shape()[1]);
+            let px = a
+                .iter()
+                .map(|v| v.clamp(0.0, 255.0).round() as u8)
+                .collect();
+            Some((px, r, c))
+        }
+    };
+    let map = match (&polylines, &grid) {
+        (Some(_), Some(_)) => return Err(value_error("give either lanes or occupancy, not both")),
+        (Some(l), None) => MapLayer::Lanes {
+            polylines: l,
+            width_px: lane_width,
+        },
+        (None, Some((img, r, c))) => {
+            let (Some(origin), Some(res)) = (map_origin, map_resolution) else {
+                return Err(value_error(
+                    "occupancy: map_origin=(x, y) and map_resolution (metres per pixel) are required",
+                ));
+            };
+            MapLayer::Occupancy {
+                image: img,
+                height: *r,
+                width: *c,
+                origin: [origin.0, origin.1],
+                resolution: res,
+            }
+        }
+        (None, None) => MapLayer::None,
+    };
+    let mut cfg = RasterConfig::reference(height, width);
+    cfg.resolution = resolution;
+    if heading_up {
+        cfg.orientation = Orientation::Heading;
+    }
+    let nbrs = scene
+        .neighbor_lists(&mfp_core::NeighborPolicy::All)
+        .map_err(input_error)?;
+    let plane = height * width;
+    let mut out = vec![0u8; n * 3 * plane];
+    let mut rgb = Vec::new();
+    for a in 0..n {
+        rasterize_agent(&cfg, &map, &scene, a, nbrs.of(a), &mut rgb)
+            .map_err(|e| value_error(e.to_string()))?;
+        for (p, px) in rgb.chunks_exact(3).enumerate() {
+            for c in 0..3 {
+                out[(a * 3 + c) * plane + p] = px[c];
+            }
+        }
+    }
+    array(py, &[n, 3, height, width], out)
+}
+
 /// Whether this build bundles a default model (`Model.default()` works).
 #[pyfunction]
 fn has_default_model() -> bool {
@@ -743,6 +903,7 @@ fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ModelError", m.py().get_type::<ModelError>())?;
     m.add_function(wrap_pyfunction!(random_model_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(has_default_model, m)?)?;
+    m.add_function(wrap_pyfunction!(rasterize, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("CORE_VERSION", mfp_core::VERSION)?;
     Ok(())

@@ -1,5 +1,6 @@
 """Parity with the PyTorch reference: the stored fixture tensors of crates/mfp-core/tests/fixtures
-(written by training/make_fixtures.py, format in docs/model-format.md).
+(written by training/make_fixtures.py, format in docs/model-format.md); a case's `context` tensor
+(use_context models) is passed as `context=`.
 
 The references were computed by PyTorch when the fixtures were made, so running this needs only
 the `safetensors` package and the fixture files; it skips with the reason when either is absent.
@@ -54,7 +55,8 @@ def load_case(path):
 @pytest.mark.parametrize("rollout", ["interactive", "independent"])
 def test_predict_matches_pytorch(path, rollout):
     model, meta, t, neighbors, headings = load_case(path)
-    p = model.predict(t["hist"], neighbors=neighbors, rollout=rollout, headings=headings)
+    p = model.predict(t["hist"], neighbors=neighbors, rollout=rollout, headings=headings,
+                      context=t.get("context"))
     assert p.means.shape == t[f"{rollout}.mean"].shape
     np.testing.assert_allclose(p.means, t[f"{rollout}.mean"], rtol=0, atol=MEAN_TOL)
     np.testing.assert_allclose(p.covs, t[f"{rollout}.cov"], rtol=1e-4, atol=COV_TOL)
@@ -65,7 +67,7 @@ def test_predict_matches_pytorch(path, rollout):
 def test_log_likelihood_matches_pytorch(path):
     model, meta, t, neighbors, headings = load_case(path)
     args = (t["hist"], t["fut"])
-    kw = dict(neighbors=neighbors, headings=headings)
+    kw = dict(neighbors=neighbors, headings=headings, context=t.get("context"))
     np.testing.assert_allclose(
         model.log_likelihood(*args, **kw), t["causal.traj_loglik"], rtol=1e-6, atol=1e-4
     )
@@ -84,10 +86,12 @@ def test_hypothetical_matches_pytorch(path):
         pytest.skip("this case has no given agents")
     given = {i: t["fut"][i] for i in meta["given"]}
     free = ~np.isin(np.arange(meta["n_agents"]), meta["given"])
-    p = model.predict(t["hist"], neighbors=neighbors, given=given, headings=headings)
+    p = model.predict(t["hist"], neighbors=neighbors, given=given, headings=headings,
+                      context=t.get("context"))
     assert p.fixed.tolist() == (~free).tolist()
     np.testing.assert_allclose(p.means[free], t["hypothetical.mean"][free], rtol=0, atol=MEAN_TOL)
     np.testing.assert_allclose(p.covs[free], t["hypothetical.cov"][free], rtol=1e-4, atol=COV_TOL)
-    c = model.conditional_log_likelihood(t["hist"], t["fut"], given, neighbors=neighbors, headings=headings)
+    c = model.conditional_log_likelihood(t["hist"], t["fut"], given, neighbors=neighbors, headings=headings,
+                                         context=t.get("context"))
     assert np.isnan(c[~free]).all()
     np.testing.assert_allclose(c[free], t["hypothetical.traj_loglik"][free], rtol=1e-6, atol=1e-4)

@@ -1,7 +1,9 @@
 //! Neural building blocks over row-major f32 buffers: one batch row per agent.
 
 pub mod activation;
+pub mod conv;
 pub mod gru;
+#[allow(unsafe_code)]
 pub mod kernels;
 pub mod linear;
 pub mod mlp;

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use mfp_core::{Agent, Model, Scene};
+use mfp_core::{Agent, ContextImage, Model, Scene};
 use safetensors::{Dtype, SafeTensors};
 
 pub fn fixture_dir() -> PathBuf {
@@ -140,7 +140,33 @@ impl Case {
                     .collect()
             })
             .collect();
-        Scene::new(agents).with_neighbors(lists)
+        let scene = Scene::new(agents).with_neighbors(lists);
+        match self.contexts() {
+            Some(c) => scene.with_contexts(c),
+            None => scene,
+        }
+    }
+
+    /// `context` (`[N, 3, H, W]`, u8 or f32) as per-agent images.
+    pub fn contexts(&self) -> Option<Vec<ContextImage>> {
+        if !self.has("context") {
+            return None;
+        }
+        let shape = self.shape("context");
+        let (n, h, w) = (shape[0], shape[2], shape[3]);
+        assert_eq!(shape[1], 3, "context channels");
+        let st = self.st();
+        let v = st.tensor("context").expect("context");
+        let all: Vec<f32> = match v.dtype() {
+            Dtype::U8 => v.data().iter().map(|&b| b as f32).collect(),
+            _ => self.f64s("context").iter().map(|&x| x as f32).collect(),
+        };
+        let per = 3 * h * w;
+        Some(
+            (0..n)
+                .map(|a| ContextImage::new(h, w, all[a * per..(a + 1) * per].to_vec()).unwrap())
+                .collect(),
+        )
     }
 
     /// `fut` as per-agent world paths.

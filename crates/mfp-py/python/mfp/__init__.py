@@ -21,6 +21,7 @@ from ._mfp import (
     __version__,
     has_default_model,
     random_model_bytes,
+    rasterize,
 )
 
 __all__ = [
@@ -31,4 +32,5 @@ __all__ = [
     "__version__",
     "has_default_model",
     "random_model_bytes",
+    "rasterize",
 ]

@@ -81,10 +81,13 @@ class Model:
         given: Given = None,
         headings: Optional[ArrayLike] = None,
         threads: Optional[int] = None,
+        context: Optional[ArrayLike] = None,
     ) -> Prediction:
         """Predict every agent's mixture of futures; histories [N, hist_steps, 2].
 
-        threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only."""
+        threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only.
+        context: [N, 3, context_height, context_width] crops (uint8 or float, raw 0..255),
+        required by use_context models (see `rasterize`)."""
     def predict_many(
         self, scenes: Sequence[Scene], rollout: Rollout = "interactive"
     ) -> List[Prediction]:
@@ -95,6 +98,7 @@ class Model:
         futures: ArrayLike,
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
+        context: Optional[ArrayLike] = None,
     ) -> npt.NDArray[np.float64]:
         """[N] exact trajectory log-likelihood (nats) of futures [N, fut_steps, 2]."""
     def marginal_log_density(
@@ -103,6 +107,7 @@ class Model:
         futures: ArrayLike,
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
+        context: Optional[ArrayLike] = None,
     ) -> npt.NDArray[np.float64]:
         """[N, T] per-horizon marginal log-density (nats)."""
     def mode_posterior(
@@ -111,6 +116,7 @@ class Model:
         futures: ArrayLike,
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
+        context: Optional[ArrayLike] = None,
     ) -> npt.NDArray[np.float64]:
         """[N, K] posterior over modes given the whole future."""
     def conditional_log_likelihood(
@@ -120,6 +126,7 @@ class Model:
         given: Given,
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
+        context: Optional[ArrayLike] = None,
     ) -> npt.NDArray[np.float64]:
         """[N] log-likelihood of the others' futures given the plans (paper Eq. 6); NaN for given agents."""
 
@@ -128,3 +135,20 @@ def random_model_bytes(config: Optional[Dict[str, Any]] = None, seed: int = 0) -
 
 def has_default_model() -> bool:
     """Whether Model.default() works in this build."""
+
+def rasterize(
+    histories: ArrayLike,
+    lanes: Optional[Sequence[ArrayLike]] = None,
+    occupancy: Optional[ArrayLike] = None,
+    map_origin: Optional[Sequence[float]] = None,
+    map_resolution: Optional[float] = None,
+    height: int = 660,
+    width: int = 60,
+    resolution: float = 0.1524,
+    neighbors: Neighbors = None,
+    headings: Optional[ArrayLike] = None,
+    heading_up: bool = False,
+    lane_width: float = 1.0,
+) -> npt.NDArray[np.uint8]:
+    """[N, 3, height, width] agent-centred context crops drawn as the reference pipeline does:
+    R = neighbours' histories, G = own history, B = lanes or the occupancy image."""

@@ -1,0 +1,363 @@
+//! `mfp-cli convert`: public trajectory datasets → `mfp.AgentStates` MCAP logs (one message per
+//! frame on `/agents`, log_time = the frame's time).
+//!
+//! - ETH/UCY (`frame ped x y`, whitespace separated, metres): frames are numbered in steps
+//!   (10 in the distributed files) of `dt` seconds (0.4 s); the step is detected as the smallest
+//!   positive difference between frame numbers.
+//! - NGSIM (FHWA trajectory files): CSV with a header (`Vehicle_ID, Frame_ID, Global_Time,
+//!   Local_X, Local_Y, v_Class, …`) or the original header-less whitespace columns; feet →
+//!   metres; time from `Global_Time` (ms), else `Frame_ID · dt` (0.1 s).
+//! - Argoverse-2 style CSV with a header: `track_id, timestep, position_x, position_y
+//!   [, heading][, object_type]`; time = `timestep · dt` (0.1 s).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde_json::{json, Value};
+
+use crate::error::{CliError, CliResult};
+use crate::fail;
+use crate::mcap_out::AtomicMcap;
+use crate::viz::AGENT_STATES_SCHEMA;
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Format {
+    EthUcy,
+    Ngsim,
+    Argoverse,
+}
+
+struct Row {
+    time_ns: u64,
+    id: Value,
+    x: f64,
+    y: f64,
+    heading: Option<f64>,
+    kind: Option<String>,
+}
+
+const FEET: f64 = 0.3048;
+
+fn secs_ns(s: f64) -> u64 {
+    (s * 1e9).round().max(0.0) as u64
+}
+
+fn num(path: &str, line: usize, what: &str, s: &str) -> CliResult<f64> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(CliError(format!(
+            "{path}:{line}: {what} `{}` is not a finite number",
+            s.trim()
+        ))),
+    }
+}
+
+fn id_value(s: &str) -> Value {
+    let s = s.trim();
+    if let Ok(i) = s.parse::<i64>() {
+        return json!(i);
+    }
+    if let Ok(f) = s.parse::<f64>() {
+        if f.fract() == 0.0 && f.abs() < 9e15 {
+            return json!(f as i64);
+        }
+    }
+    json!(s)
+}
+
+fn eth_ucy(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
+    let mut raw = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f.is_empty() || f[0].starts_with('#') {
+            continue;
+        }
+        if f.len() < 4 {
+            fail!(
+                "{path}:{}: expected `frame ped x y`, found {} columns",
+                i + 1,
+                f.len()
+            );
+        }
+        let frame = num(path, i + 1, "frame", f[0])?;
+        let x = num(path, i + 1, "x", f[2])?;
+        let y = num(path, i + 1, "y", f[3])?;
+        raw.push((frame, id_value(f[1]), x, y));
+    }
+    let mut frames: Vec<f64> = raw.iter().map(|r| r.0).collect();
+    frames.sort_by(f64::total_cmp);
+    frames.dedup();
+    let step = frames
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| *d > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let step = if step.is_finite() { step } else { 1.0 };
+    let first = frames.first().copied().unwrap_or(0.0);
+    Ok(raw
+        .into_iter()
+        .map(|(frame, id, x, y)| Row {
+            time_ns: secs_ns((frame - first) / step * dt),
+            id,
+            x,
+            y,
+            heading: None,
+            kind: Some("pedestrian".into()),
+        })
+        .collect())
+}
+
+/// Header-driven CSV: column index by (case-insensitive) name.
+struct Csv<'a> {
+    header: Vec<String>,
+    lines: Vec<(usize, Vec<&'a str>)>,
+}
+
+fn split_fields(line: &str) -> Vec<&str> {
+    if line.contains(',') {
+        line.split(',').map(str::trim).collect()
+    } else {
+        line.split_whitespace().collect()
+    }
+}
+
+fn csv<'a>(text: &'a str) -> Csv<'a> {
+    let mut it = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let header = it
+        .next()
+        .map(|(_, l)| {
+            split_fields(l)
+                .iter()
+                .map(|s| s.to_ascii_lowercase())
+                .collect()
+        })
+        .unwrap_or_default();
+    Csv {
+        header,
+        lines: it.map(|(i, l)| (i + 1, split_fields(l))).collect(),
+    }
+}
+
+impl Csv<'_> {
+    fn col(&self, names: &[&str]) -> Option<usize> {
+        names
+            .iter()
+            .find_map(|n| self.header.iter().position(|h| h == n))
+    }
+}
+
+fn ngsim(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
+    let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+    let has_header = first.chars().any(|c| c.is_ascii_alphabetic());
+    let (lines, id_c, frame_c, time_c, x_c, y_c, class_c): (
+        Vec<(usize, Vec<&str>)>,
+        _,
+        _,
+        _,
+        _,
+        _,
+        _,
+    ) = if has_header {
+        let c = csv(text);
+        let need = |names: &[&str], what: &str| {
+            c.col(names)
+                .ok_or_else(|| CliError(format!("{path}: no `{what}` column in the header")))
+        };
+        let id_c = need(&["vehicle_id"], "Vehicle_ID")?;
+        let frame_c = need(&["frame_id"], "Frame_ID")?;
+        let x_c = need(&["local_x"], "Local_X")?;
+        let y_c = need(&["local_y"], "Local_Y")?;
+        let time_c = c.col(&["global_time"]);
+        let class_c = c.col(&["v_class"]);
+        (c.lines, id_c, frame_c, time_c, x_c, y_c, class_c)
+    } else {
+        // The FHWA column order: Vehicle_ID Frame_ID Total_Frames Global_Time Local_X Local_Y … v_Class (10).
+        let lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(i, l)| (i + 1, split_fields(l)))
+            .collect();
+        (lines, 0, 1, Some(3), 4, 5, Some(10))
+    };
+    let mut rows = Vec::with_capacity(lines.len());
+    let mut t0: Option<f64> = None;
+    for (ln, f) in &lines {
+        let get = |c: usize, what: &str| {
+            f.get(c)
+                .copied()
+                .ok_or_else(|| CliError(format!("{path}:{ln}: missing column {what}")))
+        };
+        let id = id_value(get(id_c, "Vehicle_ID")?);
+        // Milliseconds since the first row (epoch milliseconds lose precision as seconds).
+        let ms = match time_c.and_then(|c| f.get(c)) {
+            Some(t) => num(path, *ln, "Global_Time", t)?,
+            None => num(path, *ln, "Frame_ID", get(frame_c, "Frame_ID")?)? * dt * 1000.0,
+        };
+        let t0 = *t0.get_or_insert(ms);
+        let secs = (ms - t0) / 1000.0;
+        let x = num(path, *ln, "Local_X", get(x_c, "Local_X")?)? * FEET;
+        let y = num(path, *ln, "Local_Y", get(y_c, "Local_Y")?)? * FEET;
+        let kind = class_c.and_then(|c| f.get(c)).map(|v| {
+            match v.trim() {
+                "1" => "motorcycle",
+                "2" => "car",
+                "3" => "truck",
+                other => other,
+            }
+            .to_string()
+        });
+        rows.push((secs, id, x, y, kind));
+    }
+    // Times relative to the first row, shifted so the earliest is 0.
+    let min = rows.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+    Ok(rows
+        .into_iter()
+        .map(|(s, id, x, y, kind)| Row {
+            time_ns: secs_ns(s - min),
+            id,
+            x,
+            y,
+            heading: None,
+            kind,
+        })
+        .collect())
+}
+
+fn argoverse(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
+    let c = csv(text);
+    let need = |names: &[&str], what: &str| {
+        c.col(names)
+            .ok_or_else(|| CliError(format!("{path}: no `{what}` column in the header")))
+    };
+    let id_c = need(&["track_id"], "track_id")?;
+    let ts_c = need(&["timestep"], "timestep")?;
+    let x_c = need(&["position_x"], "position_x")?;
+    let y_c = need(&["position_y"], "position_y")?;
+    let h_c = c.col(&["heading"]);
+    let k_c = c.col(&["object_type"]);
+    let mut rows = Vec::with_capacity(c.lines.len());
+    for (ln, f) in &c.lines {
+        let get = |col: usize, what: &str| {
+            f.get(col)
+                .copied()
+                .ok_or_else(|| CliError(format!("{path}:{ln}: missing column {what}")))
+        };
+        let ts = num(path, *ln, "timestep", get(ts_c, "timestep")?)?;
+        let heading = match h_c.and_then(|col| f.get(col)) {
+            Some(h) if !h.trim().is_empty() => Some(num(path, *ln, "heading", h)?),
+            _ => None,
+        };
+        rows.push(Row {
+            time_ns: secs_ns(ts * dt),
+            id: id_value(get(id_c, "track_id")?),
+            x: num(path, *ln, "position_x", get(x_c, "position_x")?)?,
+            y: num(path, *ln, "position_y", get(y_c, "position_y")?)?,
+            heading,
+            kind: k_c
+                .and_then(|col| f.get(col))
+                .filter(|s| !s.is_empty())
+                .map(|s| s.to_string()),
+        });
+    }
+    Ok(rows)
+}
+
+pub struct ConvertArgs<'a> {
+    pub format: Format,
+    pub input: &'a str,
+    pub out: &'a str,
+    pub dt: Option<f64>,
+    pub topic: &'a str,
+}
+
+/// Convert and write; returns (frames, rows, agents).
+pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
+    let dt = a.dt.unwrap_or(match a.format {
+        Format::EthUcy => 0.4,
+        Format::Ngsim | Format::Argoverse => 0.1,
+    });
+    if !(dt.is_finite() && dt > 0.0) {
+        fail!("--dt must be a positive number of seconds");
+    }
+    if a.input.ends_with(".parquet") {
+        fail!(
+            "{}: parquet is not supported; export the table to CSV first",
+            a.input
+        );
+    }
+    let text = std::fs::read_to_string(a.input)
+        .map_err(|e| CliError(format!("{}: cannot read: {e}", a.input)))?;
+    let rows = match a.format {
+        Format::EthUcy => eth_ucy(a.input, &text, dt)?,
+        Format::Ngsim => ngsim(a.input, &text, dt)?,
+        Format::Argoverse => argoverse(a.input, &text, dt)?,
+    };
+    if rows.is_empty() {
+        fail!("{}: no trajectory rows", a.input);
+    }
+    let mut frames: BTreeMap<u64, Vec<Value>> = BTreeMap::new();
+    let mut agents = std::collections::HashSet::new();
+    let n_rows = rows.len();
+    for r in rows {
+        agents.insert(r.id.to_string());
+        let mut v = json!({"id": r.id, "x": r.x, "y": r.y});
+        if let Some(h) = r.heading {
+            v["heading"] = json!(h);
+        }
+        if let Some(k) = r.kind {
+            v["type"] = json!(k);
+        }
+        frames.entry(r.time_ns).or_default().push(v);
+    }
+    let mut out = AtomicMcap::create(Path::new(a.out))?;
+    let ch = out.add_json_channel(a.topic, "mfp.AgentStates", AGENT_STATES_SCHEMA)?;
+    for (t, agents) in &frames {
+        let msg = json!({ "agents": agents }).to_string();
+        out.write(ch, *t, msg.as_bytes())?;
+    }
+    out.commit()?;
+    Ok((frames.len(), n_rows, agents.len()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eth_frames_step_by_ten_at_0_4_s() {
+        let rows = eth_ucy(
+            "t",
+            "780\t1.0\t8.46\t3.59\n790\t1.0\t9.57\t3.79\n800\t2.0\t1\t2\n",
+            0.4,
+        )
+        .unwrap();
+        let t: Vec<u64> = rows.iter().map(|r| r.time_ns).collect();
+        assert_eq!(t, vec![0, 400_000_000, 800_000_000]);
+        assert_eq!(rows[0].id, json!(1));
+    }
+
+    #[test]
+    fn ngsim_feet_become_metres() {
+        let text = "Vehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Local_Y,v_Class\n\
+                    5,10,100,1118846980200,10.0,100.0,2\n5,11,100,1118846980300,10.0,110.0,2\n";
+        let rows = ngsim("t", text, 0.1).unwrap();
+        assert_eq!(rows[1].time_ns, 100_000_000);
+        assert!((rows[1].y - 110.0 * 0.3048).abs() < 1e-12);
+        assert_eq!(rows[0].kind.as_deref(), Some("car"));
+        let raw = "5 10 100 1118846980200 10.0 100.0 0 0 15 6 2\n";
+        assert!((ngsim("t", raw, 0.1).unwrap()[0].x - 3.048).abs() < 1e-12);
+    }
+
+    #[test]
+    fn argoverse_csv_with_heading() {
+        let text = "track_id,timestep,position_x,position_y,heading,object_type\nA1,3,1.5,2.5,0.25,vehicle\n";
+        let rows = argoverse("t", text, 0.1).unwrap();
+        assert_eq!(rows[0].time_ns, 300_000_000);
+        assert_eq!(rows[0].heading, Some(0.25));
+        assert_eq!(rows[0].id, json!("A1"));
+    }
+}
