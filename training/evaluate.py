@@ -88,7 +88,11 @@ class CliBackend:
         doc = json.loads(out)
         probs = np.array([a["mode_probs"] for a in doc["agents"]], np.float64)
         means = np.array([[m["mean"] for m in a["modes"]] for a in doc["agents"]], np.float64)
-        covs = np.array([[m["cov"] for m in a["modes"]] for a in doc["agents"]], np.float64)
+        c3 = np.array([[m["cov"] for m in a["modes"]] for a in doc["agents"]], np.float64)
+        if c3.shape[-1] == 3:    # [sxx, sxy, syy] per step
+            covs = np.stack([np.stack([c3[..., 0], c3[..., 1]], -1), np.stack([c3[..., 1], c3[..., 2]], -1)], -2)
+        else:
+            covs = c3
         return probs, means, covs, None
 
     def loglik(self, hist, fut):
@@ -304,7 +308,7 @@ def main(argv=None):
     ap.add_argument("--no-readme", action="store_true")
     ap.add_argument("--vehicle-data", default="/work/runs/highway/data.pkl",
                     help="make_highway_data.py output (its test seeds are the vehicle test set)")
-    ap.add_argument("--ksweep-dir", default="/work/runs/highway",
+    ap.add_argument("--ksweep-dir", default=os.path.join(REPO, "weights", "intersection_k"),
                     help="intersection_k{1..5}.safetensors for the NLL-vs-K table (optional)")
     ap.add_argument("--json", default=None, help="also write the raw results here")
     args = ap.parse_args(argv)
@@ -336,7 +340,7 @@ def main(argv=None):
     table = fmt_tables(results)
     veh = evaluate_vehicles(args)
     if veh:
-        table += "\n\n### Vehicles (highway-env, held-out seeds)\n\n" + veh["table"]
+        table += "\n\n### Vehicles (highway-env, held-out seeds; NLL per agent over 25 steps of 0.2 s)\n\n" + veh["table"]
         results_v = veh["results"]
     else:
         results_v = {}
@@ -432,7 +436,7 @@ def write_readme(args, results, table, seconds, veh=None):
              f"{datetime.datetime.utcnow().strftime('%Y-%m-%d %H:%M')} UTC, {seconds:.0f} s)\n\n"
              "Held-out scene of each leave-one-out split; distances in metres, NLL in nats per agent "
              "trajectory (12 steps, lower is better). minADE_K/minFDE_K: best of the K mode means; "
-             "minADE20/minFDE20: best of 20 samples of the predicted mixture; ML: the most likely mode; "
+             "minADE20/minFDE20: best of 20 samples of the predicted mixture (the engine's `Prediction.sample(20, seed)`); ML: the most likely mode; "
              "NLL traj: -log sum_k pi_k prod_t N(y_t) of the rollout's predicted Gaussians; NLL causal: "
              "the engine's `log_likelihood` (teacher-forced causal factorisation). Constant velocity: "
              "last displacement extrapolated (its row repeats ADE/FDE in every distance column); its NLL is "

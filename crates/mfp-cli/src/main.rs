@@ -3,25 +3,15 @@
 //!
 //! Every failure exits non-zero with one line on stderr: `mfp-cli: error: <what, where>`.
 
-mod convert;
-mod error;
-mod import;
-mod mcap_in;
-mod mcap_out;
-mod output;
-mod plot;
-mod raster;
-mod replay;
-mod scene_json;
-mod viz;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use mfp_core::{Model, Path2, Rollout};
 
-use crate::error::{model_error, CliError, CliResult, Context};
-use crate::scene_json::SceneFile;
+use mfp_cli::error::{model_error, CliError, CliResult, Context};
+use mfp_cli::scene_json::SceneFile;
+use mfp_cli::{convert, fail, import, output, plot, raster, replay};
 
 #[derive(Parser)]
 #[command(
@@ -231,7 +221,7 @@ fn predict(
     let plans: Vec<(usize, Path2)> = match given {
         Some(g) => {
             if matches!(rollout, RolloutArg::Independent) {
-                crate::fail!("--given needs --rollout interactive (an independent rollout cannot react to plans)");
+                mfp_cli::fail!("--given needs --rollout interactive (an independent rollout cannot react to plans)");
             }
             sf.read_futures(g, model.fut_steps())?
         }

@@ -315,6 +315,10 @@ impl SceneFile {
         self.ids.len()
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
     /// Display form of every id, by agent index.
     pub fn id_names(&self) -> Vec<String> {
         self.ids.iter().map(AgentId::display).collect()

@@ -1,0 +1,14 @@
+//! The command line's modules as a library, so that the fuzz targets (`fuzz/`) and tests can
+//! drive the same scene-JSON parser and MCAP reader the binary uses. Not a stable API.
+
+pub mod convert;
+pub mod error;
+pub mod import;
+pub mod mcap_in;
+pub mod mcap_out;
+pub mod output;
+pub mod plot;
+pub mod raster;
+pub mod replay;
+pub mod scene_json;
+pub mod viz;
