@@ -61,6 +61,19 @@ def flops(n):
     return 2 * (enc + att + K * T * step)
 
 
+def executed_flops(n):
+    """What our engine actually multiplies: the constant 112 columns of the decoder input once
+    per mode instead of every step, the key network's neighbour part once per agent."""
+    e = n * (n - 1)
+    dirs = 2
+    enc = H * n * (2 * 32 + 3 * ED * 32 + 3 * ED * ED + 3 * ED * ED + 3 * ED * ED) + n * 128 * 32
+    att = n * 128 * 32 + e * (2 * 32 + 32 * 8) + n * (1024 * 32 + 32 * 32 + 32 * 80) + e * 8 * 128
+    once = n * dirs * 3 * HD * 112
+    step = n * (dirs * 3 * HD * 10 + dirs * 3 * HD * HD + dirs * 3 * HD * 2 * HD + dirs * 3 * HD * HD
+                + 5 * 2 * HD + 16 * 32 + 32 * 32 + 32 * 8) + e * 8 * 2
+    return 2 * (enc + att + K * (once + T * step))
+
+
 class DenseAggregate(MFPNet):
     """MFPNet with the slot aggregation written as a one-hot matrix product: ONNX cannot export
     `index_add_` with repeated indices; the arithmetic is the same sum."""
@@ -176,7 +189,7 @@ def main():
                 for _ in range(reps):
                     for k, f in runs.items():
                         times[k].append(_timed(f))
-            fl = flops(n)
+            fl, ex = flops(n), executed_flops(n)
             res = {k: stats(v) for k, v in times.items()}
             m = res["mfp"][0]
             row = dict(threads=threads, n=n, flop=fl, diff=diff, peak=peak, **{f"{k}_ms": v for k, v in res.items()})
@@ -186,14 +199,16 @@ def main():
                 cells.append(f"{res[k][0]:.2f} / {res[k][1]:.2f}" if k in res else "-")
             cells.append(f"{res['torch'][0] / m:.1f}x")
             cells.append(f"{res['onnxruntime'][0] / m:.1f}x" if "onnxruntime" in res else "-")
-            gf = fl / (m / 1e3) / 1e9
+            gf = ex / (m / 1e3) / 1e9
+            cells.append(f"{ex / 1e6:.0f}")
             cells.append(f"{gf:.1f} ({100 * gf / peak:.0f}%)")
             cells.append(f"{diff:.1e}")
             print(" | ".join(cells), flush=True)
             lines.append("| " + " | ".join(cells) + " |")
-    header = ("| threads | N | MFLOP | mfp ms (median / p99) | torch eager ms | onnxruntime ms | "
-              "torch / mfp | ort / mfp | mfp GFLOP/s (% of sgemm peak) | max diff of means (m) |\n"
-              "|---|---|---|---|---|---|---|---|---|---|")
+    header = ("| threads | N | network MFLOP | mfp ms (median / p99) | torch eager ms | onnxruntime ms | "
+              "torch / mfp | ort / mfp | MFLOP mfp executes | mfp GFLOP/s (% of sgemm peak) | "
+              "max diff of means (m) |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|")
     table = "\n".join(lines[: 1]) + "\n\n" + "\n".join(l for l in lines[1:] if not l.startswith("|"))
     table += "\n\n" + header + "\n" + "\n".join(l for l in lines if l.startswith("|")) + "\n"
     print(table)
