@@ -2,19 +2,7 @@
 //! model, never a panic; a model that loads must also predict.
 #![no_main]
 
-use libfuzzer_sys::fuzz_target;
-use mfp_core::{Agent, Model, Rollout, Scene};
+#[path = "../src/model_file.rs"]
+mod model_file;
 
-fuzz_target!(|data: &[u8]| {
-    let Ok(model) = Model::from_bytes(data) else {
-        return;
-    };
-    // Only small models are run: the loader accepts big ones, the fuzzer has no time for them.
-    let c = model.config();
-    if c.hist_steps * c.fut_steps * c.modes > 2000 || c.use_context {
-        return;
-    }
-    let hist: Vec<[f64; 2]> = (0..c.hist_steps).map(|t| [0.3 * t as f64, 0.1]).collect();
-    let scene = Scene::new(vec![Agent::new(&hist), Agent::new(&hist).with_heading(1.0)]);
-    let _ = model.predict(&scene, Rollout::Interactive);
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| model_file::run(data));

@@ -3,60 +3,7 @@
 //! writing — must end in `Ok` or an error, never a panic, and never leave a temporary file.
 #![no_main]
 
-use std::sync::OnceLock;
+#[path = "../src/replay_input.rs"]
+mod replay_input;
 
-use libfuzzer_sys::fuzz_target;
-use mfp_cli::replay::{run, ReplayArgs};
-use mfp_core::{Model, ModelConfig};
-
-fn model() -> &'static Model {
-    static M: OnceLock<Model> = OnceLock::new();
-    M.get_or_init(|| {
-        let mut c = ModelConfig::reference(2);
-        (c.hist_steps, c.fut_steps, c.dt) = (3, 4, 0.1);
-        (c.encoder_size, c.decoder_size, c.input_embedding_size) = (4, 4, 2);
-        (c.dyn_embedding_size, c.nbr_atten_embedding_size, c.dec_nbr_enc_size) = (2, 3, 2);
-        Model::random(&c, 1).expect("tiny model")
-    })
-}
-
-fn dir() -> &'static std::path::Path {
-    static D: OnceLock<std::path::PathBuf> = OnceLock::new();
-    D.get_or_init(|| {
-        let base = if std::path::Path::new("/dev/shm").is_dir() {
-            std::path::PathBuf::from("/dev/shm")
-        } else {
-            std::env::temp_dir()
-        };
-        let d = base.join(format!("mfp-fuzz-replay-{}", std::process::id()));
-        std::fs::create_dir_all(&d).expect("temp dir");
-        d
-    })
-}
-
-fuzz_target!(|data: &[u8]| {
-    let input = dir().join("in.mcap");
-    let out = dir().join("out.mcap");
-    std::fs::write(&input, data).expect("write input");
-    let _ = std::fs::remove_file(&out);
-    let (i, o) = (input.display().to_string(), out.display().to_string());
-    let args = ReplayArgs {
-        input: &i,
-        out: Some(&o),
-        model: model().clone(),
-        topic: None,
-        every: 1,
-        pad: data.first().is_some_and(|b| b & 1 == 1),
-        independent: false,
-        metrics_json: None,
-        threads: Some(1),
-        timeout: 1.0,
-        frame_id: "map",
-    };
-    let _ = run(&args);
-    // Nothing half-written: the directory holds the input and at most the finished output.
-    for e in std::fs::read_dir(dir()).expect("read dir").flatten() {
-        let name = e.file_name().to_string_lossy().to_string();
-        assert!(name == "in.mcap" || name == "out.mcap", "left behind: {name}");
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| replay_input::run(data));

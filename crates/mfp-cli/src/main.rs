@@ -3,7 +3,6 @@
 //!
 //! Every failure exits non-zero with one line on stderr: `mfp-cli: error: <what, where>`.
 
-
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -312,6 +311,14 @@ fn run(cli: Cli) -> CliResult<()> {
                 fail!("--timeout must be a positive number of seconds");
             }
             let model = replay_model(model.as_deref())?;
+            // First SIGINT: stop reading and finish a complete output; a second one: quit now
+            // (the temporary file is left, the destination untouched).
+            let _ = ctrlc::set_handler(|| {
+                use std::sync::atomic::Ordering;
+                if replay::INTERRUPTED.swap(true, Ordering::Relaxed) {
+                    std::process::exit(130);
+                }
+            });
             replay::run(&replay::ReplayArgs {
                 input: &input,
                 out: out.as_deref(),
@@ -486,6 +493,10 @@ fn main() -> ExitCode {
         }
     };
     match std::panic::catch_unwind(|| run(cli)) {
+        // An interrupted replay wrote a complete output, but did not process the whole log.
+        Ok(Ok(())) if replay::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) => {
+            ExitCode::from(130)
+        }
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => report(&e),
         Err(_) => ExitCode::from(101),

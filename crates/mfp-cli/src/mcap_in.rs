@@ -175,6 +175,14 @@ impl McapInput {
             match event {
                 Err(e) => return Some(Err(e.to_string())),
                 Ok(IndexedReadEvent::ReadChunkRequest { offset, length }) => {
+                    // The index is untrusted: a chunk cannot be longer than the file holding it
+                    // (fuzz finding: a claimed 2^59 bytes aborted the process in `resize`).
+                    let file_len = file.metadata().map_or(0, |m| m.len());
+                    if length > RECORD_LIMIT || length as u64 > file_len {
+                        return Some(Err(format!(
+                            "chunk at byte {offset} claims {length} bytes (file has {file_len})"
+                        )));
+                    }
                     buf.resize(length, 0);
                     let read = file
                         .seek(SeekFrom::Start(offset))

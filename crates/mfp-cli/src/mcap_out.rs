@@ -137,6 +137,17 @@ impl AtomicMcap {
             .map_err(|e| err(&dest, e))
     }
 
+    /// An MCAP metadata record (`name`, string key/values), e.g. the replay summary.
+    pub fn metadata(&mut self, name: &str, values: BTreeMap<String, String>) -> CliResult<()> {
+        let dest = self.dest.clone();
+        self.w()?
+            .write_metadata(&mcap::records::Metadata {
+                name: name.to_string(),
+                metadata: values,
+            })
+            .map_err(|e| err(&dest, e))
+    }
+
     /// Finish the file and move it into place.
     pub fn commit(mut self) -> CliResult<()> {
         let dest = self.dest.clone();

@@ -27,6 +27,10 @@ macro_rules! say {
     }};
 }
 
+/// Set by the binary's SIGINT handler: replay stops reading, then finishes (scores, summary,
+/// atomic rename) with what it has processed, and the summary says where it stopped.
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 pub const AGENT_SCHEMA: &str = "mfp.AgentStates";
 pub const PRED_TOPIC: &str = "/mfp/predictions";
 pub const SCENE_TOPIC: &str = "/mfp/scene";
@@ -695,7 +699,12 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     let mut last_time = 0u64;
     let mut agent_topics: BTreeMap<String, u64> = BTreeMap::new();
     let mut other_topics: BTreeMap<String, String> = BTreeMap::new();
+    let mut interrupted = false;
     for item in input {
+        if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
         let m = match item {
             Ok(m) => m,
             Err(e) => {
@@ -740,6 +749,12 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         last_time = last_time.max(m.log_time);
     }
     bar.finish_and_clear();
+    if messages == 0 && interrupted {
+        fail!(
+            "{}: interrupted before any message was read; no output written",
+            args.input
+        );
+    }
     if messages == 0 {
         match read_error {
             Some(e) => fail!("{}: cannot read any message: {e}", args.input),
@@ -810,13 +825,32 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         "future_past_end_of_log": unscored_end,
         "skipped": skipped,
         "read_error": read_error,
+        "interrupted": interrupted.then(|| json!({
+            "signal": "SIGINT",
+            "after_messages": messages,
+            "last_log_time_ns": last_time,
+        })),
         "seconds": elapsed,
         "predict_seconds": d.predict_secs,
         "ticks_per_second": if d.predict_secs > 0.0 { d.predicted_ticks as f64 / d.predict_secs } else { 0.0 },
         "agents_per_tick": if d.predicted_ticks > 0 { d.agent_predictions as f64 / d.predicted_ticks as f64 } else { 0.0 },
         "metrics": metrics,
     });
+    let mut meta = BTreeMap::new();
+    meta.insert("complete".to_string(), (!interrupted).to_string());
+    meta.insert("messages".to_string(), messages.to_string());
+    meta.insert("last_log_time_ns".to_string(), last_time.to_string());
+    if interrupted {
+        meta.insert("interrupted".to_string(), "SIGINT".to_string());
+    }
+    d.out.metadata("mfp.replay", meta)?;
     d.out.commit()?;
+    if interrupted {
+        say!(
+            "replay: interrupted (SIGINT) after {messages} messages, at log time {last_time} ns; \
+             the output holds everything up to there"
+        );
+    }
     print_summary(&summary);
     print_table(&summary["metrics"]);
     if let Some(p) = args.metrics_json {

@@ -63,12 +63,25 @@ impl LocalGaussian {
     pub fn log_density(&self, local: Vector2<f64>) -> f64 {
         let u = (local.x - self.mean.x) * (-self.log_sigma_x).exp();
         let v = (local.y - self.mean.y) * (-self.log_sigma_y).exp();
-        let rho = self.rho();
         // 1/(1 − ρ²) = cosh²(raw); ln(1 − ρ²) = −2 ln cosh(raw).
         let lc = ln_cosh(self.rho_raw);
-        let q = u * u + v * v - 2.0 * rho * u * v;
-        let inv_one_minus = (2.0 * lc).exp();
-        -LN_2PI - self.log_sigma_x - self.log_sigma_y + lc - 0.5 * q * inv_one_minus
+        // q/(1 − ρ²) with q = u² + v² − 2ρuv, without the cancellation of `1 − ρ` once tanh
+        // rounds to ±1: q = (u ∓ v)² ± 2(1 ∓ ρ)uv and (1 ∓ ρ)cosh²(raw) = (1 + e^{−2|raw|})/2.
+        let a = self.rho_raw.abs();
+        let e = (-2.0 * a).exp();
+        let (d, s) = if self.rho_raw >= 0.0 {
+            (u - v, 1.0)
+        } else {
+            (u + v, -1.0)
+        };
+        // On the ridge (d = 0) cosh² may overflow: 0 · inf must not turn into NaN.
+        let ridge = if d == 0.0 {
+            0.0
+        } else {
+            d * d * (2.0 * lc).exp()
+        };
+        let q_over = ridge + s * u * v * (1.0 + e);
+        -LN_2PI - self.log_sigma_x - self.log_sigma_y + lc - 0.5 * q_over
     }
 
     /// A draw in the local frame.

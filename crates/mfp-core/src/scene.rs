@@ -223,6 +223,20 @@ impl Scene {
                             index.push(m);
                         }
                     }
+                    // Refuse a crowd before its O(N²) edge list exhausts memory (predict would
+                    // refuse it anyway, after building the list).
+                    if index.len() > crate::model::MAX_EDGES {
+                        return Err(MfpError::argument(
+                            "neighbors",
+                            format!(
+                                "more than {} neighbour edges among {n} agents (the first {} \
+                                 agents alone have {}); use a radius policy or explicit lists",
+                                crate::model::MAX_EDGES,
+                                a + 1,
+                                index.len()
+                            ),
+                        ));
+                    }
                     offsets.push(index.len());
                 }
             }
