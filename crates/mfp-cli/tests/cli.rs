@@ -4,7 +4,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mfp_core::weights::{tensor_layout, TensorStore, Y_MEAN};
 use mfp_core::{Agent, Model, ModelConfig, Path2, Rollout, Scene};
@@ -15,33 +14,11 @@ use serde_json::{json, Value};
 const BIN: &str = env!("CARGO_BIN_EXE_mfp-cli");
 const SUBSAMPLING: usize = 2;
 
+mod common;
+use common::{s, tmp_dir};
+
 fn config() -> ModelConfig {
-    let mut c = ModelConfig::reference(3);
-    c.name = "cli-test".into();
-    c.hist_steps = 4;
-    c.fut_steps = 5;
-    c.dt = 0.2;
-    c.input_embedding_size = 8;
-    c.encoder_size = 12;
-    c.dyn_embedding_size = 8;
-    c.nbr_atten_embedding_size = 10;
-    c.dec_nbr_enc_size = 4;
-    c.decoder_size = 16;
-    c
-}
-
-/// A fresh directory per call.
-fn tmp_dir(tag: &str) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-    let d = std::env::temp_dir().join(format!("mfp-cli-test-{}-{tag}-{n}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> String {
-    p.to_str().unwrap().to_string()
+    common::small_config("cli-test", 3, 4, 5, 0.2)
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> String {

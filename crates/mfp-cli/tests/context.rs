@@ -1,7 +1,7 @@
 //! `use_context` through the binary: importing a state dict with the context network, `context`
 //! PNGs in SCENE.json against the in-process prediction, one-line refusals, and `rasterize`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use mfp_core::weights::{tensor_layout, TensorStore};
@@ -14,32 +14,15 @@ const BIN: &str = env!("CARGO_BIN_EXE_mfp-cli");
 const H: usize = 100;
 const W: usize = 30;
 
+mod common;
+use common::{s, tmp_dir};
+
 fn config() -> ModelConfig {
-    let mut c = ModelConfig::reference(2);
-    c.name = "ctx-test".into();
-    c.hist_steps = 4;
-    c.fut_steps = 5;
-    c.input_embedding_size = 8;
-    c.encoder_size = 12;
-    c.dyn_embedding_size = 8;
-    c.nbr_atten_embedding_size = 10;
-    c.dec_nbr_enc_size = 4;
-    c.decoder_size = 16;
+    let mut c = common::small_config("ctx-test", 2, 4, 5, 0.2);
     c.use_context = true;
     c.context_height = H;
     c.context_width = W;
     c
-}
-
-fn tmp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mfp-cli-ctx-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> String {
-    p.to_str().unwrap().to_string()
 }
 
 fn run(args: &[&str]) -> Output {

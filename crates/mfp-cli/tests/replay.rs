@@ -7,7 +7,6 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mfp_core::model::random_model_bytes;
 use mfp_core::{Agent, Model, ModelConfig, Rollout, Scene};
@@ -27,32 +26,11 @@ fn data(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn tmp_dir(tag: &str) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-    let d = std::env::temp_dir().join(format!("mfp-replay-test-{}-{tag}-{n}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> String {
-    p.to_str().unwrap().to_string()
-}
+mod common;
+use common::{s, tmp_dir};
 
 fn config(dt: f64, hist: usize, fut: usize) -> ModelConfig {
-    let mut c = ModelConfig::reference(3);
-    c.name = "replay-test".into();
-    c.hist_steps = hist;
-    c.fut_steps = fut;
-    c.dt = dt;
-    c.input_embedding_size = 8;
-    c.encoder_size = 12;
-    c.dyn_embedding_size = 8;
-    c.nbr_atten_embedding_size = 10;
-    c.dec_nbr_enc_size = 4;
-    c.decoder_size = 16;
-    c
+    common::small_config("replay-test", 3, hist, fut, dt)
 }
 
 /// A random-weight model file matching the test logs (10 Hz) or ETH/UCY (0.4 s).

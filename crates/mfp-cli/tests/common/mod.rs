@@ -1,0 +1,37 @@
+//! Scaffolding shared by the CLI's integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use mfp_core::ModelConfig;
+
+/// The reference architecture shrunk to test size: `modes` modes, `hist` / `fut` steps.
+pub fn small_config(name: &str, modes: usize, hist: usize, fut: usize, dt: f64) -> ModelConfig {
+    let mut c = ModelConfig::reference(modes);
+    c.name = name.into();
+    c.hist_steps = hist;
+    c.fut_steps = fut;
+    c.dt = dt;
+    c.input_embedding_size = 8;
+    c.encoder_size = 12;
+    c.dyn_embedding_size = 8;
+    c.nbr_atten_embedding_size = 10;
+    c.dec_nbr_enc_size = 4;
+    c.decoder_size = 16;
+    c
+}
+
+/// A fresh, empty directory per call.
+pub fn tmp_dir(tag: &str) -> PathBuf {
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::SeqCst);
+    let d = std::env::temp_dir().join(format!("mfp-cli-test-{}-{tag}-{n}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+pub fn s(p: &Path) -> String {
+    p.to_str().unwrap().to_string()
+}
