@@ -5,5 +5,7 @@
 
 #[path = "../src/replay_input.rs"]
 mod replay_input;
+#[path = "../src/scratch.rs"]
+mod scratch;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| replay_input::run(data));

@@ -23,18 +23,8 @@ fn model() -> &'static Model {
 }
 
 /// Scratch directory of this process (input and output files).
-pub fn dir() -> &'static std::path::Path {
-    static D: OnceLock<std::path::PathBuf> = OnceLock::new();
-    D.get_or_init(|| {
-        let base = if std::path::Path::new("/dev/shm").is_dir() {
-            std::path::PathBuf::from("/dev/shm")
-        } else {
-            std::env::temp_dir()
-        };
-        let d = base.join(format!("mfp-fuzz-replay-{}", std::process::id()));
-        std::fs::create_dir_all(&d).expect("temp dir");
-        d
-    })
+pub fn dir() -> std::path::PathBuf {
+    crate::scratch::dir("replay")
 }
 
 /// One fuzz input; panics only on a finding.

@@ -9,6 +9,8 @@
 //!   metres; time from `Global_Time` (ms), else `Frame_ID · dt` (0.1 s).
 //! - Argoverse-2 style CSV with a header: `track_id, timestep, position_x, position_y
 //!   [, heading][, object_type]`; time = `timestep · dt` (0.1 s).
+// Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -38,8 +40,25 @@ struct Row {
 
 const FEET: f64 = 0.3048;
 
-fn secs_ns(s: f64) -> u64 {
-    (s * 1e9).round().max(0.0) as u64
+/// Seconds → MCAP nanoseconds, or an error naming the row: a time before 0 or past u64
+/// nanoseconds (~584 years) would otherwise be clamped, merging distinct frames into one.
+fn secs_ns(path: &str, line: usize, what: &str, s: f64) -> CliResult<u64> {
+    let ns = (s * 1e9).round();
+    // 2^64 is exactly representable; every f64 below it fits a u64.
+    if ns.is_finite() && (0.0..18_446_744_073_709_551_616.0).contains(&ns) {
+        return Ok(ns as u64);
+    }
+    fail!("{path}:{line}: {what} gives a time of {s} s, outside the 0 to ~584 years an MCAP log can hold")
+}
+
+/// A field as shown in an error: control characters escaped, at most 40 characters.
+fn shown(s: &str) -> String {
+    let s = s.trim();
+    let mut out: String = s.chars().take(40).flat_map(char::escape_debug).collect();
+    if s.chars().nth(40).is_some() {
+        out.push('…');
+    }
+    out
 }
 
 fn num(path: &str, line: usize, what: &str, s: &str) -> CliResult<f64> {
@@ -47,7 +66,7 @@ fn num(path: &str, line: usize, what: &str, s: &str) -> CliResult<f64> {
         Ok(v) if v.is_finite() => Ok(v),
         _ => Err(CliError(format!(
             "{path}:{line}: {what} `{}` is not a finite number",
-            s.trim()
+            shown(s)
         ))),
     }
 }
@@ -69,42 +88,44 @@ fn eth_ucy(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
     let mut raw = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let f: Vec<&str> = line.split_whitespace().collect();
-        if f.is_empty() || f[0].starts_with('#') {
-            continue;
-        }
-        if f.len() < 4 {
-            fail!(
+        let (frame, ped, x, y) = match f.as_slice() {
+            [] => continue,
+            [first, ..] if first.starts_with('#') => continue,
+            [frame, ped, x, y, ..] => (*frame, *ped, *x, *y),
+            _ => fail!(
                 "{path}:{}: expected `frame ped x y`, found {} columns",
                 i + 1,
                 f.len()
-            );
-        }
-        let frame = num(path, i + 1, "frame", f[0])?;
-        let x = num(path, i + 1, "x", f[2])?;
-        let y = num(path, i + 1, "y", f[3])?;
-        raw.push((frame, id_value(f[1]), x, y));
+            ),
+        };
+        let frame = num(path, i + 1, "frame", frame)?;
+        let x = num(path, i + 1, "x", x)?;
+        let y = num(path, i + 1, "y", y)?;
+        raw.push((i + 1, frame, id_value(ped), x, y));
     }
-    let mut frames: Vec<f64> = raw.iter().map(|r| r.0).collect();
+    let mut frames: Vec<f64> = raw.iter().map(|r| r.1).collect();
     frames.sort_by(f64::total_cmp);
     frames.dedup();
     let step = frames
-        .windows(2)
-        .map(|w| w[1] - w[0])
+        .iter()
+        .zip(frames.iter().skip(1))
+        .map(|(a, b)| b - a)
         .filter(|d| *d > 0.0)
         .fold(f64::INFINITY, f64::min);
     let step = if step.is_finite() { step } else { 1.0 };
     let first = frames.first().copied().unwrap_or(0.0);
-    Ok(raw
-        .into_iter()
-        .map(|(frame, id, x, y)| Row {
-            time_ns: secs_ns((frame - first) / step * dt),
-            id,
-            x,
-            y,
-            heading: None,
-            kind: Some("pedestrian".into()),
+    raw.into_iter()
+        .map(|(line, frame, id, x, y)| {
+            Ok(Row {
+                time_ns: secs_ns(path, line, "frame", (frame - first) / step * dt)?,
+                id,
+                x,
+                y,
+                heading: None,
+                kind: Some("pedestrian".into()),
+            })
         })
-        .collect())
+        .collect()
 }
 
 /// Header-driven CSV: column index by (case-insensitive) name.
@@ -210,21 +231,27 @@ fn ngsim(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
             }
             .to_string()
         });
-        rows.push((secs, id, x, y, kind));
+        rows.push((*ln, secs, id, x, y, kind));
     }
     // Times relative to the first row, shifted so the earliest is 0.
-    let min = rows.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
-    Ok(rows
-        .into_iter()
-        .map(|(s, id, x, y, kind)| Row {
-            time_ns: secs_ns(s - min),
-            id,
-            x,
-            y,
-            heading: None,
-            kind,
+    let min = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+    let what = if time_c.is_some() {
+        "Global_Time"
+    } else {
+        "Frame_ID"
+    };
+    rows.into_iter()
+        .map(|(ln, s, id, x, y, kind)| {
+            Ok(Row {
+                time_ns: secs_ns(path, ln, what, s - min)?,
+                id,
+                x,
+                y,
+                heading: None,
+                kind,
+            })
         })
-        .collect())
+        .collect()
 }
 
 fn argoverse(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
@@ -252,7 +279,7 @@ fn argoverse(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
             _ => None,
         };
         rows.push(Row {
-            time_ns: secs_ns(ts * dt),
+            time_ns: secs_ns(path, *ln, "timestep", ts * dt)?,
             id: id_value(get(id_c, "track_id")?),
             x: num(path, *ln, "position_x", get(x_c, "position_x")?)?,
             y: num(path, *ln, "position_y", get(y_c, "position_y")?)?,
@@ -289,8 +316,18 @@ pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
             a.input
         );
     }
-    let text = std::fs::read_to_string(a.input)
-        .map_err(|e| CliError(format!("{}: cannot read: {e}", a.input)))?;
+    let bytes =
+        std::fs::read(a.input).map_err(|e| CliError(format!("{}: cannot read: {e}", a.input)))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let line = 1 + bytes.iter().take(at).filter(|&&b| b == b'\n').count();
+        CliError(format!(
+            "{}:{line}: not UTF-8 text (byte {at} is 0x{:02x})",
+            a.input,
+            bytes.get(at).copied().unwrap_or(0)
+        ))
+    })?;
     let rows = match a.format {
         Format::EthUcy => eth_ucy(a.input, &text, dt)?,
         Format::Ngsim => ngsim(a.input, &text, dt)?,
@@ -304,14 +341,17 @@ pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
     let n_rows = rows.len();
     for r in rows {
         agents.insert(r.id.to_string());
-        let mut v = json!({"id": r.id, "x": r.x, "y": r.y});
+        let mut v = serde_json::Map::new();
+        v.insert("id".into(), r.id);
+        v.insert("x".into(), json!(r.x));
+        v.insert("y".into(), json!(r.y));
         if let Some(h) = r.heading {
-            v["heading"] = json!(h);
+            v.insert("heading".into(), json!(h));
         }
         if let Some(k) = r.kind {
-            v["type"] = json!(k);
+            v.insert("type".into(), json!(k));
         }
-        frames.entry(r.time_ns).or_default().push(v);
+        frames.entry(r.time_ns).or_default().push(Value::Object(v));
     }
     let mut out = AtomicMcap::create(Path::new(a.out))?;
     let ch = out.add_json_channel(a.topic, "mfp.AgentStates", AGENT_STATES_SCHEMA)?;
@@ -350,6 +390,68 @@ mod tests {
         assert_eq!(rows[0].kind.as_deref(), Some("car"));
         let raw = "5 10 100 1118846980200 10.0 100.0 0 0 15 6 2\n";
         assert!((ngsim("t", raw, 0.1).unwrap()[0].x - 3.048).abs() < 1e-12);
+    }
+
+    #[test]
+    fn times_outside_the_mcap_range_are_refused_with_the_line() {
+        // Clamping to 0 would have merged timesteps -1 and 0 into one frame.
+        let text = "track_id,timestep,position_x,position_y\nA,0,0,0\nA,-1,1,1\n";
+        let e = argoverse("t.csv", text, 0.1).err().unwrap().0;
+        assert!(
+            e.starts_with("t.csv:3: timestep gives a time of -0.1 s"),
+            "{e}"
+        );
+        let text = "track_id,timestep,position_x,position_y\nA,1e12,0,0\n";
+        let e = argoverse("t.csv", text, 0.1).err().unwrap().0;
+        assert!(e.starts_with("t.csv:2: timestep"), "{e}");
+        // Frames 0 and 1e-300 make a step of 1e-300: frame 1 is 1e300 steps later.
+        let e = eth_ucy("e.txt", "0 1 0 0\n1e-300 1 0 0\n1 1 0 0\n", 0.4)
+            .err()
+            .unwrap()
+            .0;
+        assert!(e.starts_with("e.txt:3: frame gives a time of"), "{e}");
+        let text = "Vehicle_ID,Frame_ID,Global_Time,Local_X,Local_Y\n1,1,0,0,0\n1,2,1e300,0,0\n";
+        let e = ngsim("n.csv", text, 0.1).err().unwrap().0;
+        assert!(e.starts_with("n.csv:3: Global_Time gives a time of"), "{e}");
+    }
+
+    #[test]
+    fn bad_fields_are_shown_escaped_and_short() {
+        let e = eth_ucy("e.txt", "1 1 \u{1b}]0;title\u{7} 0\n", 0.4)
+            .err()
+            .unwrap()
+            .0;
+        assert!(e.contains(r"x `\u{1b}]0;title\u{7}`"), "{e}");
+        let long = "9".repeat(500) + "x";
+        let e = eth_ucy("e.txt", &format!("1 1 {long} 0\n"), 0.4)
+            .err()
+            .unwrap()
+            .0;
+        assert!(e.len() < 120 && e.contains('…'), "{e}");
+    }
+
+    #[test]
+    fn a_file_that_is_not_utf8_names_the_line() {
+        let dir = std::env::temp_dir().join(format!("mfp-convert-utf8-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let input = dir.join("in.txt");
+        std::fs::write(&input, b"1 1 0 0\n2 1 0 \xff\n").unwrap();
+        let (i, o) = (
+            input.display().to_string(),
+            dir.join("out.mcap").display().to_string(),
+        );
+        let e = run(&ConvertArgs {
+            format: Format::EthUcy,
+            input: &i,
+            out: &o,
+            dt: None,
+            topic: "/agents",
+        })
+        .err()
+        .unwrap()
+        .0;
+        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(e, format!("{i}:2: not UTF-8 text (byte 14 is 0xff)"));
     }
 
     #[test]

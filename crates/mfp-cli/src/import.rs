@@ -1,5 +1,7 @@
 //! `mfp-cli import`: a reference `state_dict` (safetensors, any float dtype) plus the reference
 //! hyper-parameters → one validated f32 model file.
+// Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
 use std::path::Path;
 

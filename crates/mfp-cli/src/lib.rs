@@ -1,9 +1,12 @@
 //! The command line's modules as a library, so that the fuzz targets (`fuzz/`) and tests can
 //! drive the same scene-JSON parser and MCAP reader the binary uses. Not a stable API.
 
+#![forbid(unsafe_code)]
+
 pub mod convert;
 pub mod error;
 pub mod import;
+pub mod mcap_check;
 pub mod mcap_in;
 pub mod mcap_out;
 pub mod output;

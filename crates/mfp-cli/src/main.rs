@@ -3,6 +3,8 @@
 //!
 //! Every failure exits non-zero with one line on stderr: `mfp-cli: error: <what, where>`.
 
+#![forbid(unsafe_code)]
+
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -292,6 +294,28 @@ fn replay_model(model: Option<&str>) -> CliResult<Model> {
     }
 }
 
+/// First SIGINT, SIGTERM or SIGHUP: replay stops reading and finishes a complete output; a
+/// second one quits at once (the temporary file is left, the destination untouched). The exit
+/// status is 128 + the signal's number either way, as shells report a signal.
+fn stop_replay_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    #[cfg(unix)]
+    let signals = [SIGINT, SIGTERM, signal_hook::consts::SIGHUP];
+    #[cfg(not(unix))]
+    let signals = [SIGINT, SIGTERM];
+    // Without handlers (cannot register) the default action applies: no output, no damage.
+    let Ok(mut signals) = signal_hook::iterator::Signals::new(signals) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        for signal in signals.forever() {
+            if replay::INTERRUPTED.swap(signal, std::sync::atomic::Ordering::SeqCst) != 0 {
+                std::process::exit(128 + signal);
+            }
+        }
+    });
+}
+
 fn run(cli: Cli) -> CliResult<()> {
     match cli.command {
         Command::Replay {
@@ -311,14 +335,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 fail!("--timeout must be a positive number of seconds");
             }
             let model = replay_model(model.as_deref())?;
-            // First SIGINT: stop reading and finish a complete output; a second one: quit now
-            // (the temporary file is left, the destination untouched).
-            let _ = ctrlc::set_handler(|| {
-                use std::sync::atomic::Ordering;
-                if replay::INTERRUPTED.swap(true, Ordering::Relaxed) {
-                    std::process::exit(130);
-                }
-            });
+            stop_replay_on_signals();
             replay::run(&replay::ReplayArgs {
                 input: &input,
                 out: out.as_deref(),
@@ -494,8 +511,9 @@ fn main() -> ExitCode {
     };
     match std::panic::catch_unwind(|| run(cli)) {
         // An interrupted replay wrote a complete output, but did not process the whole log.
-        Ok(Ok(())) if replay::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) => {
-            ExitCode::from(130)
+        Ok(Ok(())) if replay::interruption().is_some() => {
+            let signal = replay::INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst);
+            ExitCode::from(u8::try_from(128 + signal).unwrap_or(1))
         }
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => report(&e),

@@ -20,21 +20,28 @@ pub struct AtomicMcap {
     sequences: HashMap<u16, u32>,
 }
 
+/// `.<name>.<pid>.tmp` in `dest`'s directory: written first, renamed onto `dest` only when
+/// complete, so a failure never leaves a half-written destination (same file system, so the
+/// rename is atomic).
+pub fn temp_beside(dest: &Path, default_name: &str) -> PathBuf {
+    let dir = match dest.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = dest
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| default_name.into());
+    dir.join(format!(".{name}.{}.tmp", std::process::id()))
+}
+
 fn err(path: &Path, e: impl std::fmt::Display) -> CliError {
     CliError(format!("{}: cannot write: {e}", path.display()))
 }
 
 impl AtomicMcap {
     pub fn create(dest: &Path) -> CliResult<Self> {
-        let dir = match dest.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_else(|| "out.mcap".into());
-        let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+        let tmp = temp_beside(dest, "out.mcap");
         let file = File::create(&tmp).map_err(|e| err(dest, e))?;
         let opts = WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))

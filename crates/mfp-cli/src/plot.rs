@@ -1,8 +1,14 @@
 //! `mfp-cli plot`: one tick of a replay output as a PNG — agents, histories, predicted modes
 //! (alpha by probability), 2-sigma ellipses, and the true future when the log has it.
+// Draws untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
 use std::collections::HashMap;
+use std::io::Write as _;
+use std::path::Path;
+use std::sync::OnceLock;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use serde_json::Value;
@@ -13,27 +19,184 @@ use crate::mcap_in::McapInput;
 use crate::replay::{AGENT_SCHEMA, PRED_TOPIC};
 use crate::viz::{ellipse, PALETTE};
 
-/// Register a system sans-serif font for labels, if one is installed.
+/// Drawn points must lie within this distance of the origin (metres, each axis). Farther, an
+/// f64 chart range loses the precision plotters needs, and at ±1e308 its width overflows to
+/// infinity, on which plotters' tick search never ends. UTM coordinates stay below 1e7.
+pub const MAX_COORD: f64 = 1e9;
+/// Image sides (pixels): smaller leaves no room for a chart inside the margins; larger makes the
+/// RGB buffer (3 bytes a pixel) grow past 200 MB.
+pub const MIN_SIDE: u32 = 16;
+pub const MAX_SIDE: u32 = 8192;
+
+/// Register a system sans-serif font for labels, if one is installed. Once per process: plotters
+/// keeps the font bytes for good (`&'static`), so each registration leaks one font file.
 fn font() -> bool {
-    const CANDIDATES: [&str; 4] = [
-        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-        "/usr/share/fonts/TTF/DejaVuSans.ttf",
-        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-        "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-    ];
-    for c in CANDIDATES {
-        if let Ok(bytes) = std::fs::read(c) {
-            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-            if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                return true;
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    *REGISTERED.get_or_init(|| {
+        const CANDIDATES: [&str; 4] = [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+        ];
+        for c in CANDIDATES {
+            if let Ok(bytes) = std::fs::read(c) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
             }
         }
-    }
-    false
+        false
+    })
 }
 
 fn pt(v: &Value) -> Option<(f64, f64)> {
     Some((v.get(0)?.as_f64()?, v.get(1)?.as_f64()?))
+}
+
+/// A drawable point, or an error naming the agent and what the point is.
+fn drawable(
+    input: &str,
+    tick_time: u64,
+    id: &Value,
+    what: &str,
+    p: (f64, f64),
+) -> CliResult<(f64, f64)> {
+    if p.0.abs() <= MAX_COORD && p.1.abs() <= MAX_COORD {
+        return Ok(p);
+    }
+    let mut id = id.to_string();
+    if id.len() > 40 {
+        id = format!("{}…", id.chars().take(40).collect::<String>());
+    }
+    fail!(
+        "{input}: tick at {tick_time} ns: agent {id}: {what} point ({}, {}) is more than {MAX_COORD:e} m from the origin; cannot draw it",
+        p.0,
+        p.1
+    )
+}
+
+/// Box `(x0, x1, y0, y1)`.
+type Clip = (f64, f64, f64, f64);
+
+/// The part of segment `p`–`q` inside the box (Liang–Barsky), if any; `None` for a non-finite end.
+fn clip_segment(p: (f64, f64), q: (f64, f64), b: Clip) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+    if ![p.0, p.1, dx, dy].iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (pk, qk) in [
+        (-dx, p.0 - b.0),
+        (dx, b.1 - p.0),
+        (-dy, p.1 - b.2),
+        (dy, b.3 - p.1),
+    ] {
+        if pk == 0.0 {
+            if qk < 0.0 {
+                return None;
+            }
+        } else {
+            let r = qk / pk;
+            if pk < 0.0 {
+                if r > t1 {
+                    return None;
+                }
+                t0 = t0.max(r);
+            } else {
+                if r < t0 {
+                    return None;
+                }
+                t1 = t1.min(r);
+            }
+        }
+    }
+    let a = if t0 > 0.0 {
+        (p.0 + t0 * dx, p.1 + t0 * dy)
+    } else {
+        p
+    };
+    let z = if t1 < 1.0 {
+        (p.0 + t1 * dx, p.1 + t1 * dy)
+    } else {
+        q
+    };
+    Some((a, z))
+}
+
+/// The runs of a polyline inside the box: far-off or non-finite points (the ellipse of a huge
+/// covariance) never reach plotters, whose pixel arithmetic is i32 and whose line rasterizer
+/// walks every pixel of a segment, on the image or not.
+fn clip_polyline(points: &[(f64, f64)], b: Clip) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    for (&p, &q) in points.iter().zip(points.iter().skip(1)) {
+        match clip_segment(p, q, b) {
+            Some((a, z)) => {
+                if cur.last() != Some(&a) {
+                    if cur.len() >= 2 {
+                        runs.push(std::mem::take(&mut cur));
+                    }
+                    cur.clear();
+                    cur.push(a);
+                }
+                cur.push(z);
+            }
+            None => {
+                if cur.len() >= 2 {
+                    runs.push(std::mem::take(&mut cur));
+                }
+                cur.clear();
+            }
+        }
+    }
+    if cur.len() >= 2 {
+        runs.push(cur);
+    }
+    runs
+}
+
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draw a polyline, clipped to `b`.
+fn polyline(
+    chart: &mut Chart<'_, '_>,
+    points: &[(f64, f64)],
+    b: Clip,
+    style: ShapeStyle,
+) -> Result<(), Box<dyn std::error::Error>> {
+    for run in clip_polyline(points, b) {
+        chart.draw_series(LineSeries::new(run, style))?;
+    }
+    Ok(())
+}
+
+/// Write the image as a PNG beside `out` under a temporary name, then rename it into place: a
+/// failure leaves nothing behind (and never a half-written `out`).
+fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()> {
+    let dest = Path::new(out);
+    let tmp = crate::mcap_out::temp_beside(dest, "plot.png");
+    let write = || -> Result<(), Box<dyn std::error::Error>> {
+        let mut png_bytes = Vec::new();
+        let mut enc = png::Encoder::new(&mut png_bytes, width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header()?;
+        w.write_image_data(rgb)?;
+        w.finish()?;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&png_bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, dest)?;
+        Ok(())
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        CliError(format!("{out}: cannot write: {e}"))
+    })
 }
 
 pub fn run(
@@ -43,6 +206,14 @@ pub fn run(
     width: u32,
     height: u32,
 ) -> CliResult<String> {
+    if !(MIN_SIDE..=MAX_SIDE).contains(&width) || !(MIN_SIDE..=MAX_SIDE).contains(&height) {
+        fail!(
+            "--width and --height must be {MIN_SIDE} to {MAX_SIDE} pixels (got {width} × {height})"
+        );
+    }
+    if time.is_some_and(|t| !t.is_finite()) {
+        fail!("--time must be a finite number of seconds");
+    }
     // Pass 1: the predictions message to draw.
     let mut first_time: Option<u64> = None;
     let mut best: Option<(u64, Value)> = None;
@@ -56,7 +227,10 @@ pub fn run(
         let Ok(v) = serde_json::from_slice::<Value>(&m.data) else {
             continue;
         };
-        let n = v["agents"].as_array().map_or(0, |a| a.len()) as f64;
+        let n = v
+            .get("agents")
+            .and_then(Value::as_array)
+            .map_or(0, Vec::len) as f64;
         let key = match time {
             // Closest to the requested time (seconds since the log's first message).
             Some(t) => {
@@ -73,14 +247,24 @@ pub fn run(
     let Some((tick_time, pred)) = best else {
         fail!("{input}: no {PRED_TOPIC} messages (is this a `mfp-cli replay` output?)");
     };
-    let dt = pred["dt"].as_f64().unwrap_or(0.1);
-    let agents = pred["agents"].as_array().cloned().unwrap_or_default();
+    let dt = pred
+        .get("dt")
+        .and_then(Value::as_f64)
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .unwrap_or(0.1);
+    let agents = pred
+        .get("agents")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
     let fut_steps = agents
         .first()
-        .and_then(|a| a["modes"][0]["mean"].as_array())
+        .and_then(|a| a.get("modes")?.get(0)?.get("mean")?.as_array())
         .map_or(0, |m| m.len());
     // Pass 2: the true future of the drawn agents.
+    // Saturating: a huge `dt` (or step count) in the message must not wrap the window around.
     let horizon_ns = (fut_steps as f64 * dt * 1e9) as u64;
+    let horizon_end = tick_time.saturating_add(horizon_ns);
     let ids: HashMap<String, usize> = agents
         .iter()
         .enumerate()
@@ -89,7 +273,7 @@ pub fn run(
     let mut truth: Vec<Vec<(f64, f64)>> = vec![Vec::new(); agents.len()];
     for item in McapInput::open(input)? {
         let Ok(m) = item else { break };
-        if m.log_time <= tick_time || m.log_time > tick_time + horizon_ns {
+        if m.log_time <= tick_time || m.log_time > horizon_end {
             continue;
         }
         if m.channel
@@ -102,31 +286,41 @@ pub fn run(
         let Ok(v) = serde_json::from_slice::<Value>(&m.data) else {
             continue;
         };
-        for a in v["agents"].as_array().into_iter().flatten() {
-            if let (Some(&i), Some(x), Some(y)) = (
-                ids.get(&a["id"].to_string()),
+        for a in v
+            .get("agents")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
+            if let (Some(t), Some(x), Some(y)) = (
+                ids.get(&a["id"].to_string())
+                    .and_then(|&i| truth.get_mut(i)),
                 a["x"].as_f64(),
                 a["y"].as_f64(),
             ) {
-                truth[i].push((x, y));
+                t.push((x, y));
             }
         }
     }
     // Bounds over everything drawn.
     let mut xs = Vec::new();
     let mut ys = Vec::new();
-    for (i, a) in agents.iter().enumerate() {
+    for (a, tr) in agents.iter().zip(&truth) {
+        let id = &a["id"];
         for p in a["history"].as_array().into_iter().flatten().filter_map(pt) {
+            let p = drawable(input, tick_time, id, "history", p)?;
             xs.push(p.0);
             ys.push(p.1);
         }
-        for m in a["modes"].as_array().into_iter().flatten() {
+        for (k, m) in a["modes"].as_array().into_iter().flatten().enumerate() {
             for p in m["mean"].as_array().into_iter().flatten().filter_map(pt) {
+                let p = drawable(input, tick_time, id, &format!("mode {k} mean"), p)?;
                 xs.push(p.0);
                 ys.push(p.1);
             }
         }
-        for p in &truth[i] {
+        for &p in tr {
+            let p = drawable(input, tick_time, id, "true future", p)?;
             xs.push(p.0);
             ys.push(p.1);
         }
@@ -151,10 +345,15 @@ pub fn run(
         w = h * aspect;
     }
     (x0, x1, y0, y1) = (cx - w / 2.0, cx + w / 2.0, cy - h / 2.0, cy + h / 2.0);
+    // Lines are clipped to the view widened by its own size on each side.
+    let clip: Clip = (x0 - w, x1 + w, y0 - h, y1 + h);
 
     let has_font = font();
-    let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(out, (width, height)).into_drawing_area();
+    // Drawn into memory, written once complete (`write_png`): plotters' file backend writes
+    // whatever it holds when dropped, so a failed drawing would leave a partial PNG at `out`.
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    let draw = |pixels: &mut [u8]| -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::with_buffer(pixels, (width, height)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut builder = ChartBuilder::on(&root);
         builder.margin(12);
@@ -164,7 +363,10 @@ pub fn run(
                 .caption(
                     format!(
                         "{} · t = {t:.1} s · {} agents · grey: history · green: what happened · colour: modes, 2σ",
-                        pred["model"]["name"].as_str().unwrap_or("model"),
+                        pred.get("model")
+                            .and_then(|m| m.get("name"))
+                            .and_then(Value::as_str)
+                            .unwrap_or("model"),
                         agents.len()
                     ),
                     ("sans-serif", 17),
@@ -187,7 +389,7 @@ pub fn run(
             .filter(|&&t| t >= 1)
             .map(|t| t - 1)
             .collect();
-        for (i, a) in agents.iter().enumerate() {
+        for (a, tr) in agents.iter().zip(&truth) {
             let hist: Vec<(f64, f64)> = a["history"]
                 .as_array()
                 .into_iter()
@@ -202,8 +404,8 @@ pub fn run(
                 .filter_map(Value::as_f64)
                 .collect();
             for (k, m) in a["modes"].as_array().into_iter().flatten().enumerate() {
-                let p = probs.get(k).copied().unwrap_or(0.0);
-                let c = PALETTE[k % PALETTE.len()];
+                let p = probs.get(k).copied().unwrap_or(0.0).clamp(0.0, 1.0);
+                let c = PALETTE.get(k % PALETTE.len()).copied().unwrap_or([0.5; 3]);
                 let rgb = RGBColor(
                     (c[0] * 255.0) as u8,
                     (c[1] * 255.0) as u8,
@@ -218,7 +420,7 @@ pub fn run(
                     .collect();
                 let mut path = vec![now];
                 path.extend(&mean);
-                chart.draw_series(LineSeries::new(path, rgb.mix(alpha).stroke_width(2)))?;
+                polyline(&mut chart, &path, clip, rgb.mix(alpha).stroke_width(2))?;
                 if p >= 0.2 {
                     let covs = m["cov"].as_array().cloned().unwrap_or_default();
                     for &t in &steps {
@@ -231,38 +433,37 @@ pub fn run(
                             .flatten()
                             .filter_map(Value::as_f64)
                             .collect();
-                        if c3.len() != 3 {
+                        let &[sxx, sxy, syy] = c3.as_slice() else {
                             continue;
-                        }
-                        let mut e: Vec<(f64, f64)> = ellipse(mx, my, [c3[0], c3[1], c3[2]], 32)
+                        };
+                        let mut e: Vec<(f64, f64)> = ellipse(mx, my, [sxx, sxy, syy], 32)
                             .into_iter()
                             .map(|q| (q[0], q[1]))
                             .collect();
                         if let Some(&f) = e.first() {
                             e.push(f);
                         }
-                        chart.draw_series(LineSeries::new(
-                            e,
-                            rgb.mix(0.5 * alpha).stroke_width(1),
-                        ))?;
+                        polyline(&mut chart, &e, clip, rgb.mix(0.5 * alpha).stroke_width(1))?;
                     }
                 }
             }
-            if !truth[i].is_empty() {
+            if !tr.is_empty() {
                 let mut path = vec![now];
-                path.extend(&truth[i]);
+                path.extend(tr);
                 let green = RGBColor(0, 150, 60);
-                chart.draw_series(LineSeries::new(path.clone(), green.stroke_width(2)))?;
+                polyline(&mut chart, &path, clip, green.stroke_width(2))?;
                 chart.draw_series(
                     path.iter()
                         .skip(1)
                         .map(|&p| Circle::new(p, 3, green.stroke_width(1))),
                 )?;
             }
-            chart.draw_series(LineSeries::new(
-                hist.clone(),
+            polyline(
+                &mut chart,
+                &hist,
+                clip,
                 RGBColor(90, 90, 90).stroke_width(2),
-            ))?;
+            )?;
             chart.draw_series(
                 hist.iter()
                     .map(|&p| Circle::new(p, 2, RGBColor(90, 90, 90).filled())),
@@ -276,11 +477,69 @@ pub fn run(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| CliError(format!("{out}: cannot draw: {e}")))?;
+    draw(&mut pixels).map_err(|e| CliError(format!("{out}: cannot draw: {e}")))?;
+    write_png(out, (width, height), &pixels)?;
     Ok(format!(
         "{out}: {} agents at t = {:.3} s (tick time {} ns)",
         agents.len(),
         (tick_time.saturating_sub(first_time.unwrap_or(0))) as f64 * 1e-9,
         tick_time
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BOX: Clip = (0.0, 10.0, 0.0, 10.0);
+
+    #[test]
+    fn segments_are_clipped_to_the_box() {
+        assert_eq!(
+            clip_segment((1.0, 1.0), (2.0, 3.0), BOX),
+            Some(((1.0, 1.0), (2.0, 3.0)))
+        );
+        assert_eq!(
+            clip_segment((-10.0, 5.0), (20.0, 5.0), BOX),
+            Some(((0.0, 5.0), (10.0, 5.0)))
+        );
+        assert_eq!(clip_segment((-1.0, -1.0), (-5.0, 20.0), BOX), None);
+        assert_eq!(clip_segment((5.0, 5.0), (f64::NAN, 5.0), BOX), None);
+        assert_eq!(clip_segment((5.0, 5.0), (f64::INFINITY, 5.0), BOX), None);
+        let (a, z) = clip_segment((5.0, 5.0), (1e154, 1e154), BOX).unwrap();
+        assert_eq!(a, (5.0, 5.0));
+        assert!(
+            (z.0 - 10.0).abs() < 1e-9 && (z.1 - 10.0).abs() < 1e-9,
+            "{z:?}"
+        );
+    }
+
+    #[test]
+    fn polylines_split_where_they_leave_the_box() {
+        let pts = [(1.0, 1.0), (2.0, 2.0), (50.0, 2.0), (3.0, 3.0), (4.0, 4.0)];
+        let runs = clip_polyline(&pts, BOX);
+        assert_eq!(runs.len(), 2, "{runs:?}");
+        assert_eq!(runs[0], vec![(1.0, 1.0), (2.0, 2.0), (10.0, 2.0)]);
+        assert_eq!(runs[1].last(), Some(&(4.0, 4.0)));
+        let gap = [(1.0, 1.0), (f64::NAN, 0.0), (2.0, 2.0), (3.0, 3.0)];
+        assert_eq!(clip_polyline(&gap, BOX), vec![vec![(2.0, 2.0), (3.0, 3.0)]]);
+        assert!(clip_polyline(&[(1.0, 1.0)], BOX).is_empty());
+    }
+
+    #[test]
+    fn sizes_and_times_are_checked_before_reading() {
+        // 65536 × 65536 × 3 bytes would overflow plotters' u32 pixel count (then index past
+        // the buffer); 0 leaves no chart.
+        for (w, h) in [(0, 800), (1000, 0), (65_536, 65_536), (8193, 100), (15, 15)] {
+            let e = run("missing.mcap", "out.png", None, w, h).err().unwrap().0;
+            assert!(e.starts_with("--width and --height"), "{e}");
+        }
+        for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let e = run("missing.mcap", "out.png", Some(t), 100, 100)
+                .err()
+                .unwrap()
+                .0;
+            assert!(e.starts_with("--time"), "{e}");
+        }
+    }
 }

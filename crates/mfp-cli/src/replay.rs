@@ -27,9 +27,23 @@ macro_rules! say {
     }};
 }
 
-/// Set by the binary's SIGINT handler: replay stops reading, then finishes (scores, summary,
-/// atomic rename) with what it has processed, and the summary says where it stopped.
-pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// Set by the binary's signal handler to the number of the signal (SIGINT, SIGTERM, SIGHUP)
+/// that asked replay to stop: it stops reading, then finishes (scores, summary, atomic rename)
+/// with what it has processed, and the summary says where it stopped. Zero: not interrupted.
+pub static INTERRUPTED: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+/// The name of the signal that interrupted replay, if one did.
+pub fn interruption() -> Option<&'static str> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    match INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+        0 => None,
+        SIGINT => Some("SIGINT"),
+        SIGTERM => Some("SIGTERM"),
+        #[cfg(unix)]
+        signal_hook::consts::SIGHUP => Some("SIGHUP"),
+        _ => Some("a signal"),
+    }
+}
 
 pub const AGENT_SCHEMA: &str = "mfp.AgentStates";
 pub const PRED_TOPIC: &str = "/mfp/predictions";
@@ -699,10 +713,10 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     let mut last_time = 0u64;
     let mut agent_topics: BTreeMap<String, u64> = BTreeMap::new();
     let mut other_topics: BTreeMap<String, String> = BTreeMap::new();
-    let mut interrupted = false;
+    let mut interrupted: Option<&'static str> = None;
     for item in input {
-        if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
-            interrupted = true;
+        if let Some(signal) = interruption() {
+            interrupted = Some(signal);
             break;
         }
         let m = match item {
@@ -749,7 +763,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         last_time = last_time.max(m.log_time);
     }
     bar.finish_and_clear();
-    if messages == 0 && interrupted {
+    if messages == 0 && interrupted.is_some() {
         fail!(
             "{}: interrupted before any message was read; no output written",
             args.input
@@ -825,8 +839,8 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         "future_past_end_of_log": unscored_end,
         "skipped": skipped,
         "read_error": read_error,
-        "interrupted": interrupted.then(|| json!({
-            "signal": "SIGINT",
+        "interrupted": interrupted.map(|signal| json!({
+            "signal": signal,
             "after_messages": messages,
             "last_log_time_ns": last_time,
         })),
@@ -837,17 +851,17 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         "metrics": metrics,
     });
     let mut meta = BTreeMap::new();
-    meta.insert("complete".to_string(), (!interrupted).to_string());
+    meta.insert("complete".to_string(), interrupted.is_none().to_string());
     meta.insert("messages".to_string(), messages.to_string());
     meta.insert("last_log_time_ns".to_string(), last_time.to_string());
-    if interrupted {
-        meta.insert("interrupted".to_string(), "SIGINT".to_string());
+    if let Some(signal) = interrupted {
+        meta.insert("interrupted".to_string(), signal.to_string());
     }
     d.out.metadata("mfp.replay", meta)?;
     d.out.commit()?;
-    if interrupted {
+    if let Some(signal) = interrupted {
         say!(
-            "replay: interrupted (SIGINT) after {messages} messages, at log time {last_time} ns; \
+            "replay: interrupted ({signal}) after {messages} messages, at log time {last_time} ns; \
              the output holds everything up to there"
         );
     }

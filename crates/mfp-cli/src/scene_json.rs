@@ -1,5 +1,7 @@
 //! SCENE.json and FUT.json → `mfp_core` inputs, with every problem named by file, agent index
 //! and the scene's own agent id.
+// Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -208,8 +210,8 @@ impl SceneFile {
         }
         let (h, w) = (c.context_height, c.context_width);
         let mut images = Vec::with_capacity(self.len());
-        for n in 0..self.len() {
-            let Some((_, resolved)) = &self.context_files[n] else {
+        for (n, file_of) in self.context_files.iter().enumerate() {
+            let Some((_, resolved)) = file_of else {
                 fail!(
                     "{file}: {} has no `context`: model {} uses raster context and needs an RGB PNG of {w} x {h} pixels (width x height) per agent",
                     self.who(n),
@@ -325,7 +327,10 @@ impl SceneFile {
     }
 
     pub fn who(&self, n: usize) -> String {
-        format!("agent {n} (id {})", self.ids[n].display())
+        match self.ids.get(n) {
+            Some(id) => format!("agent {n} (id {})", id.display()),
+            None => format!("agent {n}"),
+        }
     }
 
     /// The agent index of an id given as a JSON object key.
@@ -360,10 +365,13 @@ impl SceneFile {
                 if m == n {
                     fail!("{who}: an agent cannot be its own neighbour");
                 }
-                if lists[n].contains(&m) {
+                let Some(list) = lists.get_mut(n) else {
+                    fail!("{who}: no such agent");
+                };
+                if list.contains(&m) {
                     fail!("{who}: {} is listed twice", self.who(m));
                 }
-                lists[n].push(m);
+                list.push(m);
             }
         }
         Ok(lists)
@@ -410,11 +418,13 @@ impl SceneFile {
     ) -> CliResult<Vec<Path2>> {
         let mut slots: Vec<Option<Path2>> = vec![None; self.len()];
         for (n, p) in self.read_futures(file, fut_steps)? {
-            slots[n] = Some(p);
+            if let Some(slot) = slots.get_mut(n) {
+                *slot = Some(p);
+            }
         }
         for (n, p) in fallback {
-            if slots[*n].is_none() {
-                slots[*n] = Some(p.clone());
+            if let Some(slot @ None) = slots.get_mut(*n) {
+                *slot = Some(p.clone());
             }
         }
         slots

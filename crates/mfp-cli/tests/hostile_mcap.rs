@@ -79,6 +79,17 @@ fn file(parts: &[Vec<u8>]) -> Vec<u8> {
 
 /// Replay `bytes`; returns (exit code, stdout, stderr, output exists).
 fn replay(dir: &Path, name: &str, bytes: &[u8]) -> (Option<i32>, String, String, bool) {
+    replay_within(dir, name, bytes, None)
+}
+
+/// `replay`, optionally with the process's address space limited to `limit_mib` (`ulimit -v`):
+/// an allocation of a claimed size then fails (and aborts) instead of being granted lazily.
+fn replay_within(
+    dir: &Path,
+    name: &str,
+    bytes: &[u8],
+    limit_mib: Option<u64>,
+) -> (Option<i32>, String, String, bool) {
     let model = dir.join("model.safetensors");
     if !model.exists() {
         let mut c = ModelConfig::reference(2);
@@ -89,7 +100,19 @@ fn replay(dir: &Path, name: &str, bytes: &[u8]) -> (Option<i32>, String, String,
     let input = dir.join(format!("{name}.mcap"));
     std::fs::write(&input, bytes).unwrap();
     let out = dir.join(format!("{name}.out.mcap"));
-    let o = Command::new(BIN)
+    let mut cmd = match limit_mib {
+        None => Command::new(BIN),
+        Some(mib) => {
+            let mut c = Command::new("sh");
+            c.args([
+                "-c",
+                &format!("ulimit -v {} && exec \"$0\" \"$@\"", mib * 1024),
+                BIN,
+            ]);
+            c
+        }
+    };
+    let o = cmd
         .args(["replay", &input.display().to_string()])
         .args(["--model", &model.display().to_string()])
         .args(["--out", &out.display().to_string()])
@@ -156,6 +179,120 @@ fn huge_record_lengths_stop_reading_without_allocating() {
         assert_eq!(code, Some(0), "{len}: {so}");
         assert!(so.contains("reading stopped early"), "{len}: {so}");
     }
+}
+
+/// Fuzz finding (`replay_input`): the `mcap` crate reserves whatever a string's u32 length
+/// prefix claims before checking that the record holds it (1.9 GB for a 6 kB file), and
+/// panics on an attachment too short for its CRC. `mcap_check` bounds every prefixed field by
+/// its record before the crate parses it, in the data section, in chunks and in the summary.
+#[test]
+fn length_prefixes_inside_records_are_bounded_before_parsing() {
+    let dir = tempfile::tempdir().unwrap();
+    const LIMIT_MIB: u64 = 1024;
+    let lying = |claim: u32, s: &str| {
+        let mut out = claim.to_le_bytes().to_vec();
+        out.extend(s.as_bytes());
+        out
+    };
+    // The control: a sound log replays within the same address-space limit.
+    let good = [
+        header(),
+        schema(1, "mfp.AgentStates"),
+        channel(1, 1, "/agents"),
+        good_messages(),
+    ];
+    let (code, so, se, out) = replay_within(
+        dir.path(),
+        "control",
+        &file(&[good.concat(), footer()]),
+        Some(LIMIT_MIB),
+    );
+    assert_eq!(code, Some(0), "{so}{se}");
+    assert!(out);
+
+    // Header profile claiming 1.9 GB: nothing is readable.
+    let header_lie = rec(0x01, &[lying(1_900_000_000, "ros2"), st("x")].concat());
+    let bytes = file(&[header_lie, good[1..].concat(), footer()]);
+    let (code, _, se, _) = replay_within(dir.path(), "header", &bytes, Some(LIMIT_MIB));
+    assert_eq!(code, Some(1), "{se}");
+    assert!(
+        se.contains("Header record: profile needs 1900000000 bytes"),
+        "{se}"
+    );
+
+    // A channel whose topic claims 3.5 GB after 40 good ticks: the sound prefix replays.
+    let mut ch = 2u16.to_le_bytes().to_vec();
+    ch.extend(1u16.to_le_bytes());
+    ch.extend(lying(3_500_000_000, "/x"));
+    let bytes = file(&[good.concat(), rec(0x04, &ch), footer()]);
+    let (code, so, _, out) = replay_within(dir.path(), "channel", &bytes, Some(LIMIT_MIB));
+    assert_eq!(code, Some(0), "{so}");
+    assert!(out && so.contains("reading stopped early"), "{so}");
+
+    // An attachment two bytes short of its CRC (the crate slices `len - 4` unchecked).
+    let mut att = vec![0u8; 16];
+    att.extend(st("a"));
+    att.extend(st("b"));
+    att.extend(0u64.to_le_bytes());
+    att.extend([0u8; 2]);
+    let bytes = file(&[good.concat(), rec(0x09, &att), footer()]);
+    let (code, so, _, _) = replay_within(dir.path(), "attachment", &bytes, Some(LIMIT_MIB));
+    assert_eq!(code, Some(0), "{so}");
+    assert!(so.contains("reading stopped early"), "{so}");
+
+    // A summary whose schema name claims 4 GB: the index is dropped, the data streamed.
+    let mut data = file(&good);
+    data.extend(rec(0x0F, &0u32.to_le_bytes()));
+    let summary_start = data.len() as u64;
+    let mut sc = 1u16.to_le_bytes().to_vec();
+    sc.extend(lying(u32::MAX, "mfp.AgentStates"));
+    data.extend(rec(0x03, &sc));
+    let mut foot = summary_start.to_le_bytes().to_vec();
+    foot.extend([0u8; 12]);
+    data.extend(rec(0x02, &foot));
+    data.extend(MAGIC);
+    let (code, so, se, out) = replay_within(dir.path(), "summary", &data, Some(LIMIT_MIB));
+    assert_eq!(code, Some(0), "{so}{se}");
+    assert!(out && so.contains("streamed"), "{so}");
+}
+
+/// Fuzz finding (`plot_input`): the reader asks for a whole record at once, and a 23-byte file
+/// whose record claims 688 MB made it zero-fill 688 MB (resident) before finding the file too
+/// short. Reads are now fed in 64 KiB pieces, and a record may be at most 64 × the file size
+/// (at least 64 MiB) long; run under a 400 MiB address-space limit.
+#[test]
+fn a_claimed_record_length_is_not_allocated_before_its_bytes_arrive() {
+    let dir = tempfile::tempdir().unwrap();
+    const LIMIT_MIB: u64 = 400;
+    let good = file(&[
+        header(),
+        schema(1, "mfp.AgentStates"),
+        channel(1, 1, "/agents"),
+        good_messages(),
+        footer(),
+    ]);
+    let (code, so, se, _) = replay_within(dir.path(), "control", &good, Some(LIMIT_MIB));
+    assert_eq!(code, Some(0), "{so}{se}");
+    for (name, claim) in [("688MB", 688_074_798u64), ("60MiB", 60 << 20)] {
+        let mut bytes = MAGIC.to_vec();
+        bytes.push(0x05);
+        bytes.extend(claim.to_le_bytes());
+        bytes.extend(b"\":0");
+        let (code, _, se, _) = replay_within(dir.path(), name, &bytes, Some(LIMIT_MIB));
+        assert_eq!(code, Some(1), "{name}: {se}");
+        assert!(se.contains("cannot read any message"), "{name}: {se}");
+    }
+    // An 8 MiB log (record limit 512 MiB) whose last record claims 500 MB: under the cap the
+    // claim is legal, so only the piecewise reads keep it from being allocated. The sound
+    // prefix still replays.
+    let mut lying = good[..good.len() - footer().len()].to_vec();
+    lying.extend(rec(0x80, &vec![0u8; 8 << 20]));
+    lying.push(0x05);
+    lying.extend(500_000_000u64.to_le_bytes());
+    lying.extend([0u8; 30]);
+    let (code, so, _, out) = replay_within(dir.path(), "prefix", &lying, Some(LIMIT_MIB));
+    assert_eq!(code, Some(0), "{so}");
+    assert!(out && so.contains("reading stopped early"), "{so}");
 }
 
 #[test]

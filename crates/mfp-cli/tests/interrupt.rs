@@ -1,6 +1,6 @@
-//! SIGINT during `mfp-cli replay`: the first signal stops reading, and the run still writes a
-//! complete, valid output (renamed into place) with everything processed so far, a summary
-//! saying where it stopped, and exit status 130.
+//! SIGINT, SIGTERM or SIGHUP during `mfp-cli replay`: the first signal stops reading, and the
+//! run still writes a complete, valid output (renamed into place) with everything processed so
+//! far, a summary saying where and by which signal it stopped, and exit status 128 + signal.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -17,6 +17,21 @@ fn s(p: &Path) -> String {
 
 #[test]
 fn sigint_leaves_a_complete_output_and_a_summary_of_where_it_stopped() {
+    interrupt_with("INT", 130);
+}
+
+#[test]
+fn sigterm_leaves_a_complete_output_too() {
+    interrupt_with("TERM", 143);
+}
+
+#[test]
+fn sighup_leaves_a_complete_output_too() {
+    interrupt_with("HUP", 129);
+}
+
+fn interrupt_with(signal: &str, status: i32) {
+    let name = format!("SIG{signal}");
     let dir = tempfile::tempdir().unwrap();
     // 40 pedestrians over 6000 frames (40 minutes at 2.5 Hz): far longer than the test waits.
     let mut text = String::new();
@@ -74,7 +89,7 @@ fn sigint_leaves_a_complete_output_and_a_summary_of_where_it_stopped() {
     std::thread::sleep(Duration::from_millis(700));
     assert!(!out.exists(), "the output appears only when complete");
     let k = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(k.success());
@@ -83,15 +98,15 @@ fn sigint_leaves_a_complete_output_and_a_summary_of_where_it_stopped() {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr),
     );
-    assert_eq!(o.status.code(), Some(130), "{so}\n{se}");
-    assert!(so.contains("interrupted (SIGINT)"), "{so}");
+    assert_eq!(o.status.code(), Some(status), "{so}\n{se}");
+    assert!(so.contains(&format!("interrupted ({name})")), "{so}");
     // A complete file in place, no temporary left behind.
     assert!(out.exists());
     assert!(!tmp_exists());
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&metrics).unwrap()).unwrap();
     let stop = &m["interrupted"];
-    assert_eq!(stop["signal"], "SIGINT", "{m}");
+    assert_eq!(stop["signal"], name.as_str(), "{m}");
     let after = stop["after_messages"].as_u64().unwrap();
     assert!(after > 0 && after < 6000, "{stop}");
     assert!(m["predictions"].as_u64().unwrap() > 0, "{m}");
@@ -105,5 +120,5 @@ fn sigint_leaves_a_complete_output_and_a_summary_of_where_it_stopped() {
     assert!(n as u64 >= after, "{n} messages for {after} read");
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert!(!summary.metadata_indexes.is_empty());
-    assert!(bytes.windows(6).any(|w| w == b"SIGINT"));
+    assert!(bytes.windows(name.len()).any(|w| w == name.as_bytes()));
 }

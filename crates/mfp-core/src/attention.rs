@@ -3,11 +3,11 @@
 //! encoding time) and their predicted positions (at every interactive step) into a fixed number
 //! of slots, which the slot networks turn into features of the agent's point of view.
 
+use mfp_kernels::{gemm, PackedMatrix};
 use nalgebra::{Matrix2, Vector2};
 
 use crate::config::{ModelConfig, RbfKernel};
 use crate::nn::activation::relu_inplace;
-use crate::nn::kernels::{gemm, PackedMatrix};
 use crate::nn::mlp::{Mlp, MlpScratch};
 use crate::nn::Linear;
 use crate::pov::Frame;

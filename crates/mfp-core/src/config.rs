@@ -1,5 +1,7 @@
 //! `ModelConfig`: the single truth about a model's sizes and variants, stored as JSON in the
 //! model file's `mfp.config` metadata. Validation refuses absurd sizes before anything is allocated.
+// Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
 use serde::{Deserialize, Serialize};
 

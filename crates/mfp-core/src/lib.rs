@@ -23,9 +23,10 @@
 //! # Ok::<(), mfp_core::MfpError>(())
 //! ```
 
-// Unsafe code lives only in the SIMD kernels (`nn::kernels`), each block with its argument;
-// library code never unwraps: untrusted input gets a typed error, not a panic.
-#![deny(unsafe_code)]
+// No unsafe code: the SIMD kernels that need it are the `mfp-kernels` crate (re-exported as
+// `nn::kernels`), each block with its argument. Library code never unwraps: untrusted input
+// gets a typed error, not a panic.
+#![forbid(unsafe_code)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod attention;

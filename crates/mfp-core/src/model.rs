@@ -308,7 +308,7 @@ impl Model {
             Rollout::Independent => false,
             Rollout::Interactive => true,
             Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
-                self.check_futures("futures", f, rows)?;
+                self.check_futures("futures", f, rows, |n| ws.frames[n].origin)?;
                 let (lag, ego) = match rollout {
                     Rollout::Teacher(_) => (0, true),
                     Rollout::Classmates(_) => (0, false),
@@ -340,7 +340,7 @@ impl Model {
                             format!("agent {n} has two plans"),
                         ));
                     }
-                    self.check_path("given", n, path)?;
+                    self.check_path("given", n, path, ws.frames[n].origin)?;
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = true;
                     for t in 0..steps {
@@ -375,12 +375,21 @@ impl Model {
         given: &[(usize, Path2)],
         futures: &[Path2],
     ) -> Result<Likelihood> {
-        self.check_futures("futures", futures, scene.len())?;
+        self.check_futures("futures", futures, scene.len(), |n| {
+            scene.agents[n].position()
+        })?;
         let pred = self.predict(scene, Rollout::Hypothetical(given))?;
         Ok(pred.likelihood(futures))
     }
 
-    fn check_futures(&self, what: &str, futures: &[Path2], rows: usize) -> Result<()> {
+    /// `futures` of the `rows` agents, agent n currently at `origin(n)` (called for n < rows).
+    fn check_futures(
+        &self,
+        what: &str,
+        futures: &[Path2],
+        rows: usize,
+        origin: impl Fn(usize) -> Vector2<f64>,
+    ) -> Result<()> {
         if futures.len() != rows {
             return Err(MfpError::argument(
                 what,
@@ -388,12 +397,21 @@ impl Model {
             ));
         }
         for (n, f) in futures.iter().enumerate() {
-            self.check_path(what, n, f)?;
+            self.check_path(what, n, f, origin(n))?;
         }
         Ok(())
     }
 
-    fn check_path(&self, what: &str, n: usize, path: &[[f64; 2]]) -> Result<()> {
+    /// A future path of agent n (currently at `origin`): fut_steps finite positions, each
+    /// within [`MAX_LOCAL_OFFSET`] of `origin` like its history. Farther positions would be fed
+    /// to the network as f32 infinities, and their log-densities overflow f64 to -inf.
+    fn check_path(
+        &self,
+        what: &str,
+        n: usize,
+        path: &[[f64; 2]],
+        origin: Vector2<f64>,
+    ) -> Result<()> {
         let t = self.config.fut_steps;
         if path.len() != t {
             return Err(MfpError::argument(
@@ -411,6 +429,21 @@ impl Model {
             return Err(MfpError::argument(
                 what,
                 format!("agent {n}: future position {i} is not finite"),
+            ));
+        }
+        let far = path
+            .iter()
+            .map(|p| (p[0] - origin.x).hypot(p[1] - origin.y))
+            .enumerate()
+            .find(|(_, d)| d.is_nan() || *d > MAX_LOCAL_OFFSET);
+        if let Some((i, d)) = far {
+            return Err(MfpError::argument(
+                what,
+                format!(
+                    "agent {n}: future position {i} lies {d:.3e} from the agent's current \
+                     position (more than {MAX_LOCAL_OFFSET:e}: not a future the network can \
+                     follow)"
+                ),
             ));
         }
         Ok(())

@@ -95,7 +95,9 @@ impl RasterConfig {
     }
 
     fn validate(&self) -> Result<()> {
-        if self.height == 0 || self.width == 0 || self.height * self.width > 1 << 24 {
+        // checked: a wrapped product of two huge sides would pass and index out of bounds.
+        let pixels = self.height.saturating_mul(self.width);
+        if self.height == 0 || self.width == 0 || pixels > 1 << 24 {
             return Err(MfpError::argument(
                 "raster",
                 format!(
@@ -341,6 +343,21 @@ mod tests {
             "lane to the right (+x)"
         );
         assert_eq!(px(&rgb, 60, 5, 300), [0, 0, 0]);
+    }
+
+    #[test]
+    fn crop_sizes_whose_product_overflows_are_refused() {
+        // 2**32 x 2**32 wrapped to 0 pixels, passed the size check and indexed out of bounds.
+        let scene = Scene::new(vec![Agent::new(&[[-1.0, 0.0], [0.0, 0.0]])]);
+        let mut rgb = Vec::new();
+        for (h, w) in [(1 << 32, 1 << 32), (usize::MAX, 2), (1 << 13, 1 << 12)] {
+            let cfg = RasterConfig::reference(h, w);
+            let err = rasterize_agent(&cfg, &MapLayer::None, &scene, 0, &[], &mut rgb);
+            assert!(
+                err.unwrap_err().to_string().contains("too large"),
+                "{h} x {w}"
+            );
+        }
     }
 
     #[test]

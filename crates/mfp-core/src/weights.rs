@@ -1,5 +1,7 @@
 //! safetensors → typed, shape-checked parameters. This is the only place where the reference
 //! `state_dict` names live; everything else sees [`ModelParams`].
+// Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
 use std::collections::BTreeSet;
 use std::sync::Mutex;
@@ -113,9 +115,10 @@ impl<'a> TensorStore<'a> {
     /// An `nn.Sequential(Linear, ReLU, Linear, …)`: linears at indices 0, 2, 4, …
     pub fn sequential(&self, prefix: &str, dims: &[usize]) -> Result<Mlp> {
         let layers = dims
-            .windows(2)
+            .iter()
+            .zip(dims.iter().skip(1))
             .enumerate()
-            .map(|(i, d)| self.linear(&format!("{prefix}.{}", 2 * i), d[0], d[1]))
+            .map(|(i, (&d_in, &d_out))| self.linear(&format!("{prefix}.{}", 2 * i), d_in, d_out))
             .collect::<Result<Vec<_>>>()?;
         Ok(Mlp::new(layers))
     }
@@ -172,23 +175,33 @@ impl<'a> TensorStore<'a> {
     }
 }
 
+/// The first `N` bytes of a `chunks_exact(N)` chunk as an array (zero-filled if short, which
+/// `chunks_exact` rules out) — without an indexing panic path.
+fn le_bytes<const N: usize>(chunk: &[u8]) -> [u8; N] {
+    let mut out = [0u8; N];
+    for (o, b) in out.iter_mut().zip(chunk) {
+        *o = *b;
+    }
+    out
+}
+
 fn to_f32(name: &str, dtype: Dtype, data: &[u8]) -> Result<Vec<f32>> {
     let out = match dtype {
         Dtype::F32 => data
             .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .map(|c| f32::from_le_bytes(le_bytes(c)))
             .collect(),
         Dtype::F64 => data
             .chunks_exact(8)
-            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) as f32)
+            .map(|c| f64::from_le_bytes(le_bytes(c)) as f32)
             .collect(),
         Dtype::F16 => data
             .chunks_exact(2)
-            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+            .map(|c| half::f16::from_le_bytes(le_bytes(c)).to_f32())
             .collect(),
         Dtype::BF16 => data
             .chunks_exact(2)
-            .map(|c| half::bf16::from_le_bytes([c[0], c[1]]).to_f32())
+            .map(|c| half::bf16::from_le_bytes(le_bytes(c)).to_f32())
             .collect(),
         other => {
             return Err(MfpError::Dtype {
@@ -276,8 +289,7 @@ impl ModelParams {
         let op_modes = store.linear("op_modes", c.enc_size(), c.modes)?;
         let context = match c.context_shape() {
             Some(shape) => {
-                let conv = |i: usize| -> Result<(Vec<f32>, Vec<f32>)> {
-                    let (name, inc) = CONTEXT_CONVS[i];
+                let conv = |(name, inc): (&str, usize)| -> Result<(Vec<f32>, Vec<f32>)> {
                     let ch = CONTEXT_CONV_CHANNELS;
                     Ok((
                         store.take(&format!("{name}.weight"), &[ch, inc, 3, 3])?,
@@ -289,9 +301,10 @@ impl ModelParams {
                     store.take(&format!("{CONTEXT_FC}.weight"), &[CONTEXT_FEATURES, flat])?,
                     store.take(&format!("{CONTEXT_FC}.bias"), &[CONTEXT_FEATURES])?,
                 );
+                let [c0, c1, c2] = CONTEXT_CONVS;
                 Some(ContextParams::new(
                     shape,
-                    [conv(0)?, conv(1)?, conv(2)?],
+                    [conv(c0)?, conv(c1)?, conv(c2)?],
                     fc,
                 )?)
             }
@@ -301,7 +314,10 @@ impl ModelParams {
             store
                 .take(Y_MEAN, &[c.fut_steps, 2])?
                 .chunks_exact(2)
-                .map(|p| [p[0], p[1]])
+                .map(|p| match p {
+                    [x, y] => [*x, *y],
+                    _ => [0.0; 2],
+                })
                 .collect()
         } else {
             vec![[0.0; 2]; c.fut_steps]

@@ -564,3 +564,37 @@ fn a_crowd_too_dense_for_the_edge_budget_is_refused_early() {
     assert!(e.to_string().contains("neighbour edges"), "{e}");
     assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
 }
+
+#[test]
+fn futures_and_plans_far_from_the_agent_are_refused() {
+    // Python fuzzing (crates/mfp-py/tests/test_fuzz_arrays.py): a future 1.4e300 from the
+    // agent's current position was fed to the network as f32 infinities and its log-likelihood
+    // came out -inf, although the maths is finite.
+    let model = Model::random(&tiny(2, PointOfView::Translate), 5).unwrap();
+    let scene = Scene::new(vec![walk([1e300, 1e300], [0.0, 0.0], 4)]);
+    let far = vec![vec![[0.0, 0.0]; 3]];
+    for e in [
+        model.log_likelihood(&scene, &far).unwrap_err(),
+        model
+            .conditional_log_likelihood(&scene, &[], &far)
+            .unwrap_err(),
+    ] {
+        let msg = e.to_string();
+        assert!(
+            msg.contains("futures") && msg.contains("lies 1.414e300"),
+            "{msg}"
+        );
+    }
+    let scene = Scene::new(vec![walk([0.0, 0.0], [1.0, 0.0], 4); 2]);
+    let plan = [(0, vec![[3.0, 0.0], [4.0, 0.0], [1e6, 0.0]])];
+    let e = model
+        .predict(&scene, Rollout::Hypothetical(&plan))
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("given") && e.to_string().contains("position 2"),
+        "{e}"
+    );
+    // Within 1e5 of the agent: fine.
+    let near = vec![vec![[4.0, 0.0], [5.0, 0.0], [9e4, 0.0]]; 2];
+    assert!(model.log_likelihood(&scene, &near).is_ok());
+}

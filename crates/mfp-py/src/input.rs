@@ -3,10 +3,10 @@
 //! computation starts; nothing in this module panics on user input.
 
 use numpy::ndarray::ArrayD;
-use numpy::PyReadonlyArrayDyn;
-use pyo3::exceptions::PyValueError;
+use numpy::{Element, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyString};
+use pyo3::types::{PyBytes, PyDict, PyInt, PyString};
 
 use std::cell::RefCell;
 
@@ -77,14 +77,54 @@ pub fn parse_rollout(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Kind> {
     }
 }
 
+/// A numpy array of `T` that can be read in place: its data pointer aligned for `T` and every
+/// stride a multiple of the item size. Views such as a field of a structured array (strides of
+/// 9 or 12 bytes for 8-byte floats) or arrays over an offset buffer are neither; rust-numpy
+/// divides their strides by the item size and would read the wrong elements (and misaligned
+/// ones), so those go through a numpy copy instead.
+pub fn readable_in_place<'py, T: Element>(
+    obj: &Bound<'py, PyAny>,
+) -> Option<PyReadonlyArrayDyn<'py, T>> {
+    let a = obj.extract::<PyReadonlyArrayDyn<'_, T>>().ok()?;
+    let size = std::mem::size_of::<T>() as isize;
+    let aligned = (a.data() as usize).is_multiple_of(std::mem::align_of::<T>());
+    (aligned && a.strides().iter().all(|s| s % size == 0)).then_some(a)
+}
+
+/// `threads`: None or 0 (rayon's pool) → false, 1 (the calling thread only) → true.
+pub fn parse_threads(obj: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(false);
+    };
+    let repr = || {
+        obj.repr()
+            .map(|r| r.to_string())
+            .unwrap_or_else(|_| type_name(obj))
+    };
+    if !obj.is_instance_of::<PyInt>() && obj.getattr("__index__").is_err() {
+        return Err(PyTypeError::new_err(format!(
+            "threads: expected None, 0 (all cores) or 1 (calling thread), got {}",
+            type_name(obj)
+        )));
+    }
+    match obj.extract::<i64>() {
+        Ok(0) => Ok(false),
+        Ok(1) => Ok(true),
+        _ => Err(value_error(format!(
+            "threads: expected None, 0 (all cores) or 1 (calling thread), got {}",
+            repr()
+        ))),
+    }
+}
+
 /// Any float array-like (numpy array of any dtype, layout and strides, nested lists) as an
-/// owned f64 array. f64 and f32 numpy arrays are read in place; everything else goes through
-/// `numpy.asarray(obj, dtype=float64)`.
+/// owned f64 array. Well-formed f64 and f32 numpy arrays are read in place; everything else
+/// goes through a C-order `numpy.array(obj, dtype=float64)` copy.
 pub fn float_array(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<ArrayD<f64>> {
-    if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f64>>() {
+    if let Some(a) = readable_in_place::<f64>(obj) {
         return Ok(a.as_array().to_owned());
     }
-    if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f32>>() {
+    if let Some(a) = readable_in_place::<f32>(obj) {
         return Ok(a.as_array().mapv(f64::from));
     }
     if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() || obj.is_none() {
@@ -94,28 +134,36 @@ pub fn float_array(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResu
         )));
     }
     let py = obj.py();
-    if let Ok(kind) = obj
-        .getattr("dtype")
-        .and_then(|d| d.getattr("kind"))
-        .and_then(|k| k.extract::<String>())
-    {
-        if !matches!(kind.as_str(), "b" | "i" | "u" | "f" | "O") {
-            return Err(value_error(format!(
-                "{name}: expected a real-valued float array of shape {expected}, got dtype {}",
-                obj.getattr("dtype")?.str()?
-            )));
-        }
+    let np = py.import("numpy")?;
+    let cannot = |e: PyErr| {
+        value_error(format!(
+            "{name}: expected a float array of shape {expected}; cannot convert {} to one: {}",
+            type_name(obj),
+            e.value(py)
+        ))
+    };
+    // numpy infers the dtype first, so that lists, memoryviews and `__array__` objects get the
+    // same check as arrays: complex values are refused, not cut to their real part, and strings
+    // are refused, not parsed.
+    let inferred = np.call_method1("asarray", (obj,)).map_err(cannot)?;
+    let dtype = inferred.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "b" | "i" | "u" | "f" | "O") {
+        return Err(value_error(format!(
+            "{name}: expected a real-valued float array of shape {expected}, got dtype {}",
+            dtype.str()?
+        )));
     }
-    let converted = py
-        .import("numpy")?
-        .call_method1("asarray", (obj, "float64"))
-        .map_err(|e| {
-            value_error(format!(
-                "{name}: expected a float array of shape {expected}; cannot convert {} to one: {}",
-                type_name(obj),
-                e.value(py)
-            ))
-        })?;
+    if kind == "O" {
+        check_real_objects(&inferred, name)?;
+    }
+    // A fresh C-order copy, aligned by numpy, even when `obj` already is a float64 array.
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    kwargs.set_item("order", "C")?;
+    let converted = np
+        .call_method("array", (&inferred,), Some(&kwargs))
+        .map_err(cannot)?;
     let a = converted
         .extract::<PyReadonlyArrayDyn<'_, f64>>()
         .map_err(|_| {
@@ -125,6 +173,24 @@ pub fn float_array(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResu
             ))
         })?;
     Ok(a.as_array().to_owned())
+}
+
+/// The elements of an object array must be real numbers: numpy would cut a complex one
+/// (`numpy.complex128`) to its real part with only a warning, and parse strings.
+fn check_real_objects(a: &Bound<'_, PyAny>, name: &str) -> PyResult<()> {
+    let numbers = a.py().import("numbers")?;
+    let (complex, real) = (numbers.getattr("Complex")?, numbers.getattr("Real")?);
+    for (i, item) in a.call_method0("ravel")?.try_iter()?.enumerate() {
+        let item = item?;
+        let text = item.is_instance_of::<PyString>() || item.is_instance_of::<PyBytes>();
+        if text || (item.is_instance(&complex)? && !item.is_instance(&real)?) {
+            return Err(value_error(format!(
+                "{name}: expected real numbers, element {i} (flat index) is a {}",
+                type_name(&item)
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Check an `[N, steps, 2]` array (`rows`: the N it must have, else N >= 1); returns (N, steps).
@@ -207,6 +273,47 @@ pub fn parse_histories(obj: &Bound<'_, PyAny>, hist_steps: usize) -> PyResult<Ve
     let a = float_array(obj, "histories", &expected)?;
     let (n, t) = check_rank3(&a, "histories", &expected, None, hist_steps, "hist_steps")?;
     paths(&a, "histories", n, t, |_| false)
+}
+
+/// `rasterize`'s `histories`: `[N, T, 2]` with N, T >= 1 (any T), finite.
+pub fn parse_raster_histories(obj: &Bound<'_, PyAny>) -> PyResult<Vec<Path2>> {
+    let a = float_array(obj, "histories", "[N, T, 2]")?;
+    let shape = a.shape();
+    if shape.len() != 3 || shape[0] == 0 || shape[1] == 0 || shape[2] != 2 {
+        return Err(value_error(format!(
+            "histories: expected an array of shape [N, T, 2] with N, T >= 1, got shape {}",
+            shape_str(shape)
+        )));
+    }
+    paths(&a, "histories", shape[0], shape[1], |_| false)
+}
+
+/// A pixel count (`height`, `width`): None for `default`, else an integer >= 1.
+pub fn parse_size(obj: Option<&Bound<'_, PyAny>>, name: &str, default: usize) -> PyResult<usize> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(default);
+    };
+    if obj.is_instance_of::<pyo3::types::PyBool>()
+        || (!obj.is_instance_of::<PyInt>() && obj.getattr("__index__").is_err())
+    {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected an integer number of pixels, got {}",
+            type_name(obj)
+        )));
+    }
+    match obj
+        .extract::<u64>()
+        .ok()
+        .and_then(|v| usize::try_from(v).ok())
+    {
+        Some(v) if v >= 1 => Ok(v),
+        _ => Err(value_error(format!(
+            "{name}: expected an integer number of pixels >= 1, got {}",
+            obj.repr()
+                .map(|r| r.to_string())
+                .unwrap_or_else(|_| type_name(obj))
+        ))),
+    }
 }
 
 /// `futures` `[N, fut_steps, 2]`; rows of `skip` agents are not checked (they get replaced).
@@ -393,9 +500,10 @@ pub fn parse_given(
     Ok(out)
 }
 
-/// Most attention edges (agent, neighbour) a scene may have: far above real traffic scenes,
-/// low enough that the core's per-edge buffers cannot exhaust memory (which would abort).
-pub const MAX_EDGES: usize = 1 << 24;
+/// Most attention edges (agent, neighbour) a scene may have: the core's limit (far above real
+/// traffic scenes, low enough that the per-edge buffers cannot exhaust memory, which would
+/// abort), checked here before any work so the error names the cause.
+pub const MAX_EDGES: usize = mfp_core::model::MAX_EDGES;
 
 /// Number of attention edges the scene will have under the model's policy, refused over
 /// [`MAX_EDGES`].
@@ -484,20 +592,19 @@ pub fn parse_context(
             model.name()
         )));
     }
-    let (shape, data): (Vec<usize>, Vec<f32>) =
-        if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, u8>>() {
-            let a = a.as_array();
-            (
-                a.shape().to_vec(),
-                a.iter().map(|&v| f32::from(v)).collect(),
-            )
-        } else if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f32>>() {
-            let a = a.as_array();
-            (a.shape().to_vec(), a.iter().copied().collect())
-        } else {
-            let a = float_array(obj, "context", &expected)?;
-            (a.shape().to_vec(), a.iter().map(|&v| v as f32).collect())
-        };
+    let (shape, data): (Vec<usize>, Vec<f32>) = if let Some(a) = readable_in_place::<u8>(obj) {
+        let a = a.as_array();
+        (
+            a.shape().to_vec(),
+            a.iter().map(|&v| f32::from(v)).collect(),
+        )
+    } else if let Some(a) = readable_in_place::<f32>(obj) {
+        let a = a.as_array();
+        (a.shape().to_vec(), a.iter().copied().collect())
+    } else {
+        let a = float_array(obj, "context", &expected)?;
+        (a.shape().to_vec(), a.iter().map(|&v| v as f32).collect())
+    };
     if shape != [rows, 3, h, w] {
         return Err(value_error(format!(
             "context: expected an array of shape {expected}, got shape {}",

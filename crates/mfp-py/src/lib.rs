@@ -5,6 +5,8 @@
 //! Rust values) before it starts, so bad input is a `ValueError` naming the argument and no
 //! Python object is touched off the GIL. `predict_many` spreads scenes over rayon's pool.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 use std::sync::Arc;
 #[cfg(mfp_default_model)]
@@ -27,7 +29,8 @@ mod input;
 
 use input::{
     build_scene, input_error, parse_context, parse_futures, parse_given, parse_headings,
-    parse_histories, parse_neighbors, parse_rollout, prefixed, value_error, Job, Kind,
+    parse_histories, parse_neighbors, parse_rollout, parse_threads, prefixed, value_error, Job,
+    Kind,
 };
 
 pyo3::create_exception!(
@@ -124,6 +127,33 @@ fn config_from_py(config: Option<&Bound<'_, PyAny>>) -> PyResult<ModelConfig> {
     ModelConfig::from_json(&merged.to_string()).map_err(|e| value_error(format!("config: {e}")))
 }
 
+/// Most weights `Model.random` and `random_model_bytes` generate: 2**25 (128 MiB of f32, some
+/// 600 MB while the model is built), 20 times the reference architecture. The config bounds
+/// each size, not their products: without this limit a valid config of 64 modes of 8-layer
+/// 4096-wide decoders asks for 1.4e11 weights, and the failed allocation aborts the process.
+const MAX_RANDOM_WEIGHTS: usize = 1 << 25;
+
+/// Refuse random models over [`MAX_RANDOM_WEIGHTS`] (`config` is validated, so every tensor
+/// size fits a usize; the sum saturates).
+fn check_random_size(config: &ModelConfig) -> PyResult<()> {
+    let weights = mfp_core::weights::tensor_layout(config)
+        .iter()
+        .map(|(_, shape)| {
+            shape
+                .iter()
+                .try_fold(1usize, |a, &d| a.checked_mul(d))
+                .unwrap_or(usize::MAX)
+        })
+        .fold(0usize, usize::saturating_add);
+    if weights > MAX_RANDOM_WEIGHTS {
+        return Err(value_error(format!(
+            "config: a model of {weights} weights exceeds the limit of {MAX_RANDOM_WEIGHTS} \
+             weights of a random model (the reference architecture has 1.6 million)"
+        )));
+    }
+    Ok(())
+}
+
 fn seed_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
     match obj {
         Some(s) if !s.is_none() => {
@@ -143,6 +173,16 @@ fn seed_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
             Ok(u64::from_le_bytes(b))
         }
     }
+}
+
+/// The ModelError of a non-finite result: agent n, `what` of mode k (at step t).
+fn non_finite_error(model: &Model, n: usize, what: &str, k: usize, t: Option<usize>) -> PyErr {
+    let step = t.map(|t| format!(", step {t}")).unwrap_or_default();
+    ModelError::new_err(format!(
+        "model {:?}: agent {n}: the {what} of mode {k}{step} is not finite: the network \
+         overflows f32 arithmetic on this input (are the model's weights sane?)",
+        model.name()
+    ))
 }
 
 /// Everything a prediction returns, computed off the GIL.
@@ -178,6 +218,24 @@ impl Computed {
             means,
             covs,
             fixed,
+        }
+    }
+
+    /// A ModelError if any probability, mean or covariance is not finite: the maths is finite
+    /// for every input the parsing accepts, so that is f32 overflow in the network (a model
+    /// file with huge weights), never a result to hand out.
+    fn check_finite(&self, model: &Model) -> PyResult<()> {
+        let (k_n, t_n) = (self.pred.modes(), self.pred.fut_steps());
+        let bad = |v: &[f64], per: usize| v.iter().position(|x| !x.is_finite()).map(|i| i / per);
+        // (what, agent, mode, step): means and covariances are [N, K, T, ...].
+        let per_step = |what, i: usize| (what, i / (k_n * t_n), (i / t_n) % k_n, Some(i % t_n));
+        let at = bad(&self.mode_probs, 1)
+            .map(|i| ("mode probability", i / k_n, i % k_n, None))
+            .or_else(|| bad(&self.means, 2).map(|i| per_step("mean", i)))
+            .or_else(|| bad(&self.covs, 4).map(|i| per_step("covariance", i)));
+        match at {
+            None => Ok(()),
+            Some((what, n, k, t)) => Err(non_finite_error(model, n, what, k, t)),
         }
     }
 
@@ -370,9 +428,37 @@ impl PyModel {
         )?
         .with_context(model, context)?;
         let fut = parse_futures(futures, job.scene.len(), model.fut_steps(), &[])?;
-        py.detach(|| model.log_likelihood(&job.scene, &fut))
-            .map_err(input_error)
+        let l = py
+            .detach(|| model.log_likelihood(&job.scene, &fut))
+            .map_err(input_error)?;
+        check_likelihood(model, &l)?;
+        Ok(l)
     }
+}
+
+/// As [`Computed::check_finite`] for the likelihoods of the evaluated agents.
+fn check_likelihood(model: &Model, l: &Likelihood) -> PyResult<()> {
+    let t_n = model.fut_steps();
+    let k_n = model.modes();
+    for (n, _) in l.evaluated.iter().enumerate().filter(|(_, e)| **e) {
+        let bad = |v: &[f64]| v.iter().position(|x| !x.is_finite());
+        let at = if !l.trajectory[n].is_finite() {
+            Some(("trajectory log-likelihood", None))
+        } else if let Some(t) = bad(&l.marginal[n * t_n..(n + 1) * t_n]) {
+            Some(("marginal log-density", Some(t)))
+        } else {
+            bad(&l.posterior[n * k_n..(n + 1) * k_n]).map(|_| ("mode posterior", None))
+        };
+        if let Some((what, t)) = at {
+            let step = t.map(|t| format!(" at step {t}")).unwrap_or_default();
+            return Err(ModelError::new_err(format!(
+                "model {:?}: agent {n}: the {what}{step} is not finite: the network overflows \
+                 f32 arithmetic on this input (are the model's weights sane?)",
+                model.name()
+            )));
+        }
+    }
+    Ok(())
 }
 
 #[pymethods]
@@ -427,7 +513,7 @@ impl PyModel {
     /// `config` is None (the reference NGSIM architecture with K=3) or a dict in the JSON
     /// config format of docs/model-format.md; keys it leaves out take the reference values, so
     /// `{"hist_steps": 8, "fut_steps": 12, "modes": 2}` is enough. Raises ValueError for an
-    /// invalid config. Same config and seed, same weights.
+    /// invalid config or one of more than 2**25 weights. Same config and seed, same weights.
     #[staticmethod]
     #[pyo3(signature = (config=None, seed=None))]
     #[pyo3(text_signature = "(config=None, seed=0)")]
@@ -437,6 +523,7 @@ impl PyModel {
         seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyModel> {
         let config = config_from_py(config)?;
+        check_random_size(&config)?;
         let seed = match seed {
             None => 0,
             Some(s) => seed_from(Some(s))?,
@@ -524,25 +611,18 @@ impl PyModel {
         rollout: Option<&Bound<'_, PyAny>>,
         given: Option<&Bound<'_, PyAny>>,
         headings: Option<&Bound<'_, PyAny>>,
-        threads: Option<usize>,
+        threads: Option<&Bound<'_, PyAny>>,
         context: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyPrediction> {
         let model = &*self.inner;
         let kind = parse_rollout(rollout)?;
-        let sequential = match threads {
-            None | Some(0) => false,
-            Some(1) => true,
-            Some(n) => {
-                return Err(PyValueError::new_err(format!(
-                    "threads: expected None, 0 (all cores) or 1 (calling thread), got {n}"
-                )))
-            }
-        };
+        let sequential = parse_threads(threads)?;
         let job = Job::parse(model, histories, neighbors, headings, given, kind)?
             .with_context(model, context)?;
         let computed = py
             .detach(|| job.run(model, sequential).map(Computed::new))
             .map_err(input_error)?;
+        computed.check_finite(model)?;
         computed.into_py(py, kind)
     }
 
@@ -580,6 +660,8 @@ impl PyModel {
         let out = PyList::empty(py);
         for (i, r) in results.into_iter().enumerate() {
             let c = r.map_err(|e| prefixed(py, input_error(e), &format!("scenes[{i}]")))?;
+            c.check_finite(model)
+                .map_err(|e| prefixed(py, e, &format!("scenes[{i}]")))?;
             out.append(c.into_py(py, kind)?)?;
         }
         Ok(out)
@@ -673,6 +755,7 @@ impl PyModel {
         let l = py
             .detach(|| model.conditional_log_likelihood(&scene, &given, &fut))
             .map_err(input_error)?;
+        check_likelihood(model, &l)?;
         array(py, &[rows], l.trajectory)
     }
 
@@ -737,6 +820,7 @@ fn random_model_bytes<'py>(
     seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyBytes>> {
     let config = config_from_py(config)?;
+    check_random_size(&config)?;
     let seed = match seed {
         None => 0,
         Some(s) => seed_from(Some(s))?,
@@ -747,6 +831,11 @@ fn random_model_bytes<'py>(
     Ok(PyBytes::new(py, &bytes))
 }
 
+/// Largest `rasterize` result: 2**31 bytes (2 GiB), e.g. 54,000 reference 660 x 60 crops.
+const MAX_RASTER_BYTES: usize = 1 << 31;
+/// Largest crop, pixels (the core's limit of `RasterConfig`).
+const MAX_CROP_PIXELS: usize = 1 << 24;
+
 /// Agent-centred raster-context crops for `use_context` models, drawn as the reference NGSIM
 /// pipeline does (see docs/context.md): [N, 3, height, width] uint8, channels R (neighbours'
 /// histories), G (the agent's own history), B (the map).
@@ -755,24 +844,29 @@ fn random_model_bytes<'py>(
 /// lanes: None or a list of polylines [M_i, 2] (world frame), drawn `lane_width` px thick.
 /// occupancy: None or a grey image [rows, cols] (uint8, or float 0..255): pixel (r, c) covers
 ///     the world point map_origin + map_resolution * (c, r); sampled nearest-neighbour.
-/// height, width: crop size in pixels (a model's context_height, context_width).
+/// height, width: crop size in pixels (a model's context_height, context_width); at most
+///     2**24 pixels per crop and 2**31 bytes in all.
 /// resolution: metres per crop pixel (reference: 0.1524, i.e. 0.5 ft).
 /// neighbors: None (every other agent) or N lists of agent indices drawn in red.
 /// headings: None or [N] radians, used with heading_up.
 /// heading_up: turn each crop so the agent's heading points down the rows (reference: world
 ///     axes, +y down the rows).
+/// NaN and inf are refused everywhere.
 #[pyfunction]
-#[pyo3(signature = (histories, lanes=None, occupancy=None, map_origin=None, map_resolution=None, height=660, width=60, resolution=0.1524, neighbors=None, headings=None, heading_up=false, lane_width=1.0))]
+#[pyo3(signature = (histories, lanes=None, occupancy=None, map_origin=None, map_resolution=None, height=None, width=None, resolution=0.1524, neighbors=None, headings=None, heading_up=false, lane_width=1.0))]
+#[pyo3(
+    text_signature = "(histories, lanes=None, occupancy=None, map_origin=None, map_resolution=None, height=660, width=60, resolution=0.1524, neighbors=None, headings=None, heading_up=False, lane_width=1.0)"
+)]
 #[allow(clippy::too_many_arguments)]
 fn rasterize<'py>(
     py: Python<'py>,
     histories: &Bound<'py, PyAny>,
     lanes: Option<&Bound<'py, PyAny>>,
     occupancy: Option<&Bound<'py, PyAny>>,
-    map_origin: Option<(f64, f64)>,
+    map_origin: Option<&Bound<'py, PyAny>>,
     map_resolution: Option<f64>,
-    height: usize,
-    width: usize,
+    height: Option<&Bound<'py, PyAny>>,
+    width: Option<&Bound<'py, PyAny>>,
     resolution: f64,
     neighbors: Option<&Bound<'py, PyAny>>,
     headings: Option<&Bound<'py, PyAny>>,
@@ -780,33 +874,64 @@ fn rasterize<'py>(
     lane_width: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<u8>>> {
     use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
-    let h = input::float_array(histories, "histories", "[N, T, 2]")?;
-    if h.ndim() != 3 || h.shape()[0] == 0 || h.shape()[1] == 0 || h.shape()[2] != 2 {
+    let height = input::parse_size(height, "height", 660)?;
+    let width = input::parse_size(width, "width", 60)?;
+    if !(resolution.is_finite() && resolution > 0.0) {
         return Err(value_error(format!(
-            "histories: expected an array of shape [N, T, 2] with N, T >= 1, got shape {}",
-            input::shape_str(h.shape())
+            "resolution: expected a positive number of metres per pixel, got {resolution}"
         )));
     }
-    let (n, t) = (h.shape()[0], h.shape()[1]);
-    let agents: Vec<mfp_core::Agent> = (0..n)
-        .map(|a| {
-            let pts: Vec<[f64; 2]> = (0..t).map(|s| [h[[a, s, 0]], h[[a, s, 1]]]).collect();
-            mfp_core::Agent::new(&pts)
-        })
-        .collect();
+    if !(lane_width.is_finite() && lane_width >= 0.0) {
+        return Err(value_error(format!(
+            "lane_width: expected a finite number of pixels >= 0, got {lane_width}"
+        )));
+    }
+    let paths = input::parse_raster_histories(histories)?;
+    let n = paths.len();
+    let plane = height
+        .checked_mul(width)
+        .filter(|&p| p <= MAX_CROP_PIXELS)
+        .ok_or_else(|| {
+            value_error(format!(
+                "height, width: a crop of {height} x {width} pixels exceeds the limit of \
+                 {MAX_CROP_PIXELS} pixels"
+            ))
+        })?;
+    let total = plane
+        .checked_mul(3 * n)
+        .filter(|&b| b <= MAX_RASTER_BYTES)
+        .ok_or_else(|| {
+            value_error(format!(
+                "histories: {n} crops of 3 x {height} x {width} exceed the limit of \
+                 {MAX_RASTER_BYTES} bytes per call; rasterize fewer agents at a time"
+            ))
+        })?;
+    let agents: Vec<mfp_core::Agent> = paths.iter().map(|p| mfp_core::Agent::new(p)).collect();
     let mut scene = mfp_core::Scene::new(agents);
     if let Some(hs) = parse_headings(headings, n)? {
         for (a, hd) in scene.agents.iter_mut().zip(hs) {
             a.heading = Some(hd);
         }
     }
-    let lists = parse_neighbors(neighbors, n)?;
-    if let Some(l) = lists {
-        scene = scene.with_neighbors(l);
+    match parse_neighbors(neighbors, n)? {
+        Some(l) => scene = scene.with_neighbors(l),
+        None if n.saturating_mul(n - 1) > input::MAX_EDGES => {
+            return Err(value_error(format!(
+                "neighbors: {n} agents that all see each other exceed the limit of {} \
+                 neighbour edges; pass sparser `neighbors` lists",
+                input::MAX_EDGES
+            )))
+        }
+        None => {}
     }
     let polylines: Option<Vec<Vec<[f64; 2]>>> = match lanes {
         None => None,
         Some(obj) => {
+            if obj.is_instance_of::<pyo3::types::PyString>() || obj.is_instance_of::<PyBytes>() {
+                return Err(value_error(
+                    "lanes: expected a list of [M, 2] polylines, got a string",
+                ));
+            }
             let items: Vec<Bound<'_, PyAny>> = obj
                 .try_iter()
                 .map_err(|_| value_error("lanes: expected a list of [M, 2] polylines"))?
@@ -819,6 +944,12 @@ fn rasterize<'py>(
                     return Err(value_error(format!(
                         "{name}: expected a polyline of shape [M, 2], got shape {}",
                         input::shape_str(a.shape())
+                    )));
+                }
+                if let Some(k) = a.iter().position(|v| !v.is_finite()) {
+                    return Err(value_error(format!(
+                        "{name}: point {} is not finite; NaN and inf are refused",
+                        k / 2
                     )));
                 }
                 out.push((0..a.shape()[0]).map(|k| [a[[k, 0]], a[[k, 1]]]).collect());
@@ -837,6 +968,13 @@ fn rasterize<'py>(
                 )));
             }
             let (r, c) = (a.shape()[0], a.shape()[1]);
+            if let Some(k) = a.iter().position(|v| !v.is_finite()) {
+                return Err(value_error(format!(
+                    "occupancy: pixel ({}, {}) is not finite; NaN and inf are refused",
+                    k / c,
+                    k % c
+                )));
+            }
             let px = a
                 .iter()
                 .map(|v| v.clamp(0.0, 255.0).round() as u8)
@@ -845,7 +983,11 @@ fn rasterize<'py>(
         }
     };
     let map = match (&polylines, &grid) {
-        (Some(_), Some(_)) => return Err(value_error("give either lanes or occupancy, not both")),
+        (Some(_), Some(_)) => {
+            return Err(value_error(
+                "lanes, occupancy: give either lanes or occupancy, not both",
+            ))
+        }
         (Some(l), None) => MapLayer::Lanes {
             polylines: l,
             width_px: lane_width,
@@ -856,11 +998,29 @@ fn rasterize<'py>(
                     "occupancy: map_origin=(x, y) and map_resolution (metres per pixel) are required",
                 ));
             };
+            let o = input::float_array(origin, "map_origin", "(x, y)")?;
+            let origin = match o.as_slice() {
+                Some(&[x, y]) if o.ndim() == 1 && x.is_finite() && y.is_finite() => [x, y],
+                _ => {
+                    return Err(value_error(format!(
+                        "map_origin: expected a finite (x, y) pair, got {}",
+                        origin
+                            .repr()
+                            .map(|r| r.to_string())
+                            .unwrap_or_else(|_| "?".to_string())
+                    )))
+                }
+            };
+            if !(res.is_finite() && res > 0.0) {
+                return Err(value_error(format!(
+                    "map_resolution: expected a positive number of metres per pixel, got {res}"
+                )));
+            }
             MapLayer::Occupancy {
                 image: img,
                 height: *r,
                 width: *c,
-                origin: [origin.0, origin.1],
+                origin,
                 resolution: res,
             }
         }
@@ -874,8 +1034,7 @@ fn rasterize<'py>(
     let nbrs = scene
         .neighbor_lists(&mfp_core::NeighborPolicy::All)
         .map_err(input_error)?;
-    let plane = height * width;
-    let mut out = vec![0u8; n * 3 * plane];
+    let mut out = vec![0u8; total];
     let mut rgb = Vec::new();
     for a in 0..n {
         rasterize_agent(&cfg, &map, &scene, a, nbrs.of(a), &mut rgb)

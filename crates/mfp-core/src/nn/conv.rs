@@ -17,7 +17,8 @@
 //! assert_eq!(out, [8.5, 12.5, 20.5, 24.5]);
 //! ```
 
-use super::kernels::{gemm, PackedMatrix};
+use mfp_kernels::{gemm, PackedMatrix};
+
 use crate::error::{MfpError, Result};
 
 /// Output length of a valid (unpadded) window of `k` with stride `s` over `n` inputs; 0 when the

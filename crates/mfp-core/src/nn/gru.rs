@@ -11,7 +11,7 @@
 //! A layer's hidden state for `rows` sequences is `rows × (directions · hidden)`, direction d in
 //! columns `d·hidden..`, which is also exactly the layer's output row.
 
-use super::kernels::{gemm, gru_gates, PackedMatrix};
+use mfp_kernels::{gemm, gru_gates, PackedMatrix};
 
 /// Raw PyTorch tensors of one direction of one layer.
 #[derive(Debug, Clone)]

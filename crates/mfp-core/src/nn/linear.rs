@@ -9,7 +9,8 @@
 //! assert_eq!(y, [3.5, 6.5]);
 //! ```
 
-use super::kernels::{gemm, PackedMatrix};
+use mfp_kernels::{gemm, PackedMatrix};
+
 use crate::error::{MfpError, Result};
 
 #[derive(Debug, Clone)]

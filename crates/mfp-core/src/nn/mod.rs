@@ -3,10 +3,12 @@
 pub mod activation;
 pub mod conv;
 pub mod gru;
-#[allow(unsafe_code)]
-pub mod kernels;
 pub mod linear;
 pub mod mlp;
+
+/// The SIMD kernels (packed GEMM, GRU gates, fast exp/sigmoid/tanh, [`kernels::isa`]), kept
+/// at their former path; they live in the `mfp-kernels` crate, the only one allowed `unsafe`.
+pub use mfp_kernels as kernels;
 
 pub use gru::Gru;
 pub use linear::Linear;

@@ -55,7 +55,8 @@ class Model:
         """Parse a model file held in memory; ModelError if invalid."""
     @staticmethod
     def random(config: Optional[Dict[str, Any]] = None, seed: int = 0) -> "Model":
-        """Seeded random weights for `config` (partial dicts fill in the reference values)."""
+        """Seeded random weights for `config` (partial dicts fill in the reference values);
+        ValueError for an invalid config or one of more than 2**25 weights."""
     @staticmethod
     def default() -> "Model":
         """The model bundled in this build; RuntimeError if there is none."""
@@ -87,7 +88,10 @@ class Model:
 
         threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only.
         context: [N, 3, context_height, context_width] crops (uint8 or float, raw 0..255),
-        required by use_context models (see `rasterize`)."""
+        required by use_context models (see `rasterize`).
+
+        ValueError for malformed input; ModelError if the network overflows to non-finite
+        values (a model file with absurd weights)."""
     def predict_many(
         self, scenes: Sequence[Scene], rollout: Rollout = "interactive"
     ) -> List[Prediction]:
@@ -100,7 +104,8 @@ class Model:
         headings: Optional[ArrayLike] = None,
         context: Optional[ArrayLike] = None,
     ) -> npt.NDArray[np.float64]:
-        """[N] exact trajectory log-likelihood (nats) of futures [N, fut_steps, 2]."""
+        """[N] exact trajectory log-likelihood (nats) of futures [N, fut_steps, 2], each within
+        1e5 of its agent's current position."""
     def marginal_log_density(
         self,
         histories: ArrayLike,
@@ -151,4 +156,6 @@ def rasterize(
     lane_width: float = 1.0,
 ) -> npt.NDArray[np.uint8]:
     """[N, 3, height, width] agent-centred context crops drawn as the reference pipeline does:
-    R = neighbours' histories, G = own history, B = lanes or the occupancy image."""
+    R = neighbours' histories, G = own history, B = lanes or the occupancy image.
+
+    At most 2**24 pixels per crop and 2**31 bytes in all; NaN and inf are refused."""
