@@ -514,21 +514,13 @@ fn check_edges(model: &Model, hist: &[Path2], neighbors: &Option<Vec<Vec<usize>>
         None => match &model.config().neighbors {
             NeighborPolicy::None => 0,
             NeighborPolicy::All => n.saturating_mul(n.saturating_sub(1)),
-            NeighborPolicy::Radius { radius } => {
-                if n > 1 << 16 {
-                    usize::MAX
-                } else {
-                    let last: Vec<[f64; 2]> = hist.iter().map(|h| h[h.len() - 1]).collect();
-                    let r2 = radius * radius;
-                    let mut count = 0usize;
-                    for (a, pa) in last.iter().enumerate() {
-                        for (b, pb) in last.iter().enumerate() {
-                            let (dx, dy) = (pa[0] - pb[0], pa[1] - pb[1]);
-                            count += usize::from(a != b && dx * dx + dy * dy <= r2);
-                        }
-                    }
-                    count
-                }
+            // The core's own search (a cell grid above 512 agents, not O(N²)) stops as soon
+            // as the edge budget is passed; its only error here is that budget.
+            policy @ NeighborPolicy::Radius { .. } => {
+                let scene = Scene::new(hist.iter().map(|h| Agent::new(h)).collect());
+                scene
+                    .neighbor_lists(policy)
+                    .map_or(usize::MAX, |l| l.edges())
             }
         },
     };

@@ -1220,6 +1220,19 @@ def test_scenes_over_the_core_edge_limit_are_refused_up_front():
     raises(r"histories: a scene of 2100 agents", MODEL.log_likelihood, hist, make_futures(hist, T))
 
 
+def test_the_radius_policy_counts_edges_with_the_cores_search():
+    # A dense crowd under the radius policy is refused before any work, with the edge count of
+    # the core's own (grid) search; a wide sparse crowd of the same size is not.
+    model = mfp.Model.random(dict(SMALL, neighbors={"policy": "radius", "radius": 10.0}), seed=3)
+    dense = np.zeros((2100, H, 2)) + np.linspace(0.0, 1.0, H)[None, :, None]
+    raises(r"histories: a scene of 2100 agents with too many neighbour edges .* exceeds the limit of 4194304",
+           model.predict, dense)
+    sparse = dense.copy()
+    sparse[:, :, 0] += 100.0 * np.arange(2100)[:, None]
+    pred = model.predict(sparse, rollout="independent", threads=1)
+    assert pred.n_agents == 2100 and np.isfinite(pred.means).all()
+
+
 def test_futures_far_from_the_agent_are_refused():
     # Finding: futures 1e300 from the agent's current position were accepted; the network was
     # fed f32 infinities and log_likelihood returned -inf (the maths is finite).
