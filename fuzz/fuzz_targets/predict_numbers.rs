@@ -6,5 +6,7 @@
 
 #[path = "../src/predict_numbers.rs"]
 mod predict_numbers;
+#[path = "../src/tiny.rs"]
+mod tiny;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| predict_numbers::run(data));

@@ -7,5 +7,7 @@
 mod replay_input;
 #[path = "../src/scratch.rs"]
 mod scratch;
+#[path = "../src/tiny.rs"]
+mod tiny;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| replay_input::run(data));

@@ -4,5 +4,7 @@
 
 #[path = "../src/scene_json.rs"]
 mod scene_json;
+#[path = "../src/tiny.rs"]
+mod tiny;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| scene_json::run(data));

@@ -6,8 +6,7 @@
 use std::sync::OnceLock;
 
 use mfp_core::{
-    Agent, Model, ModelConfig, NeighborPolicy, PointOfView, RbfKernel, Rollout, Scene,
-    SigmaConvention,
+    Agent, Model, NeighborPolicy, PointOfView, RbfKernel, Rollout, Scene, SigmaConvention,
 };
 
 const HIST: usize = 3;
@@ -43,14 +42,7 @@ fn models() -> &'static [Model] {
             .into_iter()
             .enumerate()
             .map(|(i, (pov, sigma, kernel, policy, bi))| {
-                let mut c = ModelConfig::reference(2 + i);
-                (c.hist_steps, c.fut_steps) = (HIST, FUT);
-                (c.encoder_size, c.decoder_size, c.input_embedding_size) = (4, 4, 2);
-                (
-                    c.dyn_embedding_size,
-                    c.nbr_atten_embedding_size,
-                    c.dec_nbr_enc_size,
-                ) = (2, 3, 2);
+                let mut c = crate::tiny::config(2 + i, HIST, FUT);
                 (
                     c.point_of_view,
                     c.sigma,

@@ -5,19 +5,13 @@
 use std::sync::OnceLock;
 
 use mfp_cli::replay::{self, ReplayArgs};
-use mfp_core::{Model, ModelConfig};
+use mfp_core::Model;
 
 fn model() -> &'static Model {
     static M: OnceLock<Model> = OnceLock::new();
     M.get_or_init(|| {
-        let mut c = ModelConfig::reference(2);
-        (c.hist_steps, c.fut_steps, c.dt) = (3, 4, 0.1);
-        (c.encoder_size, c.decoder_size, c.input_embedding_size) = (4, 4, 2);
-        (
-            c.dyn_embedding_size,
-            c.nbr_atten_embedding_size,
-            c.dec_nbr_enc_size,
-        ) = (2, 3, 2);
+        let mut c = crate::tiny::config(2, 3, 4);
+        c.dt = 0.1;
         Model::random(&c, 1).expect("tiny model")
     })
 }

@@ -4,21 +4,11 @@
 use std::sync::OnceLock;
 
 use mfp_cli::scene_json::{parse_json, SceneFile};
-use mfp_core::{Model, ModelConfig, Rollout};
+use mfp_core::{Model, Rollout};
 
 fn model() -> &'static Model {
     static M: OnceLock<Model> = OnceLock::new();
-    M.get_or_init(|| {
-        let mut c = ModelConfig::reference(2);
-        (c.hist_steps, c.fut_steps) = (3, 2);
-        (c.encoder_size, c.decoder_size, c.input_embedding_size) = (4, 4, 2);
-        (
-            c.dyn_embedding_size,
-            c.nbr_atten_embedding_size,
-            c.dec_nbr_enc_size,
-        ) = (2, 3, 2);
-        Model::random(&c, 1).expect("tiny model")
-    })
+    M.get_or_init(|| Model::random(&crate::tiny::config(2, 3, 2), 1).expect("tiny model"))
 }
 
 /// One fuzz input; panics only on a finding.
