@@ -1,12 +1,15 @@
 //! Criterion benchmarks of the hot paths on the reference architecture (decoder 2×128
 //! bidirectional, 16 history and 25 future steps): one GRU step, the encoding stage (encoder,
 //! attention, mode head), and whole predictions for N ∈ {1, 4, 16, 64, 128}, K ∈ {1, 3, 5},
-//! 1 and 2 threads. `cargo bench -p mfp-benches`.
+//! 1 and 2 threads; and the radius policy's neighbour search on sparse crowds, on both sides of
+//! the 512-agent switch from the direct scan to the cell grid. `cargo bench -p mfp-benches`.
 
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use mfp_benches::{reference_model, traffic_scene};
+use mfp_core::config::NeighborPolicy;
+use mfp_core::scene::{Agent, Scene};
 use mfp_core::{Prediction, Rollout, Workspace};
 
 fn gru_step(c: &mut Criterion) {
@@ -70,5 +73,32 @@ fn predict(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, gru_step, encode, predict);
+/// `n` agents spread uniformly at 100 m² each (about 0.8 neighbours within 5 m), seeded.
+fn sparse_crowd(n: usize) -> Scene {
+    let side = (n as f64).sqrt() * 10.0;
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * side
+    };
+    Scene::new((0..n).map(|_| Agent::new(&[[next(), next()]])).collect())
+}
+
+fn neighbours(c: &mut Criterion) {
+    let mut g = c.benchmark_group("radius_neighbours");
+    g.sample_size(20);
+    let policy = NeighborPolicy::Radius { radius: 5.0 };
+    // 512: the direct O(N²) scan; 513 and up: the grid.
+    for n in [512, 513, 2048, 20_000] {
+        let scene = sparse_crowd(n);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &scene, |b, s| {
+            b.iter(|| s.neighbor_lists(&policy).expect("lists"))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, gru_step, encode, predict, neighbours);
 criterion_main!(benches);
