@@ -66,6 +66,10 @@ def make_config(params: dict, name: str) -> dict:
     if p["use_context"]:
         config["context_height"] = int(p["context_height"])
         config["context_width"] = int(p["context_width"])
+    if p["prior"] != "none":
+        # Written only with a prior, so files of prior-free models stay byte-identical.
+        config["prior"] = str(p["prior"])
+        config["prior_fit_steps"] = int(p["prior_fit_steps"])
     return config
 
 

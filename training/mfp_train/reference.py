@@ -42,7 +42,11 @@ _DEFAULTS = {
     "use_context": False,
     "context_height": 660,
     "context_width": 60,
+    "prior": "none",
+    "prior_fit_steps": 2,
 }
+
+PRIORS = ("none", "constant_velocity")
 
 # Raster context (use_context): feature width and the channels of every convolution.
 CONTEXT_FEATURES = 64
@@ -87,6 +91,11 @@ def resolve_params(params: dict) -> dict:
         raise ValueError(f"sigma must be 'inverse_std' or 'std', got {p['sigma']!r}")
     p["hist_steps"] = p["hist_len_orig_hz"] // p["subsampling"] + 1
     p["fut_steps"] = p["fut_len_orig_hz"] // p["subsampling"]
+    if p["prior"] not in PRIORS:
+        raise ValueError(f"prior must be one of {PRIORS}, got {p['prior']!r}")
+    fit = int(p["prior_fit_steps"])
+    if not 2 <= fit <= p["hist_steps"]:
+        raise ValueError(f"prior_fit_steps must be in 2..hist_steps = {p['hist_steps']}, got {fit}")
     return p
 
 
@@ -123,6 +132,18 @@ def estimate_headings(hist: torch.Tensor, eps: float = HEADING_EPS) -> torch.Ten
     sel = d[torch.arange(n_agents), last.clamp(min=0)]       # [N, 2]
     ang = torch.atan2(sel[:, 1], sel[:, 0])
     return torch.where(has, ang, out)
+
+
+def prior_velocity(local_hist: torch.Tensor, fit_steps: int) -> torch.Tensor:
+    """Constant-velocity prior: velocity per step [N, 2] of the last ``fit_steps`` history points.
+
+    Least-squares slope of position against step index over the most recent ``fit_steps``
+    positions (2 = the last displacement). Computed in the agent's point of view.
+    """
+    pts = local_hist[:, -fit_steps:, :]
+    x = torch.arange(fit_steps, dtype=local_hist.dtype) - (fit_steps - 1) / 2.0
+    centred = pts - pts.mean(1, keepdim=True)
+    return (x[None, :, None] * centred).sum(1) / (x * x).sum()
 
 
 def neighbours_to_csr(nbrs: Sequence[Sequence[int]]):
@@ -289,11 +310,20 @@ class MFPNet(nn.Module):
 
         if y_mean is None or not self.remove_y_mean:
             y_mean = torch.zeros(self.fut_steps, 2, dtype=dtype)
+        y_mean = y_mean.to(dtype)
+        steps = torch.arange(1, self.fut_steps + 1, dtype=dtype)
+        if self.p["prior"] == "constant_velocity":
+            prior_vel = prior_velocity(local, int(self.p["prior_fit_steps"]))
+        else:
+            prior_vel = torch.zeros(n, 2, dtype=dtype)
+        # base[n, t]: what a zero network output means, in n's point of view (y_mean + prior).
+        base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
         return SceneEncoding(
             self, dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nbr_atten_enc,
                        enc=enc, mode_probs=mode_probs, **extra),
             ref=ref, rot=rot, headings=headings, owner=owner, nbr_index=nbr_index,
-            nbr_offsets=nbr_offsets, y_mean=y_mean.to(dtype),
+            nbr_offsets=nbr_offsets, y_mean=y_mean, prior_vel=prior_vel, base=base,
+            feeds_positions=self.p["prior"] != "none",
         )
 
     # ------------------------------------------------------------------ decoding
@@ -317,10 +347,24 @@ class SceneEncoding(dict):
         for k, v in state.items():
             setattr(self, k, v)
 
+    def local(self, world: torch.Tensor) -> torch.Tensor:
+        """World points [N, T, 2] in each agent's point of view, R^T (p - ref)."""
+        return torch.einsum("nti,nij->ntj", world - self.ref[:, None, :], self.rot)
+
     def residual(self, world: torch.Tensor) -> torch.Tensor:
-        """res_t of world points [N, T, 2] → [N, T, 2]."""
-        local = torch.einsum("nti,nij->ntj", world - self.ref[:, None, :], self.rot)
-        return local - self.y_mean[None, : world.shape[1], :]
+        """res_t of world points [N, T, 2] → [N, T, 2]: the network output that would put the
+        mean there (local point minus y_mean and the prior path)."""
+        return self.local(world) - self.base[:, : world.shape[1], :]
+
+    def feed(self, world: torch.Tensor) -> torch.Tensor:
+        """What forcing feeds back for world points [N, T, 2]: the residual (reference quirk)
+        without a prior; the point of view's local position with one."""
+        return self.local(world) if self.feeds_positions else self.residual(world)
+
+    def feed_prediction(self, mu: torch.Tensor, t: int) -> torch.Tensor:
+        """What the interactive rollout feeds back after step t's raw means mu [N, 2]: mu itself
+        without a prior (reference quirk), the predicted local position base_t + mu with one."""
+        return mu + self.base[:, t, :] if self.feeds_positions else mu
 
     def rollout(self, kind: str, fut: Optional[torch.Tensor] = None,
                 given: Optional[Sequence[int]] = None) -> Dict[str, torch.Tensor]:
@@ -347,7 +391,7 @@ class SceneEncoding(dict):
         if kind != "interactive":
             if fut is None:
                 raise ValueError(f"rollout {kind!r} needs fut")
-            res = self.residual(fut.to(dtype))                          # [N, T, 2]
+            res = self.feed(fut.to(dtype))                              # [N, T, 2]
         fixed = torch.zeros(n, dtype=torch.bool)
         if kind == "hypothetical":
             if not given:
@@ -376,7 +420,7 @@ class SceneEncoding(dict):
                 x = torch.cat([enc, pos, ego], 1).unsqueeze(0)
                 out, hidden = net.dec_lstm[k](x, hidden)
                 g = net.gaussian(net.op[k](out[0]))
-                prev_mu = g[:, :2]
+                prev_mu = self.feed_prediction(g[:, :2], t)
                 params_k.append(g)
                 pos_k.append(pos)
             all_params.append(torch.stack(params_k, 0))
@@ -390,10 +434,12 @@ def world_gaussians(params: torch.Tensor, ref: torch.Tensor, rot: torch.Tensor,
     """World-frame means [N, K, T, 2] and covariances [N, K, T, 2, 2].
 
     params [K, T, N, 5] (mu residual, s_x, s_y, rho); ref [N, 2]; rot [N, 2, 2] world-from-local;
-    y_mean [T, 2] (zeros when the model does not remove it).
+    y_mean [T, 2] (zeros when the model does not remove it) or the encoding's ``base`` [N, T, 2]
+    (y_mean plus the prior path), what a zero network mean stands for.
     """
     p = params.permute(2, 0, 1, 3)                                      # [N, K, T, 5]
-    local_mu = p[..., :2] + y_mean[None, None, :, :]
+    base = y_mean[None, None, :, :] if y_mean.dim() == 2 else y_mean[:, None, :, :]
+    local_mu = p[..., :2] + base
     mean = torch.einsum("nij,nktj->nkti", rot, local_mu) + ref[:, None, None, :]
     if sigma == "inverse_std":
         sx, sy = 1.0 / p[..., 2], 1.0 / p[..., 3]
@@ -464,4 +510,6 @@ def params_from_config(config: dict) -> dict:
         "sigma": config["sigma"],
         "neighbors": config["neighbors"],
         "name": config["name"],
+        "prior": config.get("prior", "none"),
+        "prior_fit_steps": config.get("prior_fit_steps", 2),
     }
