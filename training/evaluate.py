@@ -1,6 +1,6 @@
 """Evaluate every shipped model through the Rust engine and write the tables into weights/README.md.
 
-    /work/venv/bin/python training/evaluate.py [--data ../shared/data/eth_ucy] [--backend mfp|cli|torch]
+    python training/evaluate.py [--data ../shared/data/eth_ucy] [--backend mfp|cli|torch]
 
 For each leave-one-out ETH/UCY model `weights/eth_ucy_<split>.safetensors` and its held-out test
 scene (all_data/), every test window is one scene given to the engine (neighbours: the model's own
@@ -135,8 +135,7 @@ class TorchBackend:
         with torch.no_grad():
             s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist), y_mean=self.y_mean)
             params = s.rollout(rollout)["params"].double()
-            ym = s.y_mean.double() if self.y_mean is not None else torch.zeros(params.shape[1], 2, dtype=torch.float64)
-            mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), ym, self.config["sigma"])
+            mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         return s["mode_probs"].double().numpy(), mean.numpy(), cov.numpy(), None
 
     def loglik(self, hist, fut):
@@ -144,8 +143,7 @@ class TorchBackend:
         with torch.no_grad():
             s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist), y_mean=self.y_mean)
             params = s.rollout("causal", fut=torch.as_tensor(fut, dtype=torch.float32))["params"].double()
-            ym = s.y_mean.double() if self.y_mean is not None else torch.zeros(params.shape[1], 2, dtype=torch.float64)
-            mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), ym, self.config["sigma"])
+            mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         pr = s["mode_probs"].double().numpy()
         return traj_and_marginal(pr, mean.numpy(), cov.numpy(), fut)[0]
 
@@ -196,6 +194,46 @@ def samples_to_snt(s, n, num):
     raise ValueError(f"unexpected sample shape {s.shape}")
 
 
+CAL_SAMPLES = 1000
+CAL_LEVELS = (0.5, 0.9)
+
+
+def hdr_levels(probs, means, covs, y, rng, num=CAL_SAMPLES):
+    """Highest-density-region level of true points y [N, 2] under 2-D Gaussian mixtures (weights
+    probs [N, K], means [N, K, 2], covs [N, K, 2, 2]): the mixture's mass on points of higher
+    density than y, estimated with `num` seeded samples (standard error <= 0.5/sqrt(num)). y lies
+    inside the q-region when its level is < q.
+    """
+    n, k = probs.shape
+    modes = np.stack([rng.choice(k, size=num, p=p / p.sum()) for p in probs], 0)        # [N, S]
+    mu = means[np.arange(n)[:, None], modes]                                           # [N, S, 2]
+    L = np.linalg.cholesky(covs[np.arange(n)[:, None], modes] + 1e-12 * np.eye(2))
+    x = mu + np.einsum("nsij,nsj->nsi", L, rng.standard_normal(mu.shape))
+
+    def log_density(pts):                                                              # [N, S', 2]
+        lp = gauss_logpdf(pts[:, :, None, :], means[:, None], covs[:, None])           # [N, S', K]
+        return logsumexp(lp + np.log(np.clip(probs, 1e-300, None))[:, None, :], 2)
+
+    ly = log_density(y[:, None, :])[:, 0]
+    return (log_density(x) > ly[:, None]).mean(1)
+
+
+def cv_hdr_levels(pred, y, var):
+    """Closed-form HDR level of y under the isotropic CV Gaussian N(pred, var I): 1 - exp(-d^2/2)."""
+    d2 = ((y - pred) ** 2).sum(-1) / var
+    return 1.0 - np.exp(-0.5 * d2)
+
+
+def cal_steps(dt, fut_steps):
+    """Steps (0-based) nearest to 1, 3 and 5 s, capped at the horizon; duplicates removed."""
+    out = []
+    for sec in (1.0, 3.0, 5.0):
+        st = min(max(int(math.floor(sec / dt + 0.5 + 1e-9)), 1), fut_steps) - 1
+        if st not in out:
+            out.append(st)
+    return out
+
+
 def ade_fde(pred, fut):
     e = np.linalg.norm(pred - fut, axis=-1)
     return e.mean(-1), e[..., -1]
@@ -228,11 +266,14 @@ def eth_pairs(windows):
     return [(w[:, :OBS], w[:, OBS:]) for w in windows]
 
 
-def evaluate_split(backend, test, cv_var, seed):
+def evaluate_split(backend, test, cv_var, seed, dt=0.4):
     res = {r: Acc() for r in ("interactive", "independent")}
     cv = Acc()
     rng = np.random.default_rng(seed)
+    cal_rng = np.random.default_rng(seed + 1)
     for i, (hist, fut) in enumerate(test):
+        steps = cal_steps(dt, fut.shape[1])
+        parked = np.linalg.norm(hist[:, -1] - hist[:, 0], axis=-1) < 0.5
         n = len(hist)
         causal = -backend.loglik(hist, fut)
         for r, acc in res.items():
@@ -245,14 +286,27 @@ def evaluate_split(backend, test, cv_var, seed):
             ade_s, fde_s = ade_fde(samples, fut[None])                # [S, N]
             best = probs.argmax(1)
             tl, mg = traj_and_marginal(probs, means, covs, fut)
+            extra = {}
+            if r == "interactive":
+                lv = np.stack([hdr_levels(probs, means[:, :, t], covs[:, :, t], fut[:, t], cal_rng)
+                               for t in steps], 1)                           # [N, H]
+                extra = {f"in{int(q * 100)}": (lv < q).astype(float) for q in CAL_LEVELS}
+                extra.update(parked_n=parked.astype(float),
+                             parked_mlfde=np.where(parked, fde_k[np.arange(n), best], 0.0))
             acc.add(n, minade_k=ade_k.min(1), minfde_k=fde_k.min(1), minade20=ade_s.min(0),
                     minfde20=fde_s.min(0), mlade=ade_k[np.arange(n), best], mlfde=fde_k[np.arange(n), best],
-                    nll=-tl, nll_t=-mg, nll_causal=causal)
+                    nll=-tl, nll_t=-mg, nll_causal=causal, **extra)
         p = constant_velocity(hist, fut.shape[1])
         a, f = ade_fde(p, fut)
         lp = -math.log(2 * math.pi) - np.log(cv_var)[None] - ((p - fut) ** 2).sum(-1) / (2 * cv_var[None])
-        cv.add(n, ade=a, fde=f, nll=-lp.sum(-1), nll_t=-lp)
-    return {r: a.mean() for r, a in res.items()}, cv.mean(), cv.n
+        lv = np.stack([cv_hdr_levels(p[:, t], fut[:, t], cv_var[t]) for t in steps], 1)
+        cv.add(n, ade=a, fde=f, nll=-lp.sum(-1), nll_t=-lp,
+               parked_n=parked.astype(float), parked_fde=np.where(parked, f, 0.0),
+               **{f"in{int(q * 100)}": (lv < q).astype(float) for q in CAL_LEVELS})
+    out = {r: a.mean() for r, a in res.items()}
+    c = cv.mean()
+    c["cal_steps"] = np.asarray(steps)
+    return out, c, cv.n
 
 
 # ----------------------------------------------------------------------------- report
@@ -297,6 +351,20 @@ def fmt_tables(results, horizons=HORIZONS, dt=0.4, average=True):
     return "\n".join(lines)
 
 
+def fmt_calibration(results, dt):
+    """Coverage of the 50 % / 90 % highest-density regions (interactive MFP vs CV Gaussian)."""
+    first = next(iter(results.values()))
+    steps = [int(t) for t in first["cv"]["cal_steps"]]
+    head = " | ".join(f"{q}% @ {dt * (t + 1):.1f} s" for t in steps for q in (50, 90))
+    lines = [f"| split | model | {head} |", "|---|---|" + "---|" * (2 * len(steps))]
+    for split, r in results.items():
+        for label, m in (("MFP interactive", r["model"]["interactive"]), ("CV Gaussian", r["cv"])):
+            cells = [f"{100 * m[f'in{q}'][i]:.0f}" for i in range(len(steps)) for q in (50, 90)]
+            lines.append(f"| {split} | {label} | " + " | ".join(cells) + " |")
+    lines.append(f"| ideal | | " + " | ".join(f"{q}" for _ in steps for q in (50, 90)) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=default_data_dir())
@@ -306,10 +374,10 @@ def main(argv=None):
     ap.add_argument("--max-scenes", type=int, default=0, help="debug: first N test windows only")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-readme", action="store_true")
-    ap.add_argument("--vehicle-data", default="/work/runs/highway/data.pkl",
-                    help="make_highway_data.py output (its test seeds are the vehicle test set)")
-    ap.add_argument("--ksweep-dir", default=os.path.join(REPO, "weights", "intersection_k"),
-                    help="intersection_k{1..5}.safetensors for the NLL-vs-K table (optional)")
+    ap.add_argument("--vehicle-data", default=os.path.join(REPO, "..", "runs", "urban", "data.pkl"),
+                    help="make_urban_data.py output (its test seeds are the simulated vehicle test set)")
+    ap.add_argument("--real-data", default=os.path.join(REPO, "..", "shared", "data", "nuscenes_mini"),
+                    help="nuScenes mini CSVs (vehicle TEST/VAL scenes, pedestrians)")
     ap.add_argument("--json", default=None, help="also write the raw results here")
     args = ap.parse_args(argv)
     results = {}
@@ -338,12 +406,17 @@ def main(argv=None):
               f"minADE20 {m['minade20']:.2f} minFDE20 {m['minfde20']:.2f} ML {m['mlade']:.2f}/{m['mlfde']:.2f} "
               f"NLL {m['nll']:.2f} | CV {cv['ade']:.2f}/{cv['fde']:.2f} NLL {cv['nll']:.2f}", flush=True)
     table = fmt_tables(results)
+    if results:
+        table += ("\n\nCalibration: % of true positions inside the predicted mixture's highest-density "
+                  "region of mass 50 % / 90 % (interactive rollout; estimated from 1000 seeded samples per "
+                  "agent and step), and for the CV Gaussian (closed form):\n\n" + fmt_calibration(results, 0.4))
     veh = evaluate_vehicles(args)
-    if veh:
-        table += "\n\n### Vehicles (highway-env, held-out seeds; NLL per agent over 25 steps of 0.2 s)\n\n" + veh["table"]
-        results_v = veh["results"]
-    else:
-        results_v = {}
+    if "vehicles" in veh:
+        table += ("\n\n### Vehicles (`vehicles.safetensors` = `default.safetensors`; NLL per agent over 25 steps "
+                  "of 0.2 s)\n\n" + veh["vehicles"]["table"])
+    if "pedestrian" in veh:
+        table += ("\n\n### Pedestrian default (`pedestrian.safetensors`, trained on all ETH/UCY scenes) on "
+                  "nuScenes pedestrians (never trained on)\n\n" + veh["pedestrian"]["table"])
     print(table)
     if args.json:
         with open(args.json, "w") as f:
@@ -353,46 +426,115 @@ def main(argv=None):
         write_readme(args, results, table, time.time() - t0, veh)
 
 
+def nuscenes_ped_windows(split, data_dir, stride=10):
+    """nuScenes pedestrians on the ETH/UCY protocol: 8 positions (t-2.8 .. t s) -> 12 (0.4 .. 4.8 s)."""
+    from mfp_train import nuscenes
+    names = nuscenes.SPLITS[split]
+    out = []
+    for sc in names:
+        tracks = nuscenes.read_tracks(os.path.join(data_dir, sc + ".csv"), ("pedestrian",))
+        if not tracks:
+            continue
+        last = max(int(t["frames"][-1]) for t in tracks.values())
+        look = {k: dict(zip(t["frames"].tolist(), range(len(t["frames"])))) for k, t in tracks.items()}
+        for t0 in range(0, last - 76 + 1, stride):
+            rows = []
+            for k, t in tracks.items():
+                idx = [look[k].get(f) for f in range(t0, t0 + 77, 4)]
+                if all(i is not None for i in idx):
+                    rows.append(t["xyh"][idx, :2])
+            if rows:
+                arr = np.stack(rows)
+                out.append((arr[:, :8], arr[:, 8:]))
+    return out
+
+
 def evaluate_vehicles(args):
+    """The vehicle model on real nuScenes scenes (TEST held out; VAL chose the model) and on the
+    simulator's held-out seeds; the pedestrian default on nuScenes pedestrians (never trained on)."""
+    from mfp_train import nuscenes
+    out = {}
     path = os.path.join(args.weights, "vehicles.safetensors")
-    if not (os.path.exists(path) and os.path.exists(args.vehicle_data)):
-        return None
-    import pickle
-    from make_highway_data import add_noise
-    with open(args.vehicle_data, "rb") as f:
-        d = pickle.load(f)
-    d["windows"] = {k: add_noise(v, k) for k, v in d["windows"].items()}
-    results = {}
-    backend = BACKENDS[args.backend](path)
-    info_path = path.replace(".safetensors", ".train.json")
-    info = json.load(open(info_path)) if os.path.exists(info_path) else {}
-    scen = sorted({w["scenario"] for w in d["windows"]["test"]})
-    for sc in scen:
-        test = [(w["hist"], w["fut"]) for w in d["windows"]["test"] if w["scenario"] == sc]
-        cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == sc])
-        t1 = time.time()
-        model, cv, n = evaluate_split(backend, test, cv_var, args.seed)
-        results[sc] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test), modes=info.get("params", {}).get("modes", "?"))
-        print(f"vehicles/{sc}: {n} agents in {time.time() - t1:.0f} s", flush=True)
-    table = fmt_tables(results, horizons=[5, 10, 15, 20, 25], dt=0.2, average=False)
-    ks = []
-    for k in range(1, 6):
-        kp = os.path.join(args.ksweep_dir, f"intersection_k{k}.safetensors")
-        if os.path.exists(kp):
-            test = [(w["hist"], w["fut"]) for w in d["windows"]["test"] if w["scenario"] == "intersection"]
-            cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == "intersection"])
-            m, cv, n = evaluate_split(BACKENDS[args.backend](kp), test, cv_var, args.seed)
-            ks.append((k, m["interactive"]["nll"], m["independent"]["nll"], m["interactive"]["nll_causal"], cv["nll"]))
-    if ks:
-        table += ("\n\nNLL (nats per agent, 25 steps) against the number of modes, intersection test seeds "
-                  "(models trained on intersection only):\n\n| K | NLL interactive | NLL independent | NLL causal | CV Gaussian |\n|---|---|---|---|---|\n"
-                  + "\n".join(f"| {k} | {a:.2f} | {b:.2f} | {c:.2f} | {e:.2f} |" for k, a, b, c, e in ks))
-    return dict(results=results, table=table, info=info, path=path, sha256=sha256(path),
-                n_agents=sum(r["n_agents"] for r in results.values()))
+    real = args.real_data if os.path.isdir(args.real_data) else None
+    if os.path.exists(path):
+        backend = BACKENDS[args.backend](path)
+        info_path = path.replace(".safetensors", ".train.json")
+        info = json.load(open(info_path)) if os.path.exists(info_path) else {}
+        results = {}
+        if real:
+            cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in nuscenes.load_windows("train", real)])
+            for split, label in (("test", "nuScenes TEST (held out)"), ("val", "nuScenes VAL (model selection)")):
+                test = [(w["hist"], w["fut"]) for w in nuscenes.load_windows(split, real)]
+                t1 = time.time()
+                model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.2)
+                results[label] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
+                                      modes=info.get("params", {}).get("modes", "?"))
+                print(f"vehicles/{label}: {n} agents in {time.time() - t1:.0f} s", flush=True)
+        if os.path.exists(args.vehicle_data):
+            import pickle
+            with open(args.vehicle_data, "rb") as f:
+                d = pickle.load(f)
+            for sc in sorted({w["scenario"] for w in d["windows"]["test"]}):
+                test = [(w["hist"], w["fut"]) for w in d["windows"]["test"] if w["scenario"] == sc]
+                cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == sc])
+                model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.2)
+                results[f"simulated {sc}"] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
+                                                  modes=info.get("params", {}).get("modes", "?"))
+                print(f"vehicles/simulated {sc}: {n} agents", flush=True)
+        if results:
+            out["vehicles"] = dict(results=results, info=info, path=path, sha256=sha256(path),
+                                   table=fmt_tables(results, horizons=[5, 10, 15, 20, 25], dt=0.2, average=False)
+                                   + "\n\n" + fmt_parked(results) + "\n\nCalibration (as above):\n\n"
+                                   + fmt_calibration(results, 0.2))
+    ped = os.path.join(args.weights, "pedestrian.safetensors")
+    if os.path.exists(ped) and real:
+        backend = BACKENDS[args.backend](ped)
+        info_path = ped.replace(".safetensors", ".train.json")
+        info = json.load(open(info_path)) if os.path.exists(info_path) else {}
+        cv_var = fit_cv_sigma(eth_pairs(load_windows(args.data, "train", ALL_SCENES)))
+        results = {}
+        for split in ("train", "val", "test"):
+            test = nuscenes_ped_windows(split, real)
+            model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.4)
+            results[f"nuScenes {split} pedestrians"] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
+                                                            modes=info.get("params", {}).get("modes", "?"))
+            print(f"pedestrian/nuScenes {split}: {n} agents", flush=True)
+        out["pedestrian"] = dict(results=results, info=info, path=ped, sha256=sha256(ped),
+                                 table=fmt_tables(results, average=False) + "\n\nCalibration:\n\n"
+                                 + fmt_calibration(results, 0.4))
+    return out
+
+
+def fmt_parked(results):
+    """ML FDE of the agents that moved < 0.5 m over their history (parked / stopped)."""
+    lines = ["Parked or stopped (moved < 0.5 m over the 3 s history): most-likely FDE, m",
+             "", "| split | agents | share | MFP ML FDE | CV FDE |", "|---|---|---|---|---|"]
+    for split, r in results.items():
+        m, c = r["model"]["interactive"], r["cv"]
+        share = float(c["parked_n"])
+        if share > 0:
+            lines.append(f"| {split} | {round(share * r['n_agents'])} | {100 * share:.0f} % | "
+                         f"{m['parked_mlfde'] / share:.2f} | {c['parked_fde'] / share:.2f} |")
+    return "\n".join(lines)
 
 
 README_BEGIN = "<!-- evaluate.py: begin -->"
 README_END = "<!-- evaluate.py: end -->"
+
+
+def recipe_line(info):
+    a = info.get("args", {})
+    parts = [f"EM, {a.get('pre_epochs', '?')} epochs independent + {a.get('int_epochs', '?')} interactive"]
+    if a:
+        parts.append(f"lr {a.get('lr')} {a.get('schedule', 'step')}")
+        if a.get("mirror_aug"):
+            parts.append("mirror augmentation")
+        if a.get("wta"):
+            parts.append(f"WTA {a.get('wta')} ({a.get('wta_mode')})")
+        parts.append(f"selected on validation {'NLL' if a.get('select', 'nll') == 'nll' else 'ML ADE+FDE'}")
+        parts.append(f"seed {a.get('seed')}")
+    parts.append(f"{info.get('train_minutes', '?')} min on 1 CPU thread (torch {info.get('torch', '?')})")
+    return ", ".join(parts)
 
 
 def write_readme(args, results, table, seconds, veh=None):
@@ -411,27 +553,37 @@ def write_readme(args, results, table, seconds, veh=None):
             f"- config: K = {p.get('modes')}, encoder {p.get('encoder_size')}, decoder {p.get('decoder_size')} "
             f"({'bi' if p.get('bi_direc') else 'uni'}directional), nbr_atten {p.get('nbr_atten_embedding_size')}, "
             f"dyn {p.get('dyn_embedding_size')}, input emb {p.get('input_embedding_size')}, dec_nbr {p.get('dec_nbr_enc_size')}\n"
-            f"- training: EM, {info.get('args', {}).get('pre_epochs', '?')} epochs independent + "
-            f"{info.get('args', {}).get('int_epochs', '?')} interactive, seed {info.get('args', {}).get('seed', '?')}, "
-            f"{info.get('train_minutes', '?')} min on 1 CPU thread (torch {info.get('torch', '?')})\n"
+            f"- training: {recipe_line(info)}\n"
             f"- parameters: {info.get('n_params', '?')}\n"
             f"- sha256: `{r['sha256']}`\n")
-    if veh:
-        info, p = veh["info"], veh["info"].get("params", {})
+    for key, title in (("vehicles", "`vehicles.safetensors` (also `default.safetensors`, the CLI's embedded vehicle default)"),
+                       ("pedestrian", "`pedestrian.safetensors` (the CLI's embedded pedestrian default)")):
+        if key not in (veh or {}):
+            continue
+        v = veh[key]
+        info, p = v["info"], v["info"].get("params", {})
+        a_ = info.get("args", {})
+        if key == "vehicles":
+            data = (f"simulated urban and highway traffic (`training/make_urban_data.py`), "
+                    + (f"plus the nuScenes mini TRAIN scenes x{a_.get('real_train_repeat')} " if a_.get("real_train_repeat") else "")
+                    + f"({info.get('train_agents', '?')} train agent windows), model selected on the nuScenes "
+                    f"VAL scenes ({info.get('val_agents', '?')}); test: nuScenes TEST scenes (held out) and simulated "
+                    "held-out seeds")
+            proto = "3 s history (16 positions at 0.2 s) -> 5 s future (25 steps)"
+        else:
+            data = (f"ETH/UCY, every scene's `train/` files ({info.get('train_agents', '?')} agent windows), model "
+                    f"selected on every `val/` file ({info.get('val_agents', '?')}); no ETH/UCY test scene is held "
+                    "out (the leave-one-out models above measure the recipe); tested on nuScenes pedestrians")
+            proto = "8 observed (3.2 s) -> 12 predicted (4.8 s), dt 0.4 s"
         cards.append(
-            f"### `vehicles.safetensors` (also `default.safetensors`, the CLI's embedded default)\n"
-            f"- data: highway-env {', '.join(sorted(veh['results']))} (IDM/MOBIL traffic, 10 Hz), "
-            f"{info.get('train_agents', '?')} train / {info.get('val_agents', '?')} val agent windows; "
-            f"test: held-out seeds, {veh['n_agents']} agent windows (`training/make_highway_data.py`)\n"
-            f"- protocol: NGSIM, 3 s history (16 positions at 0.2 s) -> 5 s future (25 steps), neighbours "
-            f"`{json.dumps(p.get('neighbors'))}`, point of view `{p.get('point_of_view')}`\n"
-            f"- config: K = {p.get('modes')}, encoder {p.get('encoder_size')}, decoder {p.get('decoder_size')} "
-            f"(unidirectional), nbr_atten {p.get('nbr_atten_embedding_size')}\n"
-            f"- training: EM, {info.get('args', {}).get('pre_epochs', '?')} epochs independent + "
-            f"{info.get('args', {}).get('int_epochs', '?')} interactive, seed {info.get('args', {}).get('seed', '?')}, "
-            f"{info.get('train_minutes', '?')} min on 1 CPU thread\n"
-            f"- parameters: {info.get('n_params', '?')}\n"
-            f"- sha256: `{veh['sha256']}`\n")
+            f"### {title}\n- data: {data}\n- protocol: {proto}, neighbours `{json.dumps(p.get('neighbors'))}`, "
+            f"point of view `{p.get('point_of_view')}`, prior `{p.get('prior', 'none')}` "
+            f"(fit over {p.get('prior_fit_steps', 2)} points)\n"
+            f"- config: K = {p.get('modes')}, encoder {p.get('encoder_size')}, decoder {p.get('decoder_size')}, "
+            f"nbr_atten {p.get('nbr_atten_embedding_size')}\n"
+            f"- training: {recipe_line(info)}\n- parameters: {info.get('n_params', '?')}\n"
+            f"- licence: trained on ETH/UCY (research use) / nuScenes (CC BY-NC-SA 4.0, non-commercial) data\n"
+            f"- sha256: `{v['sha256']}`\n")
     block = (f"{README_BEGIN}\n## Evaluation (generated by `training/evaluate.py --backend {args.backend}`, "
              f"{datetime.datetime.utcnow().strftime('%Y-%m-%d %H:%M')} UTC, {seconds:.0f} s)\n\n"
              "Held-out scene of each leave-one-out split; distances in metres, NLL in nats per agent "

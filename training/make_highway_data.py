@@ -1,6 +1,6 @@
 """Generate multi-agent vehicle trajectories with highway-env (IDM / MOBIL traffic) at 10 Hz.
 
-    /work/venv/bin/python training/make_highway_data.py --out /work/runs/highway/data.npz
+    python training/make_highway_data.py --out ../runs/highway/data.pkl
 
 Scenarios highway-v0, merge-v0, roundabout-v0, intersection-v0, simulated at 10 Hz
 (simulation_frequency = policy_frequency = 10). The controlled (ego) vehicle always takes IDLE;

@@ -1,6 +1,6 @@
 """Write a small sample MCAP log of vehicle states from a held-out highway-env episode.
 
-    /work/venv/bin/python training/make_sample_log.py --out samples/highway_sample.mcap
+    python training/make_sample_log.py --out samples/highway_sample.mcap
 
 Topic `/agents`, schema `mfp.AgentStates` (jsonschema), JSON messages at 10 Hz:
 `{"agents": [{"id": 7, "x": 12.3, "y": -4.0, "heading": 0.3, "type": "car"}]}`, log_time in ns.

@@ -1,17 +1,23 @@
 #!/usr/bin/env bash
-# Train the five leave-one-scene-out ETH/UCY models into weights/ (two at a time, 1 thread each),
+# Train the five leave-one-scene-out ETH/UCY models and the pedestrian default (every scene's
+# train/ files, selected on every val/ file) into weights/, two jobs at a time with 1 thread each,
 # then evaluate them through the engine. Run from the repository root:
 #   training/train_all_eth_ucy.sh [DATA_DIR]
-# Extra train_eth_ucy.py arguments for every split: TRAIN_ARGS="--seed 1 ...".
-# Logs: $LOG_DIR/<split>.log (default /work/runs/eth_ucy). PYTHON defaults to /work/venv/bin/python.
+# Extra train_eth_ucy.py arguments for every job: TRAIN_ARGS="--seed 1 ...". The recipe defaults
+# (constant-velocity prior, mirror augmentation, cosine decay, selection on validation ML ADE+FDE)
+# are in training/mfp_train/recipe.py; the ablation behind them: training/ablate_eth_ucy.py.
+# Logs: $LOG_DIR/<split>.log (default ../runs/eth_ucy beside the repository). PYTHON defaults to
+# the python3 on PATH (it needs torch, see training/requirements.txt).
 # The univ split trains on a third as many agent windows (its held-out files are the biggest), so
-# it gets more epochs (10 + 25 instead of 5 + 10) for a comparable number of updates.
+# it gets three times the epochs for a comparable number of updates.
 set -euo pipefail
 export DATA=${1:-../shared/data/eth_ucy}
-export PY=${PYTHON:-/work/venv/bin/python}
-export LOG_DIR=${LOG_DIR:-/work/runs/eth_ucy}
+export PY=${PYTHON:-python3}
+export LOG_DIR=${LOG_DIR:-../runs/eth_ucy}
 export TRAIN_ARGS=${TRAIN_ARGS:-}
+export EPOCHS=${EPOCHS:-8}
 mkdir -p "$LOG_DIR" weights
-printf '%s\n' "eth" "hotel" "univ --pre-epochs 10 --int-epochs 25" "zara1" "zara2" | xargs -P 2 -I{} sh -c \
-  'set -- {}; s=$1; shift; "$PY" training/train_eth_ucy.py --split $s --data "$DATA" --out weights/eth_ucy_$s.safetensors --ckpt-dir "$LOG_DIR" "$@" $TRAIN_ARGS > "$LOG_DIR/$s.log" 2>&1'
+printf '%s\n' "eth eth_ucy_eth" "univ eth_ucy_univ --int-epochs $((3 * EPOCHS))" "hotel eth_ucy_hotel" \
+  "zara2 eth_ucy_zara2" "zara1 eth_ucy_zara1" "all pedestrian" | xargs -P 2 -I{} sh -c \
+  'set -- {}; s=$1; out=$2; shift 2; "$PY" training/train_eth_ucy.py --split $s --name $out --data "$DATA" --out weights/$out.safetensors --ckpt-dir "$LOG_DIR" --pre-epochs 0 --int-epochs $EPOCHS "$@" $TRAIN_ARGS > "$LOG_DIR/$s.log" 2>&1'
 "$PY" training/evaluate.py --data "$DATA"

@@ -1,6 +1,6 @@
 """Train an MFP pedestrian model on ETH/UCY (leave-one-scene-out) with the EM algorithm.
 
-    /work/venv/bin/python training/train_eth_ucy.py --split eth --data ../shared/data/eth_ucy \
+    python training/train_eth_ucy.py --split eth --data ../shared/data/eth_ucy \
         --out weights/eth_ucy_eth.safetensors
 
 Protocol: 8 observed positions (3.2 s) -> 12 predicted (4.8 s) at 0.4 s; windows of 20 annotated
@@ -26,6 +26,7 @@ sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
 from mfp_train import em  # noqa: E402
+from mfp_train.recipe import add_recipe_args, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import OBS, DT, default_data_dir, radius_neighbours, split_sets  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 
@@ -37,7 +38,7 @@ def to_scenes(windows, radius):
 
 def model_params(args) -> dict:
     return {
-        "name": f"eth_ucy_{args.split}",
+        "name": args.name or f"eth_ucy_{args.split}",
         "modes": args.modes,
         "encoder_size": args.encoder_size,
         "decoder_size": args.decoder_size,
@@ -50,7 +51,7 @@ def model_params(args) -> dict:
         "nbr_atten_embedding_size": args.nbr_atten_size,
         "dec_nbr_enc_size": 8,
         "bi_direc": args.bidirectional,
-        "remove_y_mean": True,
+        "remove_y_mean": not args.prior_cv if args.remove_y_mean is None else args.remove_y_mean,
         "use_gru": True,
         "use_context": False,
         "rbf_kernel": "l2",
@@ -58,15 +59,19 @@ def model_params(args) -> dict:
         "point_of_view": args.point_of_view,
         "sigma": "inverse_std",
         "neighbors": {"policy": "radius", "radius": args.radius},
+        "prior": "constant_velocity" if args.prior_cv else "none",
+        "prior_fit_steps": args.prior_fit_steps,
     }
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--split", required=True, choices=["eth", "hotel", "univ", "zara1", "zara2"])
+    ap.add_argument("--split", required=True, choices=["eth", "hotel", "univ", "zara1", "zara2", "all"])
     ap.add_argument("--data", default=default_data_dir())
     ap.add_argument("--out", required=True)
-    ap.add_argument("--ckpt-dir", default="/work/runs/eth_ucy")
+    ap.add_argument("--name", default=None, help="model name (default eth_ucy_SPLIT)")
+    ap.add_argument("--ckpt-dir", default=os.path.join(os.path.dirname(HERE), "..", "runs", "eth_ucy"),
+                    help="checkpoints and logs (default: runs/eth_ucy beside the repository)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--modes", type=int, default=5)
     ap.add_argument("--encoder-size", type=int, default=32)
@@ -84,6 +89,7 @@ def main(argv=None):
     ap.add_argument("--classmates-frac", type=float, default=0.0)
     ap.add_argument("--max-train-scenes", type=int, default=0, help="debug: subsample training scenes")
     ap.add_argument("--threads", type=int, default=1)
+    add_recipe_args(ap)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -91,7 +97,9 @@ def main(argv=None):
     tr, va, _ = split_sets(args.data, args.split)
     train_scenes, val_scenes = to_scenes(tr, args.radius), to_scenes(va, args.radius)
     if args.max_train_scenes:
-        train_scenes = train_scenes[: args.max_train_scenes]
+        # A seeded random subset across all training scenes (the first ones are all one file).
+        pick = np.random.default_rng(args.seed).permutation(len(train_scenes))[: args.max_train_scenes]
+        train_scenes = [train_scenes[i] for i in sorted(pick)]
     print(f"split {args.split}: {len(train_scenes)} train scenes "
           f"({sum(s['hist'].shape[0] for s in train_scenes)} agents), {len(val_scenes)} val scenes "
           f"({sum(s['hist'].shape[0] for s in val_scenes)} agents); data {time.time() - t0:.1f} s", flush=True)
@@ -105,7 +113,7 @@ def main(argv=None):
                              pre_epochs=args.pre_epochs, int_epochs=args.int_epochs,
                              agents_per_batch=args.batch_agents, lr=args.lr, min_lr=args.min_lr,
                              classmates_frac=args.classmates_frac, milestone_frac=args.milestone,
-                             log=lambda m: print(m, flush=True))
+                             log=lambda m: print(m, flush=True), **recipe_kwargs(args))
     train_minutes = (time.time() - t1) / 60
     net.load_state_dict(best)
     os.makedirs(args.ckpt_dir, exist_ok=True)

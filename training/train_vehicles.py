@@ -1,10 +1,10 @@
-"""Train an MFP vehicle model on highway-env trajectories (training/make_highway_data.py) with EM.
+"""Train an MFP vehicle model with EM on simulated urban traffic (training/make_urban_data.py),
+optionally fine-tuned on the nuScenes mini TRAIN scenes, selected on the nuScenes VAL scenes.
 
-    /work/venv/bin/python training/train_vehicles.py --data /work/runs/highway/data.pkl \
-        --out weights/vehicles.safetensors
+    python training/train_vehicles.py --data ../runs/urban/data.pkl --out weights/vehicles.safetensors
 
 NGSIM protocol: 16 history positions (3 s at 0.2 s), 25 future steps (5 s). Neighbours: radius policy.
-`--scenarios intersection --modes K` trains the K = 1..5 sweep models.
+The nuScenes TEST scenes (mfp_train/nuscenes.py) are never read here. Recipe options: mfp_train/recipe.py.
 """
 
 from __future__ import annotations
@@ -23,18 +23,31 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
-from make_highway_data import add_noise  # noqa: E402
-from mfp_train import em  # noqa: E402
+from mfp_train import em, nuscenes  # noqa: E402
+from mfp_train.recipe import add_recipe_args, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 
 
-def load_scenes(path, split, radius, scenarios=None):
+def with_neighbours(windows, radius, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for w in windows:
+        h, f = w["hist"], w["fut"]
+        if noise > 0:
+            h = h + rng.normal(0.0, noise, h.shape)
+            f = f + rng.normal(0.0, noise, f.shape)
+        out.append(dict(hist=h, fut=f, nbrs=radius_neighbours(h[:, -1], radius),
+                        scenario=w.get("scenario", "")))
+    return out
+
+
+def load_scenes(path, split, radius, scenarios=None, noise=0.0):
+    """Simulated windows of one split (make_urban_data.py output; noise already applied there)."""
     with open(path, "rb") as f:
         d = pickle.load(f)
-    ws = [w for w in add_noise(d["windows"][split], split) if scenarios is None or w["scenario"] in scenarios]
-    return [dict(hist=w["hist"], fut=w["fut"], nbrs=radius_neighbours(w["hist"][:, -1], radius),
-                 scenario=w["scenario"]) for w in ws]
+    ws = [w for w in d["windows"][split] if scenarios is None or w["scenario"] in scenarios]
+    return with_neighbours(ws, radius, noise, seed={"train": 0, "val": 1, "test": 2}[split])
 
 
 def model_params(args, name):
@@ -43,9 +56,12 @@ def model_params(args, name):
         "decoder_size": args.decoder_size, "hist_len_orig_hz": 30, "fut_len_orig_hz": 50,
         "subsampling": 2, "dt": 0.2, "dyn_embedding_size": 32, "input_embedding_size": 32,
         "nbr_atten_embedding_size": args.nbr_atten_size, "dec_nbr_enc_size": 8,
-        "bi_direc": False, "remove_y_mean": True, "use_gru": True, "use_context": False,
+        "bi_direc": False, "use_gru": True, "use_context": False,
+        "remove_y_mean": not args.prior_cv if args.remove_y_mean is None else args.remove_y_mean,
         "rbf_kernel": "l2", "rbf_scale": 1.0, "point_of_view": "rotate", "sigma": "inverse_std",
         "neighbors": {"policy": "radius", "radius": args.radius},
+        "prior": "constant_velocity" if args.prior_cv else "none",
+        "prior_fit_steps": args.prior_fit_steps,
     }
 
 
@@ -62,7 +78,7 @@ def check_rescale(params, sd_u, ym_u, sd_m, ym_m, scenes, scale):
                 net.double()
                 s = net(hh, sc["nbrs"], y_mean=torch.as_tensor(ym, dtype=torch.float64))
                 p = s.rollout("interactive")["params"]
-                mean, cov = world_gaussians(p, s.ref, s.rot, s.y_mean)
+                mean, cov = world_gaussians(p, s.ref, s.rot, s.base)
                 if f != 1.0:
                     ref = (mean * f, cov * f * f, s["mode_probs"])
                 else:
@@ -75,10 +91,12 @@ def check_rescale(params, sd_u, ym_u, sd_m, ym_m, scenes, scale):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default="/work/runs/highway/data.pkl")
+    runs = os.path.join(os.path.dirname(HERE), "..", "runs", "urban")
+    ap.add_argument("--data", default=os.path.join(runs, "data.pkl"),
+                    help="make_urban_data.py output (default: runs/urban/data.pkl beside the repository)")
     ap.add_argument("--out", required=True)
     ap.add_argument("--name", default=None)
-    ap.add_argument("--ckpt-dir", default="/work/runs/highway")
+    ap.add_argument("--ckpt-dir", default=runs)
     ap.add_argument("--scenarios", nargs="*", default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--modes", type=int, default=3)
@@ -86,19 +104,36 @@ def main(argv=None):
     ap.add_argument("--decoder-size", type=int, default=48)
     ap.add_argument("--nbr-atten-size", type=int, default=48)
     ap.add_argument("--radius", type=float, default=30.0)
-    ap.add_argument("--pre-epochs", type=int, default=5)
-    ap.add_argument("--int-epochs", type=int, default=8)
+    ap.add_argument("--pre-epochs", type=int, default=0)
+    ap.add_argument("--int-epochs", type=int, default=10)
     ap.add_argument("--batch-agents", type=int, default=256)
     ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--min-lr", type=float, default=5e-5)
     ap.add_argument("--milestone", type=float, default=0.75)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--noise", type=float, default=0.0, help="extra i.i.d. position noise (m) on simulated windows")
     ap.add_argument("--scale", type=float, default=10.0,
                     help="train on positions / scale (metres -> decametres), converted back exactly at export")
+    ap.add_argument("--real-data", default=nuscenes.default_data_dir(), help="nuScenes mini CSV directory")
+    ap.add_argument("--real-train-repeat", type=int, default=0,
+                    help="also train on the nuScenes TRAIN scenes, repeated this many times (0: simulated only)")
+    ap.add_argument("--val", choices=["real", "sim"], default="real",
+                    help="model selection on the nuScenes VAL scenes (real) or the simulated val seeds")
+    add_recipe_args(ap)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
-    tr = load_scenes(args.data, "train", args.radius, args.scenarios)
-    va = load_scenes(args.data, "val", args.radius, args.scenarios)
+    tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise)
+    n_sim = len(tr)
+    if args.real_train_repeat:
+        real_tr = with_neighbours(nuscenes.load_windows("train", args.real_data), args.radius)
+        tr = tr + real_tr * args.real_train_repeat
+    if args.val == "real":
+        va = with_neighbours(nuscenes.load_windows("val", args.real_data), args.radius)
+    else:
+        va = load_scenes(args.data, "val", args.radius, args.scenarios, args.noise)
+    print(f"train: {n_sim} simulated scenes + {len(tr) - n_sim} real (repeated); val ({args.val}): {len(va)} scenes",
+          flush=True)
     for sc in tr + va:
         sc["hist"] = sc["hist"] / args.scale
         sc["fut"] = sc["fut"] / args.scale
@@ -106,13 +141,16 @@ def main(argv=None):
     params = model_params(args, name)
     net = MFPNet(params)
     y_mean = em.compute_y_mean(tr, True)
+    if not params["remove_y_mean"]:
+        y_mean = np.zeros_like(y_mean)
     n_params = sum(p.numel() for p in net.parameters())
     print(f"{len(tr)} train scenes ({sum(len(s['hist']) for s in tr)} agents), {len(va)} val; "
           f"{n_params} parameters", flush=True)
     t1 = time.time()
     best, history = em.train(net, tr, va, y_mean, seed=args.seed, pre_epochs=args.pre_epochs,
                              int_epochs=args.int_epochs, agents_per_batch=args.batch_agents,
-                             lr=args.lr, milestone_frac=args.milestone, log=lambda m: print(m, flush=True))
+                             lr=args.lr, min_lr=args.min_lr, milestone_frac=args.milestone,
+                             log=lambda m: print(m, flush=True), **recipe_kwargs(args))
     minutes = (time.time() - t1) / 60
     sd_m = em.rescale_state_dict(best, args.scale, args.modes)
     y_mean_m = y_mean * args.scale
@@ -121,7 +159,7 @@ def main(argv=None):
     os.makedirs(args.ckpt_dir, exist_ok=True)
     torch.save({"state_dict": sd_m, "y_mean": y_mean_m, "params": params, "history": history,
                 "trained_scale": args.scale}, os.path.join(args.ckpt_dir, name + ".pth"))
-    export_model(net, params, y_mean_m, args.out, name)
+    export_model(net, params, y_mean_m if params["remove_y_mean"] else None, args.out, name)
     info = {"args": vars(args), "params": params, "n_params": n_params, "train_minutes": round(minutes, 2),
             "train_agents": sum(len(s["hist"]) for s in tr), "val_agents": sum(len(s["hist"]) for s in va),
             "history": history, "torch": torch.__version__}

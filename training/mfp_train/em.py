@@ -70,7 +70,7 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None) -> to
     enc = s["enc"]
     n, T = enc.shape[0], net.fut_steps
     dtype = enc.dtype
-    res = s.residual(fut.to(dtype)) if kind == "classmates_causal" else None
+    res = s.feed(fut.to(dtype)) if kind == "classmates_causal" else None
     dirs = 2 if net.bidirectional else 1
     zeros = torch.zeros(n, 2, dtype=dtype)
     out = []
@@ -87,14 +87,21 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None) -> to
             x = torch.cat([enc, pos, prev], 1).unsqueeze(0)
             o, hidden = net.dec_lstm[k](x, hidden)
             g = net.gaussian(net.op[k](o[0]))
-            prev = g[:, :2]
+            prev = s.feed_prediction(g[:, :2], t)
             steps.append(g)
         out.append(torch.stack(steps, 0))
     return torch.stack(out, 0)
 
 
-def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor):
-    """(loss, traj_nll per agent [N], step loglik [K,T,N]) for rollout params [K,T,N,5]."""
+def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float = 0.0,
+            wta_mode: str = "posterior"):
+    """(loss, traj_nll per agent [N], step loglik [K,T,N]) for rollout params [K,T,N,5].
+
+    ``wta`` > 0 adds a winner-takes-all distance term: wta x the mean Euclidean error (model
+    units) of one mode's mean path per agent, the mode being the posterior's argmax
+    (``wta_mode = "posterior"``) or the prior's argmax (``"prior"``, the mode a user reads as the
+    most likely one), so that the mode the head ranks first is also an accurate path.
+    """
     target = s.residual(fut.to(params.dtype))
     ll = exact_step_loglik(params, target, net.p["sigma"])            # [K, T, N]
     L = ll.sum(1).t()                                                  # [N, K]
@@ -105,8 +112,42 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor):
     nll_term = -(post * L).sum(1) / T
     kl = (post * (torch.log(post.clamp_min(1e-12)) - logp)).sum(1)
     loss = (nll_term + kl / T).mean()
+    if wta > 0:
+        pick = (post if wta_mode == "posterior" else logp.detach()).argmax(1)     # [N]
+        mu = params[..., :2].permute(2, 0, 1, 3)                                  # [N, K, T, 2]
+        chosen = mu[torch.arange(mu.shape[0]), pick]                              # [N, T, 2]
+        err = torch.sqrt(((chosen - target) ** 2).sum(-1) + 1e-9).mean(1)        # [N]
+        loss = loss + wta * err.mean()
     traj_nll = -torch.logsumexp(joint, dim=1)
     return loss, traj_nll.detach(), ll.detach()
+
+
+def augment(sc: dict, rng: np.random.Generator, rotate: bool, mirror: bool) -> dict:
+    """A copy of a scene rotated by a uniform random angle about its centre and/or mirrored
+    (y -> -y) with probability 1/2. Neighbour lists are unchanged (distances are preserved)."""
+    if not (rotate or mirror):
+        return sc
+    h, f = sc["hist"], sc["fut"]
+    c = h[:, -1].mean(0)
+    m = np.eye(2)
+    if mirror and rng.random() < 0.5:
+        m = np.diag([1.0, -1.0])
+    if rotate:
+        a = rng.uniform(-math.pi, math.pi)
+        m = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ m
+    out = dict(sc)
+    out["hist"] = (h - c) @ m.T + c
+    out["fut"] = (f - c) @ m.T + c
+    return out
+
+
+def zero_mean_outputs(net: MFPNet) -> None:
+    """Zero the mean rows of every op.k, so the untrained network predicts its prior exactly
+    (constant velocity with ``prior = constant_velocity`` and no y_mean)."""
+    with torch.no_grad():
+        for op in net.op:
+            op.weight[:2].zero_()
+            op.bias[:2].zero_()
 
 
 def compute_y_mean(scenes: Sequence[dict], rotate: bool) -> np.ndarray:
@@ -144,13 +185,13 @@ def evaluate(net: MFPNet, scenes, y_mean: torch.Tensor, kind: str = "interactive
              agents_per_batch: int = 1024) -> Dict[str, float]:
     """Validation metrics: traj NLL (nats/agent), minADE over mode means, ADE of the most likely mode."""
     net.eval()
-    tot = dict(nll=0.0, minade=0.0, mlade=0.0, minfde=0.0, n=0)
+    tot = dict(nll=0.0, minade=0.0, mlade=0.0, minfde=0.0, mlfde=0.0, n=0)
     for group in make_batches(scenes, agents_per_batch, None):
         b = Batch(group)
         s = encode(net, b, y_mean)
         params = rollout(net, s, kind, b.fut)
         _, nll, _ = em_loss(net, s, params, b.fut)
-        mu = params[..., :2] + y_mean[None, :, None, :]                 # [K,T,N,2] local
+        mu = params[..., :2] + s.base.permute(1, 0, 2)[None]           # [K,T,N,2] local
         world = torch.einsum("nij,ktnj->ktni", s.rot, mu) + s.ref[None, None]
         err = torch.linalg.norm(world - b.fut.permute(1, 0, 2)[None], dim=-1)   # [K,T,N]
         ade = err.mean(1)                                                # [K,N]
@@ -159,6 +200,7 @@ def evaluate(net: MFPNet, scenes, y_mean: torch.Tensor, kind: str = "interactive
         tot["minade"] += ade.min(0).values.sum().item()
         tot["minfde"] += err[:, -1].min(0).values.sum().item()
         tot["mlade"] += ade[best, torch.arange(b.n)].sum().item()
+        tot["mlfde"] += err[best, -1, torch.arange(b.n)].sum().item()
         tot["n"] += b.n
     n = max(tot.pop("n"), 1)
     net.train()
@@ -168,16 +210,25 @@ def evaluate(net: MFPNet, scenes, y_mean: torch.Tensor, kind: str = "interactive
 def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: int,
           pre_epochs: int, int_epochs: int, agents_per_batch: int = 256, lr: float = 1e-3,
           min_lr: float = 5e-5, milestone_frac: float = 0.75, clip: float = 10.0,
-          classmates_frac: float = 0.0, log=print, max_minutes: Optional[float] = None):
+          classmates_frac: float = 0.0, log=print, max_minutes: Optional[float] = None,
+          schedule: str = "step", rotate_aug: bool = False, mirror_aug: bool = False,
+          wta: float = 0.0, wta_mode: str = "posterior", select: str = "nll",
+          zero_init: bool = False):
     """EM training: `pre_epochs` with independent rollouts, then `int_epochs` interactive.
 
-    Adam, lr step decay x0.1 at `milestone_frac` of all updates (floor min_lr), gradient-norm clip.
-    In interactive epochs a fraction `classmates_frac` of the batches uses classmates forcing.
-    Keeps the state with the best validation trajectory NLL of the current rollout phase's
-    final (interactive) kind. Returns (best_state_dict, history).
+    Adam with gradient-norm clip; ``schedule = "step"``: lr x0.1 at `milestone_frac` of all
+    updates, ``"cosine"``: cosine decay from lr to min_lr over all updates. In interactive epochs a
+    fraction `classmates_frac` of the batches uses classmates forcing. ``rotate_aug`` /
+    ``mirror_aug`` transform every training scene anew each epoch (:func:`augment`); ``wta`` see
+    :func:`em_loss`; ``zero_init`` starts from zero mean outputs (:func:`zero_mean_outputs`).
+    Keeps the state with the best validation score of the final (interactive) rollout kind:
+    ``select = "nll"`` (trajectory NLL) or ``"ml"`` (ADE + FDE of the most likely mode).
+    Returns (best_state_dict, history).
     """
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
+    if zero_init:
+        zero_mean_outputs(net)
     ym = torch.as_tensor(y_mean, dtype=torch.float32)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     n_batches = len(make_batches(train_scenes, agents_per_batch, None))
@@ -190,16 +241,19 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
         phase = "independent" if epoch < pre_epochs else "interactive"
         run_loss, run_nll, nb = 0.0, 0.0, 0
         for group in make_batches(train_scenes, agents_per_batch, rng):
-            cur_lr = max(lr * (0.1 if it >= milestone else 1.0), min_lr)
+            if schedule == "cosine":
+                cur_lr = min_lr + 0.5 * (lr - min_lr) * (1 + math.cos(math.pi * it / max(total, 1)))
+            else:
+                cur_lr = max(lr * (0.1 if it >= milestone else 1.0), min_lr)
             for g in opt.param_groups:
                 g["lr"] = cur_lr
-            b = Batch(group)
+            b = Batch([augment(sc, rng, rotate_aug, mirror_aug) for sc in group])
             s = encode(net, b, ym)
             kind = phase
             if phase == "interactive" and classmates_frac > 0 and rng.random() < classmates_frac:
                 kind = "classmates_causal"
             params = rollout(net, s, kind, b.fut)
-            loss, nll, _ = em_loss(net, s, params, b.fut)
+            loss, nll, _ = em_loss(net, s, params, b.fut, wta, wta_mode)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
@@ -212,10 +266,12 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
         history.append(rec)
         log(f"epoch {epoch:3d} {phase:11s} lr {cur_lr:.1e} loss {rec['train_loss']:.4f} "
             f"nll {rec['train_nll']:.2f} | val nll {v['nll']:.2f} minADE {v['minade']:.3f} "
-            f"minFDE {v['minfde']:.3f} mlADE {v['mlade']:.3f} | {rec['minutes']:.1f} min")
+            f"minFDE {v['minfde']:.3f} mlADE {v['mlade']:.3f} mlFDE {v['mlfde']:.3f} | "
+            f"{rec['minutes']:.1f} min")
         # Model selection on the final rollout kind only (interactive phase; independent if none).
-        if (phase == "interactive" or int_epochs == 0) and v["nll"] < best:
-            best = v["nll"]
+        score = v["nll"] if select == "nll" else v["mlade"] + v["mlfde"]
+        if (phase == "interactive" or int_epochs == 0) and score < best:
+            best = score
             best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
         if max_minutes is not None and (time.time() - t0) / 60 > max_minutes and phase == "interactive":
             log(f"time budget of {max_minutes} min reached after epoch {epoch}")

@@ -83,8 +83,9 @@ def load_windows(data_dir: str, part: str, scenes: Sequence[str]) -> List[np.nda
 
 
 def split_sets(data_dir: str, split: str):
-    """(train, val, test) lists of scenes [N, 20, 2] for a leave-one-scene-out split."""
-    held = SPLITS[split]
+    """(train, val, test) lists of scenes [N, 20, 2] for a leave-one-scene-out split; split "all"
+    trains and validates on every scene and has no test set (the shipped pedestrian default)."""
+    held = [] if split == "all" else SPLITS[split]
     others = [s for s in ALL_SCENES if s not in held]
     return (load_windows(data_dir, "train", others), load_windows(data_dir, "val", others),
             load_windows(data_dir, "all_data", held))

@@ -1,6 +1,6 @@
 """A PyTorch implementation of the reference MFP network with the reference state_dict layout.
 
-The computation follows /work/shared/REFERENCE.md and the rollout table of docs/model-format.md.
+The computation follows ../shared/REFERENCE.md (beside the repository) and the rollout table of docs/model-format.md.
 Everything is vectorised over agents; neighbour relations are handled as a CSR edge list
 (edge e belongs to agent ``owner[e]`` and points at neighbour ``nbr_index[e]``).
 

@@ -1,0 +1,92 @@
+"""Ablation of the training recipe on ETH/UCY validation data (never a test scene).
+
+    python training/ablate_eth_ucy.py [--split zara1] [--data DIR] [--jobs 2]
+
+Trains one short run per recipe variant on the split's training files (a fixed subsample, the same
+budget for every variant) and reports the selected epoch's validation metrics (the other scenes'
+`val/` files) next to constant velocity on the same windows. Writes the table to
+`<runs>/ablation_<split>.md` and prints it; weights/README.md quotes it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from mfp_train.eth_ucy import OBS, constant_velocity, default_data_dir, split_sets  # noqa: E402
+
+# (name, what it changes, extra train_eth_ucy.py arguments); each row adds one choice to the one above.
+VARIANTS = [
+    ("reference", "previous recipe: no prior, y_mean, step lr, no augmentation, select on NLL",
+     ["--no-prior", "--schedule", "step", "--no-mirror-aug", "--select", "nll"]),
+    ("+prior", "constant-velocity prior (last displacement), zero-initialised mean outputs",
+     ["--schedule", "step", "--no-mirror-aug", "--select", "nll"]),
+    ("+mirror", "mirror augmentation", ["--schedule", "step", "--select", "nll"]),
+    ("+cosine", "cosine learning-rate decay", ["--select", "nll"]),
+    ("+select ML", "model selection on ML ADE+FDE instead of NLL", []),
+    ("+WTA prior 0.5", "winner-takes-all distance term on the most likely mode", ["--wta", "0.5", "--wta-mode", "prior"]),
+    ("+WTA posterior 0.5", "winner-takes-all distance term on the posterior's mode", ["--wta", "0.5", "--wta-mode", "posterior"]),
+    ("prior fit 3", "+select ML, velocity fitted on the last 3 points", ["--prior-fit-steps", "3"]),
+]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--split", default="zara1")
+    ap.add_argument("--data", default=default_data_dir())
+    ap.add_argument("--runs", default=os.path.join(os.path.dirname(HERE), "..", "runs", "ablation"))
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--train-scenes", type=int, default=1200)
+    ap.add_argument("--epochs", type=int, default=3)
+    ap.add_argument("--only", nargs="*", default=None)
+    args = ap.parse_args(argv)
+    os.makedirs(args.runs, exist_ok=True)
+
+    def run(i_v):
+        i, (name, _, extra) = i_v
+        out = os.path.join(args.runs, f"{args.split}_v{i}.safetensors")
+        cmd = [sys.executable, os.path.join(HERE, "train_eth_ucy.py"), "--split", args.split,
+               "--data", args.data, "--out", out, "--ckpt-dir", args.runs, "--pre-epochs", "0",
+               "--int-epochs", str(args.epochs), "--max-train-scenes", str(args.train_scenes)] + extra
+        with open(out.replace(".safetensors", ".log"), "w") as log:
+            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT)
+        return i
+
+    todo = [(i, v) for i, v in enumerate(VARIANTS) if args.only is None or str(i) in args.only]
+    with ThreadPoolExecutor(args.jobs) as ex:
+        list(ex.map(run, todo))
+
+    _, va, _ = split_sets(args.data, args.split)
+    e = [np.linalg.norm(constant_velocity(w[:, :OBS]) - w[:, OBS:], axis=-1) for w in va]
+    e = np.concatenate(e)
+    rows = ["| variant | change | val ML ADE | val ML FDE | val minADE_K | val NLL |", "|---|---|---|---|---|---|",
+            f"| constant velocity | last displacement | {e.mean(1).mean():.3f} | {e[:, -1].mean():.3f} | "
+            f"{e.mean(1).mean():.3f} | |"]
+    for i, (name, what, _) in enumerate(VARIANTS):
+        path = os.path.join(args.runs, f"{args.split}_v{i}.train.json")
+        if not os.path.exists(path):
+            continue
+        info = json.load(open(path))
+        h = info["history"]
+        sel = info["args"]["select"]
+        key = (lambda r: r["val_nll"]) if sel == "nll" else (lambda r: r["val_mlade"] + r["val_mlfde"])
+        b = min(h, key=key)
+        rows.append(f"| {name} | {what} | {b['val_mlade']:.3f} | {b['val_mlfde']:.3f} | "
+                    f"{b['val_minade']:.3f} | {b['val_nll']:.2f} |")
+    table = "\n".join(rows)
+    with open(os.path.join(args.runs, f"ablation_{args.split}.md"), "w") as f:
+        f.write(table + "\n")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
