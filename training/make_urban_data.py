@@ -56,7 +56,7 @@ W = 3.5                 # lane width (m)
 PARK_OFF = W / 2 + 1.3  # kerbside parking: lateral offset right of the kerb lane centre (m)
 VEH_LEN = 4.6           # vehicle length for gaps (m)
 A_LAT = 2.5             # comfortable lateral acceleration in curves (m/s^2)
-TURN_P = {"straight": 0.45, "right": 0.3, "left": 0.25}
+TURN_P = {"straight": 0.34, "right": 0.36, "left": 0.3}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -160,11 +160,11 @@ def build_urban(world: World, rng):
         n = int(rng.integers(2, 4))
         while True:
             cs = np.sort(rng.uniform(-E + 35, E - 35, n))
-            if n == 1 or np.min(np.diff(cs)) > 55:
+            if n == 1 or np.min(np.diff(cs)) > 48:
                 break
         for c in cs:
             streets.append(dict(axis=axis, c=float(c), nl=1, vmax=float(rng.uniform(8.0, 13.0)),
-                                parking=rng.uniform() < 0.8, park_occ=float(rng.uniform(0.2, 0.8))))
+                                parking=rng.uniform() < 0.8, park_occ=float(rng.uniform(0.15, 0.7))))
     art = streets[int(rng.integers(len(streets)))]
     art.update(nl=2, vmax=float(rng.uniform(12.0, 16.0)), parking=rng.uniform() < 0.5)
     along = [s for s in streets if s["axis"] == "x"]
@@ -172,8 +172,8 @@ def build_urban(world: World, rng):
     nodes = {}
     for i, a in enumerate(along):
         for j, b in enumerate(cross):
-            signal = a["nl"] == 2 or b["nl"] == 2 or rng.uniform() < 0.45
-            g1, g2 = rng.uniform(14, 32, 2)
+            signal = a["nl"] == 2 or b["nl"] == 2 or rng.uniform() < 0.75
+            g1, g2 = rng.uniform(18, 40, 2)
             node = dict(id=len(world.nodes), pos=(b["c"], a["c"]), signal=signal,
                         green={"x": float(g1), "y": float(g2)}, offset=float(rng.uniform(0, 80)),
                         minor=("x" if a["nl"] < b["nl"] else "y" if b["nl"] < a["nl"]
@@ -292,7 +292,7 @@ def build_urban(world: World, rng):
     xb = [-E] + xs + [E]
     yb = [-E] + ys + [E]
     blocks = [(xb[i], xb[i + 1], yb[j], yb[j + 1]) for i in range(len(xb) - 1) for j in range(len(yb) - 1)]
-    n_lots = int(rng.choice([0, 1, 1, 2, 2]))
+    n_lots = int(rng.choice([0, 1, 1, 2]))
     for bi in rng.permutation(len(blocks))[:n_lots]:
         x0, x1, y0, y1 = blocks[bi]
         x0, x1, y0, y1 = x0 + 14, x1 - 14, y0 + 14, y1 - 14
@@ -313,7 +313,7 @@ def make_lot(rng, xa, xb, aisles):
         for side in (1, -1):
             for x in np.arange(xa + 1.4, xb - 1.4, 2.7):
                 stalls.append((float(x), float(ya + side * 6.0), float(-side * math.pi / 2), float(ya), side))
-    return dict(stalls=stalls, occ=float(rng.uniform(0.4, 0.9)), xa=xa, xb=xb)
+    return dict(stalls=stalls, occ=float(rng.uniform(0.3, 0.85)), xa=xa, xb=xb)
 
 
 def lot_path(stall, xa, xb, out: bool, to_right: bool):
@@ -472,7 +472,7 @@ class Sim:
                     if rng.uniform() < 0.06:
                         h += math.pi        # parked against the traffic direction
                     v.pose = (x, y, h + rng.normal(0, 0.03))
-                    if rng.uniform() < 0.12:
+                    if rng.uniform() < 0.08:
                         v.pull_t = float(rng.uniform(0, self.horizon))
                 s += rng.uniform(5.8, 8.0)
         for lot in w.lots:
@@ -594,6 +594,19 @@ class Sim:
             acc -= p.a * (ss / max(gap, 0.1)) ** 2
         return acc
 
+    def stop_behind(self, v, v0, gap):
+        """Stopping behind a standing obstacle (queue end, stop line): free driving until the
+        constant deceleration that stops s0 short of it exceeds half the comfortable b, then that
+        deceleration (IDM alone creeps up to the obstacle at walking speed for many seconds)."""
+        room = gap - v.s0
+        if room < 0.3:
+            return -v.v / DT if v.v < 1.0 else -7.0
+        b_req = v.v * v.v / (2 * room)
+        if b_req > 0.5 * v.b:
+            return -b_req
+        free = self.idm(v.v, v0, None, 0.0, v)
+        return min(free, self.idm(v.v, v0, gap + 3.0 * v.s0, v.v, v)) if room < 8 else free
+
     def _can_go(self, v, ln, conn_id):
         """May v (approaching the end of road lane ln) enter connector conn_id now?"""
         w = self.world
@@ -683,7 +696,10 @@ class Sim:
                     v.pose = (x, y, h)
                     v.v = 0.0
                     continue
-            a = self.idm(v.v, v0, gap, dv, v)
+            if gap is not None and v.v - dv < 0.3:
+                a = self.stop_behind(v, v0, gap)
+            else:
+                a = self.idm(v.v, v0, gap, dv, v)
             acc[v.id] = float(np.clip(a, -7.0, v.a))
         for vid, a in acc.items():
             v = self.vehs[vid]
@@ -923,9 +939,10 @@ def annotate(tracks, rng, keyframes: bool = True):
         if tr["type"] == "pedestrian":
             sig, sig_h = rng.uniform(0.03, 0.1), rng.uniform(0.05, 0.2)
         else:
-            sig = math.exp(rng.uniform(math.log(0.015), math.log(0.08)))
-            sig_h = math.exp(rng.uniform(math.log(0.004), math.log(0.03)))
-        if still and rng.uniform() < 0.55:
+            lo, hi = (0.03, 0.14) if still else (0.015, 0.08)
+            sig = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+            sig_h = math.exp(rng.uniform(math.log(0.006), math.log(0.04)))
+        if still and rng.uniform() < 0.35:
             sig = sig_h = 0.0
         k = len(key)
         e = np.zeros((k, 3))
@@ -1145,14 +1162,16 @@ def compare(sim_windows, sim_tracks, nu_dir=None):
         tr = nu.read_tracks(os.path.join(d, sc + ".csv"))
         nw.extend(nu.windows_from_tracks(tr, sc))
         nt.update({(sc, k): v for k, v in tr.items()})
+    urban = [w for w in sim_windows if w["scenario"] == "urban"]
+    ut = {k: t for k, t in sim_tracks.items() if t.get("region") == "urban"}
     a = {**window_stats(sim_windows), **track_noise_stats(sim_tracks)}
+    au = {**window_stats(urban), **track_noise_stats(ut)}
     b = {**window_stats(nw), **track_noise_stats(nt)}
-    lines = ["| statistic | simulated | nuScenes TRAIN+VAL |", "|---|---|---|"]
+    lines = ["| statistic | simulated (all) | simulated (urban only) | nuScenes TRAIN+VAL |", "|---|---|---|---|"]
     for k in a:
-        fa, fb = a[k], b[k]
         fmt = (lambda x: f"{x:.0f}") if k == "agent windows" else (
             lambda x: f"{x:.1%}") if not any(w in k for w in ("(m", "(rad", "m/s", "/ window")) else (lambda x: f"{x:.3f}")
-        lines.append(f"| {k} | {fmt(fa)} | {fmt(fb)} |")
+        lines.append(f"| {k} | {fmt(a[k])} | {fmt(au[k])} | {fmt(b[k])} |")
     print("\n".join(lines))
     return a, b
 
