@@ -912,15 +912,34 @@ def _fix_parking_lc(sim):
 # Perception-like annotation noise
 # ----------------------------------------------------------------------------------------------
 
+def _ar1(rng, k, rho, dims):
+    """k steps of a unit-variance AR(1) process (stationary start)."""
+    z = rng.normal(0, 1, (k, dims))
+    e = np.empty_like(z)
+    e[0] = z[0]
+    c = math.sqrt(1 - rho * rho)
+    for i in range(1, k):
+        e[i] = rho * e[i - 1] + c * z[i]
+    return e
+
+
+def _logu(rng, lo, hi):
+    return math.exp(rng.uniform(math.log(lo), math.log(hi)))
+
+
 def annotate(tracks, rng, keyframes: bool = True):
     """Noisy copies of true tracks, like nuScenes annotations.
 
     keyframes=True: 2 Hz keyframes (global frame % 5 == 0) get the noise, intermediate frames are the
     linear interpolation (positions and unwrapped headings); tracks are trimmed to keyframes.
-    Per track: position noise std log-uniform in [0.015, 0.08] m, AR(1) over keyframes (rho 0.5),
-    3 % outlier keyframes with 0.25 m std; heading noise std log-uniform in [0.004, 0.03] rad.
-    Stationary tracks (moved < 0.5 m in total) get no noise at all with probability 0.55 (an
-    annotator's copied box). keyframes=False: the same noise at 10 Hz with rho 0.9.
+    Per vehicle track, noise = slow drift + white part (measured on nuScenes TRAIN+VAL: a parked
+    car's box wanders by ~0.08 m std but moves only ~0.026 m std between keyframes):
+    drift std log-uniform [0.08, 0.3] m, AR(1) with rho 0.985 per keyframe (time constant ~33 s);
+    white std log-uniform [0.006, 0.03] m for moving, [0.004, 0.02] m for stationary tracks;
+    1 % outlier keyframes (0.15 m std). Heading: drift [0.004, 0.03] rad + white [0.003, 0.02]
+    rad. 35 % of the stationary tracks get no noise at all (nuScenes has many parked cars whose
+    box never changes). keyframes=False: the same processes on every 10 Hz frame (drift rho
+    0.985 ** (1/5)).
     """
     out = {}
     for vid, tr in tracks.items():
@@ -931,29 +950,24 @@ def annotate(tracks, rng, keyframes: bool = True):
                 continue
             f, xyh = f[keep[0]:keep[-1] + 1], xyh[keep[0]:keep[-1] + 1]
             key = np.nonzero(f % 5 == 0)[0]
-            rho = 0.5
+            rho = 0.985
         else:
             key = np.arange(len(f))
-            rho = 0.9
+            rho = 0.985 ** 0.2
         still = np.linalg.norm(xyh[-1, :2] - xyh[0, :2]) < 0.5 and np.ptp(xyh[:, 0]) < 0.5
-        if tr["type"] == "pedestrian":
-            sig, sig_h = rng.uniform(0.03, 0.1), rng.uniform(0.05, 0.2)
-        else:
-            lo, hi = (0.03, 0.14) if still else (0.015, 0.08)
-            sig = math.exp(rng.uniform(math.log(lo), math.log(hi)))
-            sig_h = math.exp(rng.uniform(math.log(0.006), math.log(0.04)))
-        if still and rng.uniform() < 0.35:
-            sig = sig_h = 0.0
         k = len(key)
+        if tr["type"] == "pedestrian":
+            drift, white, drift_h, white_h = rng.uniform(0.03, 0.1), rng.uniform(0.02, 0.05), 0.1, 0.1
+        else:
+            drift, white = _logu(rng, 0.08, 0.3), _logu(rng, *((0.004, 0.02) if still else (0.006, 0.03)))
+            drift_h, white_h = _logu(rng, 0.004, 0.03), _logu(rng, 0.003, 0.02)
+        if still and rng.uniform() < 0.35:
+            drift = white = drift_h = white_h = 0.0
         e = np.zeros((k, 3))
-        z = rng.normal(0, 1, (k, 3))
-        e[0] = z[0]
-        for i in range(1, k):
-            e[i] = rho * e[i - 1] + math.sqrt(1 - rho * rho) * z[i]
-        e[:, :2] *= sig
-        e[:, 2] *= sig_h
-        out_mask = rng.uniform(size=k) < 0.03
-        e[out_mask, :2] += rng.normal(0, 0.25, (int(out_mask.sum()), 2)) * (sig > 0)
+        e[:, :2] = drift * _ar1(rng, k, rho, 2) + white * rng.normal(0, 1, (k, 2))
+        e[:, 2] = drift_h * _ar1(rng, k, rho, 1)[:, 0] + white_h * rng.normal(0, 1, k)
+        out_mask = rng.uniform(size=k) < 0.01
+        e[out_mask, :2] += rng.normal(0, 0.15, (int(out_mask.sum()), 2)) * (white > 0)
         kp = xyh[key].copy()
         kp[:, 2] = np.unwrap(kp[:, 2])
         kp += e
@@ -1121,7 +1135,7 @@ def window_stats(windows) -> dict:
 def track_noise_stats(tracks) -> dict:
     """Annotation noise proxies on 10 Hz tracks (vehicles): stationary jitter and keyframe roughness."""
     const = jit = 0
-    jit_std, lat, hdev = [], [], []
+    jit_std, jit_step, lat, hdev = [], [], [], []
     for t in tracks.values():
         if t["type"] != "vehicle" or len(t["frames"]) < 30:
             continue
@@ -1132,6 +1146,9 @@ def track_noise_stats(tracks) -> dict:
             else:
                 jit += 1
                 jit_std.append(float(np.mean(np.std(p, axis=0))))
+                kf = p[(f % 5) == 0]
+                if len(kf) > 5:
+                    jit_step.append(float(np.mean(np.std(np.diff(kf, axis=0), axis=0))))
             continue
         kf = p[(f % 5) == 0]
         if len(kf) < 5:
@@ -1149,6 +1166,7 @@ def track_noise_stats(tracks) -> dict:
     lat, hdev = np.asarray(lat), np.asarray(hdev)
     return {"stationary tracks exactly constant": const / max(const + jit, 1),
             "stationary jitter std (m, median)": float(np.median(jit_std)) if jit_std else 0.0,
+            "stationary keyframe step std (m, median)": float(np.median(jit_step)) if jit_step else 0.0,
             "keyframe lateral 2nd diff, robust std (m)": float(1.4826 * np.median(np.abs(lat))) if len(lat) else float("nan"),
             "heading - travel direction, median abs (rad)": float(np.median(np.abs(hdev))) if len(hdev) else float("nan")}
 
