@@ -623,7 +623,7 @@ class Sim:
         if ln.stop and v.stop_wait < 0.8:
             return False
         for x in c.yield_conn:
-            if self.occ.get(x):
+            if self.occ.get(x) or x in self.reserved:
                 return False
         for x in c.yield_appr:
             lx = w.lanes[x]
@@ -633,11 +633,14 @@ class Sim:
                 dl = lx.L - sl
                 if dl < 4.0 + vl.v * (4.0 if ln.stop else 4.5) and vl.v > 0.5 or dl < 6.0 and vl.v > 0.1:
                     return False
-        # exit lane must have room (no blocking of the box)
+        # exit lane must have room (no blocking of the box), and nobody else merging into it
         if c.succ:
             lst = self.occ.get(c.succ[0], [])
             if lst and lst[0][0] < VEH_LEN + 3.0:
                 return False
+            for other in w.lanes[c.succ[0]].pred:
+                if other != conn_id and (self.occ.get(other) or other in self.reserved):
+                    return False
         return True
 
     def step(self):
@@ -651,6 +654,9 @@ class Sim:
         for lst in occ.values():
             lst.sort(key=lambda e: e[0])
         self.occ = occ
+        # connectors that committed vehicles are about to enter count as occupied for the others
+        self.reserved = {v.route[0] for v in self.vehs.values()
+                         if v.committed and v.route and v.state == "drive"}
         self._spawn()
         acc: Dict[int, float] = {}
         for v in list(self.vehs.values()):
@@ -681,6 +687,7 @@ class Sim:
                     if self._can_go(v, ln, v.route[0]):
                         if dist_end < max(4.0, v.v * v.v / (2 * 2.5) + 2):
                             v.committed = True
+                            self.reserved.add(v.route[0])
                     else:
                         g = dist_end - 1.0 + v.s0     # stop about 1 m before the line
                         if gap is None or g < gap:
@@ -776,7 +783,7 @@ class Sim:
 
     def _maybe_change_lane(self, v, ln):
         v.lc_cool -= DT
-        if v.lc is not None or v.lc_cool > 0 or ln.kind != "road" or v.v < 3.0 or ln.L - v.s < 40:
+        if v.lc is not None or v.lc_cool > 0 or ln.kind != "road" or v.v < 3.0 or ln.L - v.s < 40 or v.s < 20:
             return
         v.lc_cool = 1.0
         w = self.world
@@ -806,6 +813,8 @@ class Sim:
                 if a_b < -2.5:
                     continue
             a_t = self.idm(v.v, self._driver_v0(v, tl), gap_t, v.v - (vl_t or 0.0), v)
+            if a_t < -2.0:
+                continue                         # would have to brake hard behind the new leader
             bias = 0.25 if side == "right" and ln.region == "highway" else 0.0
             gain = a_t - a_c + bias
             if self.rng.uniform() < 0.02:
@@ -820,6 +829,10 @@ class Sim:
         # lateral offset of the current position relative to the target lane
         tx, ty, th = tl.at(s_t)
         d0 = -math.sin(th) * (x - tx) + math.cos(th) * (y - ty)
+        # move it in the occupancy lists now, so later decisions of this step see it
+        self.occ[v.lane] = [e for e in self.occ.get(v.lane, []) if e[1] is not v]
+        self.occ.setdefault(tid, []).append((s_t, v))
+        self.occ[tid].sort(key=lambda e: e[0])
         v.lane, v.s, v.d = tid, s_t, d0
         v.lc = (d0, 0.0, v.odo, max(25.0, 3.5 * v.v))
         v.route = []
