@@ -164,7 +164,7 @@ def build_urban(world: World, rng):
                 break
         for c in cs:
             streets.append(dict(axis=axis, c=float(c), nl=1, vmax=float(rng.uniform(8.0, 13.0)),
-                                parking=rng.uniform() < 0.8, park_occ=float(rng.uniform(0.15, 0.7))))
+                                parking=rng.uniform() < 0.8, park_occ=float(rng.uniform(0.1, 0.6))))
     art = streets[int(rng.integers(len(streets)))]
     art.update(nl=2, vmax=float(rng.uniform(12.0, 16.0)), parking=rng.uniform() < 0.5)
     along = [s for s in streets if s["axis"] == "x"]
@@ -225,7 +225,7 @@ def build_urban(world: World, rng):
                 if n0 is None:
                     for lid in ids:
                         world.entries.append(lid)
-                        world.entry_rate[lid] = float(rng.uniform(0.06, 0.2) * (1.6 if st["nl"] == 2 else 1.0))
+                        world.entry_rate[lid] = float(rng.uniform(0.08, 0.25) * (1.6 if st["nl"] == 2 else 1.0))
                 else:
                     outgoing.setdefault(n0["id"], []).append((si, direction, ids))
                 if n1 is not None:
@@ -703,7 +703,9 @@ class Sim:
                     v.pose = (x, y, h)
                     v.v = 0.0
                     continue
-            if gap is not None and v.v - dv < 0.3:
+            if v.v < 0.1 and gap is not None and gap < v.s0 + 3.0 and v.v - dv < 2.0:
+                a = -v.v / DT      # standing in a queue: wait until the gap has opened (no creeping)
+            elif gap is not None and v.v - dv < 0.3:
                 a = self.stop_behind(v, v0, gap)
             else:
                 a = self.idm(v.v, v0, gap, dv, v)
