@@ -137,7 +137,8 @@ def check_nuscenes():
     check_windows_against_tracks(tr, ws, "nuScenes scene-0061 windows")
     check(all(set(w["types"]) == {"vehicle"} for w in ws), "nuScenes windows: vehicles only by default")
     ped = nu.windows_from_tracks(nu.read_tracks(os.path.join(d, "scene-0061.csv"), ("pedestrian",)), "x")
-    check(len(ped) > 0 and all(set(w["types"]) == {"pedestrian"} for w in ped), "types=('pedestrian',) selects pedestrians")
+    check(len(ped) > 0 and all(set(w["types"]) == {"pedestrian"} for w in ped),
+          "types=('pedestrian',) selects pedestrians")
 
 
 def main():

@@ -41,7 +41,7 @@ import os
 import pickle
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 import numpy as np
 
@@ -89,6 +89,7 @@ class Lane:
         self.yield_conn: List[int] = []   # connectors: occupied ones block entry
         self.yield_appr: List[int] = []   # connectors: approaching vehicles (time gap) block entry
         self.parking = False      # kerb parking along this lane
+        self.park_occ = 0.0       # its occupancy
         self.id = -1
 
     def at(self, s, d=0.0):
@@ -384,7 +385,7 @@ def build_highway(world: World, rng, y_base=3000.0):
 
 class Veh:
     __slots__ = ("id", "lane", "s", "v", "d", "lc", "odo", "route", "v0f", "T", "a", "b", "s0", "state",
-                 "committed", "stop_wait", "pose", "region", "park_at", "pull_t", "hold", "lc_cool",
+                 "committed", "stop_wait", "pose", "region", "park_at", "pull_t", "lc_cool",
                  "kind", "ped", "lot")
 
     def __init__(self, vid, rng, region):
@@ -393,7 +394,7 @@ class Veh:
         self.s = 0.0
         self.v = 0.0
         self.d = 0.0
-        self.lc = None           # (d0, odo at start, length)
+        self.lc = None           # lateral move (d_from, d_to, odo at start, length in m)
         self.odo = 0.0
         self.route: List[int] = []
         self.v0f = float(np.clip(rng.normal(1.0, 0.08), 0.8, 1.2))
@@ -406,13 +407,12 @@ class Veh:
         self.stop_wait = 0.0
         self.pose = None         # fixed (x, y, h) of a parked vehicle
         self.region = region
-        self.park_at = None      # (lane id, s) kerb stop target
+        self.park_at = None      # s on the current lane where a "parking" vehicle stops
         self.pull_t = None       # time at which a parked vehicle wants to pull out
-        self.hold = 0.0
         self.lc_cool = float(rng.uniform(0, 3))
         self.kind = "vehicle"
         self.ped = None
-        self.lot = None          # (lot, stall) of a lot vehicle that will drive out
+        self.lot = None          # (lot, stall) of a lot car that will drive out; "in" for arrivals
 
 
 def signal_state(node, axis, t):
@@ -438,9 +438,6 @@ class Sim:
         self.t = 0.0
         self.vehs: Dict[int, Veh] = {}
         self.next_id = 0
-        self.tracks: Dict[int, dict] = {}
-        self.frame = 0
-        self.recording = False
         self.arrivals: List[tuple] = []
         self._place_parked(park_scale)
         self.arrivals.sort(key=lambda e: e[0])
@@ -692,7 +689,7 @@ class Sim:
                         g = dist_end - 1.0 + v.s0     # stop about 1 m before the line
                         if gap is None or g < gap:
                             gap, dv = g, v.v
-            # hold: a vehicle stopping at the kerb (parking) or waiting
+            # a vehicle driving to its parking spot (kerb or lot stall)
             if v.state == "parking" and v.park_at is not None:
                 g = v.park_at - v.s
                 if gap is None or g < gap:
@@ -740,7 +737,15 @@ class Sim:
                 if v.state == "drive":
                     self._maybe_change_lane(v, ln)
         self._step_peds()
+        self._parking_approach()
         self.t += DT
+
+    def _parking_approach(self):
+        """Vehicles driving to a kerb spot drift into the kerb strip during their last 12 m."""
+        for v in self.vehs.values():
+            if v.state == "parking" and v.park_at is not None and v.lc is None and v.lot is None:
+                if v.park_at - v.s < 12.0:
+                    v.lc = (v.d, -PARK_OFF, v.odo, 12.0)
 
     def _maybe_park(self, v, ln):
         """Some vehicles entering a kerb-parking lane stop at the kerb (slow down to a stop)."""
@@ -886,21 +891,12 @@ class Sim:
         return out
 
 
-def _parking_approach(sim: Sim):
-    """Vehicles in state 'parking' drift into the kerb strip during their last 12 m."""
-    for v in sim.vehs.values():
-        if v.state == "parking" and v.park_at is not None and v.lc is None and v.lot is None:
-            if v.park_at - v.s < 12.0:
-                v.lc = (v.d, -PARK_OFF, v.odo, 12.0)
-
-
 def simulate(seed: int, seconds: float, warmup: float = 40.0, highway=None, pedestrians: int = 0,
              park_scale: float = 1.0):
     """True tracks {id: {"type", "region", "frames" [T], "xyh" [T,3]}} of one world at 10 Hz."""
     sim = Sim(seed, highway=highway, pedestrians=pedestrians, park_scale=park_scale, horizon=warmup + seconds)
     for _ in range(int(warmup * HZ)):
         sim.step()
-        _fix_parking_lc(sim)
     raw: Dict[int, list] = {}
     meta: Dict[int, tuple] = {}
     n = int(round(seconds * HZ)) + 1
@@ -910,17 +906,12 @@ def simulate(seed: int, seconds: float, warmup: float = 40.0, highway=None, pede
             meta[vid] = (kind, region)
         if f < n - 1:
             sim.step()
-            _fix_parking_lc(sim)
     tracks = {}
     for vid, rows in raw.items():
         a = np.asarray(rows, float)
         tracks[vid] = {"type": meta[vid][0], "region": meta[vid][1], "frames": a[:, 0].astype(np.int64),
                        "xyh": a[:, 1:]}
     return tracks
-
-
-def _fix_parking_lc(sim):
-    _parking_approach(sim)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1178,12 +1169,14 @@ def track_noise_stats(tracks) -> dict:
         vv = np.diff(p, axis=0)
         m = np.linalg.norm(vv, axis=1) > 0.3
         hdev.extend(np.angle(np.exp(1j * (h[:-1][m] - _dir(vv[m])))).tolist())
-    lat, hdev = np.asarray(lat), np.asarray(hdev)
+    def med(x, scale=1.0):
+        return float(scale * np.median(np.abs(x))) if len(x) else float("nan")
+
     return {"stationary tracks exactly constant": const / max(const + jit, 1),
-            "stationary jitter std (m, median)": float(np.median(jit_std)) if jit_std else 0.0,
-            "stationary keyframe step std (m, median)": float(np.median(jit_step)) if jit_step else 0.0,
-            "keyframe lateral 2nd diff, robust std (m)": float(1.4826 * np.median(np.abs(lat))) if len(lat) else float("nan"),
-            "heading - travel direction, median abs (rad)": float(np.median(np.abs(hdev))) if len(hdev) else float("nan")}
+            "stationary jitter std (m, median)": med(jit_std),
+            "stationary keyframe step std (m, median)": med(jit_step),
+            "keyframe lateral 2nd diff, robust std (m)": med(lat, 1.4826),
+            "heading - travel direction, median abs (rad)": med(hdev)}
 
 
 def compare(sim_windows, sim_tracks, nu_dir=None):
@@ -1200,10 +1193,15 @@ def compare(sim_windows, sim_tracks, nu_dir=None):
     a = {**window_stats(sim_windows), **track_noise_stats(sim_tracks)}
     au = {**window_stats(urban), **track_noise_stats(ut)}
     b = {**window_stats(nw), **track_noise_stats(nt)}
-    lines = ["| statistic | simulated (all) | simulated (urban only) | nuScenes TRAIN+VAL |", "|---|---|---|---|"]
+    lines = ["| statistic | simulated (all) | simulated (urban only) | nuScenes TRAIN+VAL |",
+             "|---|---|---|---|"]
     for k in a:
-        fmt = (lambda x: f"{x:.0f}") if k == "agent windows" else (
-            lambda x: f"{x:.1%}") if not any(w in k for w in ("(m", "(rad", "m/s", "/ window")) else (lambda x: f"{x:.3f}")
+        if k == "agent windows":
+            fmt = "{:.0f}".format
+        elif any(u in k for u in ("(m", "(rad", "m/s", "/ window")):
+            fmt = "{:.3f}".format
+        else:
+            fmt = "{:.1%}".format
         lines.append(f"| {k} | {fmt(a[k])} | {fmt(au[k])} | {fmt(b[k])} |")
     print("\n".join(lines))
     return a, b
