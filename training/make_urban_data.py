@@ -918,6 +918,9 @@ def simulate(seed: int, seconds: float, warmup: float = 40.0, highway=None, pede
 # Perception-like annotation noise
 # ----------------------------------------------------------------------------------------------
 
+EXACT_STATIC = 0.35   # share of stationary tracks with noise-free (constant) annotations
+
+
 def _ar1(rng, k, rho, dims):
     """k steps of a unit-variance AR(1) process (stationary start)."""
     z = rng.normal(0, 1, (k, dims))
@@ -933,7 +936,7 @@ def _logu(rng, lo, hi):
     return math.exp(rng.uniform(math.log(lo), math.log(hi)))
 
 
-def annotate(tracks, rng, keyframes: bool = True):
+def annotate(tracks, rng, keyframes: bool = True, exact_static: float = EXACT_STATIC):
     """Noisy copies of true tracks, like nuScenes annotations.
 
     keyframes=True: 2 Hz keyframes (global frame % 5 == 0) get the noise, intermediate frames are the
@@ -943,8 +946,8 @@ def annotate(tracks, rng, keyframes: bool = True):
     drift std log-uniform [0.08, 0.3] m, AR(1) with rho 0.985 per keyframe (time constant ~33 s);
     white std log-uniform [0.006, 0.03] m for moving, [0.004, 0.02] m for stationary tracks;
     1 % outlier keyframes (0.15 m std). Heading: drift [0.004, 0.03] rad + white [0.003, 0.02]
-    rad. 35 % of the stationary tracks get no noise at all (nuScenes has many parked cars whose
-    box never changes). keyframes=False: the same processes on every 10 Hz frame (drift rho
+    rad. A share ``exact_static`` (default 35 %) of the stationary tracks gets no noise at all
+    (nuScenes has many parked cars whose box never changes). keyframes=False: the same processes on every 10 Hz frame (drift rho
     0.985 ** (1/5)).
     """
     out = {}
@@ -967,7 +970,7 @@ def annotate(tracks, rng, keyframes: bool = True):
         else:
             drift, white = _logu(rng, 0.08, 0.3), _logu(rng, *((0.004, 0.02) if still else (0.006, 0.03)))
             drift_h, white_h = _logu(rng, 0.004, 0.03), _logu(rng, 0.003, 0.02)
-        if still and rng.uniform() < 0.35:
+        if still and rng.uniform() < exact_static:
             drift = white = drift_h = white_h = 0.0
         e = np.zeros((k, 3))
         e[:, :2] = drift * _ar1(rng, k, rho, 2) + white * rng.normal(0, 1, (k, 2))
@@ -1003,11 +1006,12 @@ def world_transform(tracks, rng):
     return tracks
 
 
-def scene_tracks(seed: int, seconds: float, keyframes: bool = True, pedestrians: int = 0, **kw):
+def scene_tracks(seed: int, seconds: float, keyframes: bool = True, pedestrians: int = 0,
+                 exact_static: float = EXACT_STATIC, **kw):
     """Annotated (noisy), transformed tracks of one seed."""
     true = simulate(seed, seconds, pedestrians=pedestrians, **kw)
     rng = np.random.default_rng([seed, 7])
-    return world_transform(annotate(true, rng, keyframes), rng)
+    return world_transform(annotate(true, rng, keyframes, exact_static), rng)
 
 
 def scene_rows(seed: int, seconds: float = 20.0, pedestrians: int = 20, **kw):
@@ -1060,6 +1064,8 @@ def main(argv=None):
     ap.add_argument("--stride", type=int, default=10)
     ap.add_argument("--no-keyframes", action="store_true", help="10 Hz noise instead of 2 Hz keyframes")
     ap.add_argument("--park-scale", type=float, default=1.0, help="scales the kerbside parking occupancy")
+    ap.add_argument("--exact-static", type=float, default=EXACT_STATIC,
+                    help="share of stationary tracks stored without any noise (nuScenes-like); 0 = all noisy")
     ap.add_argument("--csv-seed", type=int, default=None, help="write one scene's raw rows (with pedestrians)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--stats", action="store_true",
@@ -1068,7 +1074,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.csv_seed is not None:
         rows = scene_rows(args.csv_seed, args.csv_seconds, keyframes=not args.no_keyframes,
-                          park_scale=args.park_scale)
+                          park_scale=args.park_scale, exact_static=args.exact_static)
         write_csv(rows, args.csv)
         print(f"wrote {args.csv}: {len(rows)} rows, {len({r[0] for r in rows})} tracks")
         if not args.out:
@@ -1082,7 +1088,8 @@ def main(argv=None):
     for split, base, count in (("train", 0, args.train_seeds), ("val", 1000, args.val_seeds),
                                ("test", 2000, args.test_seeds)):
         for seed in range(base, base + count):
-            tr = scene_tracks(seed, args.seconds, keyframes=not args.no_keyframes, park_scale=args.park_scale)
+            tr = scene_tracks(seed, args.seconds, keyframes=not args.no_keyframes, park_scale=args.park_scale,
+                              exact_static=args.exact_static)
             ws = scene_windows(tr, seed, args.stride)
             data[split].extend(ws)
             if split == "test":
