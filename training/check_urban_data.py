@@ -1,6 +1,6 @@
 """Checks of the urban simulator (make_urban_data.py) and the nuScenes loader; exits 1 on failure.
 
-    /work/venv/bin/python training/check_urban_data.py
+    python training/check_urban_data.py
 
 Independent references: raw track rows for the window slicing, closed-form straight-line motion
 and the PyTorch model's own prior for `constant_velocity`, the frame % 5 structure of keyframe

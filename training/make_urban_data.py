@@ -1,6 +1,6 @@
 """Urban vehicle trajectories from a small self-written traffic simulator (numpy, seeded, 10 Hz).
 
-    /work/venv/bin/python training/make_urban_data.py --out ../runs/urban/data.pkl \
+    python training/make_urban_data.py --out ../runs/urban/data.pkl \
         --train-seeds 24 --val-seeds 4 --test-seeds 4 --seconds 60
 
 NOISE IS ALREADY IN THE STORED POSITIONS. The windows hold "annotated" positions: perception-like
