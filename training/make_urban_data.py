@@ -1,6 +1,6 @@
 """Urban vehicle trajectories from a small self-written traffic simulator (numpy, seeded, 10 Hz).
 
-    /work/venv/bin/python training/make_urban_data.py --out ../runs/urban/data.pkl \
+    python training/make_urban_data.py --out ../runs/urban/data.pkl \
         --train-seeds 24 --val-seeds 4 --test-seeds 4 --seconds 60
 
 NOISE IS ALREADY IN THE STORED POSITIONS. The windows hold "annotated" positions: perception-like
@@ -41,7 +41,7 @@ import os
 import pickle
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 import numpy as np
 
@@ -89,6 +89,7 @@ class Lane:
         self.yield_conn: List[int] = []   # connectors: occupied ones block entry
         self.yield_appr: List[int] = []   # connectors: approaching vehicles (time gap) block entry
         self.parking = False      # kerb parking along this lane
+        self.park_occ = 0.0       # its occupancy
         self.id = -1
 
     def at(self, s, d=0.0):
@@ -164,7 +165,7 @@ def build_urban(world: World, rng):
                 break
         for c in cs:
             streets.append(dict(axis=axis, c=float(c), nl=1, vmax=float(rng.uniform(8.0, 13.0)),
-                                parking=rng.uniform() < 0.8, park_occ=float(rng.uniform(0.15, 0.7))))
+                                parking=rng.uniform() < 0.8, park_occ=float(rng.uniform(0.1, 0.6))))
     art = streets[int(rng.integers(len(streets)))]
     art.update(nl=2, vmax=float(rng.uniform(12.0, 16.0)), parking=rng.uniform() < 0.5)
     along = [s for s in streets if s["axis"] == "x"]
@@ -225,7 +226,7 @@ def build_urban(world: World, rng):
                 if n0 is None:
                     for lid in ids:
                         world.entries.append(lid)
-                        world.entry_rate[lid] = float(rng.uniform(0.06, 0.2) * (1.6 if st["nl"] == 2 else 1.0))
+                        world.entry_rate[lid] = float(rng.uniform(0.08, 0.25) * (1.6 if st["nl"] == 2 else 1.0))
                 else:
                     outgoing.setdefault(n0["id"], []).append((si, direction, ids))
                 if n1 is not None:
@@ -384,7 +385,7 @@ def build_highway(world: World, rng, y_base=3000.0):
 
 class Veh:
     __slots__ = ("id", "lane", "s", "v", "d", "lc", "odo", "route", "v0f", "T", "a", "b", "s0", "state",
-                 "committed", "stop_wait", "pose", "region", "park_at", "pull_t", "hold", "lc_cool",
+                 "committed", "stop_wait", "pose", "region", "park_at", "pull_t", "lc_cool",
                  "kind", "ped", "lot")
 
     def __init__(self, vid, rng, region):
@@ -393,7 +394,7 @@ class Veh:
         self.s = 0.0
         self.v = 0.0
         self.d = 0.0
-        self.lc = None           # (d0, odo at start, length)
+        self.lc = None           # lateral move (d_from, d_to, odo at start, length in m)
         self.odo = 0.0
         self.route: List[int] = []
         self.v0f = float(np.clip(rng.normal(1.0, 0.08), 0.8, 1.2))
@@ -406,13 +407,12 @@ class Veh:
         self.stop_wait = 0.0
         self.pose = None         # fixed (x, y, h) of a parked vehicle
         self.region = region
-        self.park_at = None      # (lane id, s) kerb stop target
+        self.park_at = None      # s on the current lane where a "parking" vehicle stops
         self.pull_t = None       # time at which a parked vehicle wants to pull out
-        self.hold = 0.0
         self.lc_cool = float(rng.uniform(0, 3))
         self.kind = "vehicle"
         self.ped = None
-        self.lot = None          # (lot, stall) of a lot vehicle that will drive out
+        self.lot = None          # (lot, stall) of a lot car that will drive out; "in" for arrivals
 
 
 def signal_state(node, axis, t):
@@ -438,9 +438,6 @@ class Sim:
         self.t = 0.0
         self.vehs: Dict[int, Veh] = {}
         self.next_id = 0
-        self.tracks: Dict[int, dict] = {}
-        self.frame = 0
-        self.recording = False
         self.arrivals: List[tuple] = []
         self._place_parked(park_scale)
         self.arrivals.sort(key=lambda e: e[0])
@@ -623,7 +620,7 @@ class Sim:
         if ln.stop and v.stop_wait < 0.8:
             return False
         for x in c.yield_conn:
-            if self.occ.get(x):
+            if self.occ.get(x) or x in self.reserved:
                 return False
         for x in c.yield_appr:
             lx = w.lanes[x]
@@ -633,11 +630,14 @@ class Sim:
                 dl = lx.L - sl
                 if dl < 4.0 + vl.v * (4.0 if ln.stop else 4.5) and vl.v > 0.5 or dl < 6.0 and vl.v > 0.1:
                     return False
-        # exit lane must have room (no blocking of the box)
+        # exit lane must have room (no blocking of the box), and nobody else merging into it
         if c.succ:
             lst = self.occ.get(c.succ[0], [])
             if lst and lst[0][0] < VEH_LEN + 3.0:
                 return False
+            for other in w.lanes[c.succ[0]].pred:
+                if other != conn_id and (self.occ.get(other) or other in self.reserved):
+                    return False
         return True
 
     def step(self):
@@ -651,6 +651,9 @@ class Sim:
         for lst in occ.values():
             lst.sort(key=lambda e: e[0])
         self.occ = occ
+        # connectors that committed vehicles are about to enter count as occupied for the others
+        self.reserved = {v.route[0] for v in self.vehs.values()
+                         if v.committed and v.route and v.state == "drive"}
         self._spawn()
         acc: Dict[int, float] = {}
         for v in list(self.vehs.values()):
@@ -681,11 +684,12 @@ class Sim:
                     if self._can_go(v, ln, v.route[0]):
                         if dist_end < max(4.0, v.v * v.v / (2 * 2.5) + 2):
                             v.committed = True
+                            self.reserved.add(v.route[0])
                     else:
                         g = dist_end - 1.0 + v.s0     # stop about 1 m before the line
                         if gap is None or g < gap:
                             gap, dv = g, v.v
-            # hold: a vehicle stopping at the kerb (parking) or waiting
+            # a vehicle driving to its parking spot (kerb or lot stall)
             if v.state == "parking" and v.park_at is not None:
                 g = v.park_at - v.s
                 if gap is None or g < gap:
@@ -696,7 +700,9 @@ class Sim:
                     v.pose = (x, y, h)
                     v.v = 0.0
                     continue
-            if gap is not None and v.v - dv < 0.3:
+            if v.v < 0.1 and gap is not None and gap < v.s0 + 3.0 and v.v - dv < 2.0:
+                a = -v.v / DT      # standing in a queue: wait until the gap has opened (no creeping)
+            elif gap is not None and v.v - dv < 0.3:
                 a = self.stop_behind(v, v0, gap)
             else:
                 a = self.idm(v.v, v0, gap, dv, v)
@@ -731,7 +737,15 @@ class Sim:
                 if v.state == "drive":
                     self._maybe_change_lane(v, ln)
         self._step_peds()
+        self._parking_approach()
         self.t += DT
+
+    def _parking_approach(self):
+        """Vehicles driving to a kerb spot drift into the kerb strip during their last 12 m."""
+        for v in self.vehs.values():
+            if v.state == "parking" and v.park_at is not None and v.lc is None and v.lot is None:
+                if v.park_at - v.s < 12.0:
+                    v.lc = (v.d, -PARK_OFF, v.odo, 12.0)
 
     def _maybe_park(self, v, ln):
         """Some vehicles entering a kerb-parking lane stop at the kerb (slow down to a stop)."""
@@ -776,7 +790,7 @@ class Sim:
 
     def _maybe_change_lane(self, v, ln):
         v.lc_cool -= DT
-        if v.lc is not None or v.lc_cool > 0 or ln.kind != "road" or v.v < 3.0 or ln.L - v.s < 40:
+        if v.lc is not None or v.lc_cool > 0 or ln.kind != "road" or v.v < 3.0 or ln.L - v.s < 40 or v.s < 20:
             return
         v.lc_cool = 1.0
         w = self.world
@@ -806,6 +820,8 @@ class Sim:
                 if a_b < -2.5:
                     continue
             a_t = self.idm(v.v, self._driver_v0(v, tl), gap_t, v.v - (vl_t or 0.0), v)
+            if a_t < -2.0:
+                continue                         # would have to brake hard behind the new leader
             bias = 0.25 if side == "right" and ln.region == "highway" else 0.0
             gain = a_t - a_c + bias
             if self.rng.uniform() < 0.02:
@@ -820,6 +836,10 @@ class Sim:
         # lateral offset of the current position relative to the target lane
         tx, ty, th = tl.at(s_t)
         d0 = -math.sin(th) * (x - tx) + math.cos(th) * (y - ty)
+        # move it in the occupancy lists now, so later decisions of this step see it
+        self.occ[v.lane] = [e for e in self.occ.get(v.lane, []) if e[1] is not v]
+        self.occ.setdefault(tid, []).append((s_t, v))
+        self.occ[tid].sort(key=lambda e: e[0])
         v.lane, v.s, v.d = tid, s_t, d0
         v.lc = (d0, 0.0, v.odo, max(25.0, 3.5 * v.v))
         v.route = []
@@ -871,21 +891,12 @@ class Sim:
         return out
 
 
-def _parking_approach(sim: Sim):
-    """Vehicles in state 'parking' drift into the kerb strip during their last 12 m."""
-    for v in sim.vehs.values():
-        if v.state == "parking" and v.park_at is not None and v.lc is None and v.lot is None:
-            if v.park_at - v.s < 12.0:
-                v.lc = (v.d, -PARK_OFF, v.odo, 12.0)
-
-
 def simulate(seed: int, seconds: float, warmup: float = 40.0, highway=None, pedestrians: int = 0,
              park_scale: float = 1.0):
     """True tracks {id: {"type", "region", "frames" [T], "xyh" [T,3]}} of one world at 10 Hz."""
     sim = Sim(seed, highway=highway, pedestrians=pedestrians, park_scale=park_scale, horizon=warmup + seconds)
     for _ in range(int(warmup * HZ)):
         sim.step()
-        _fix_parking_lc(sim)
     raw: Dict[int, list] = {}
     meta: Dict[int, tuple] = {}
     n = int(round(seconds * HZ)) + 1
@@ -895,7 +906,6 @@ def simulate(seed: int, seconds: float, warmup: float = 40.0, highway=None, pede
             meta[vid] = (kind, region)
         if f < n - 1:
             sim.step()
-            _fix_parking_lc(sim)
     tracks = {}
     for vid, rows in raw.items():
         a = np.asarray(rows, float)
@@ -904,13 +914,12 @@ def simulate(seed: int, seconds: float, warmup: float = 40.0, highway=None, pede
     return tracks
 
 
-def _fix_parking_lc(sim):
-    _parking_approach(sim)
-
-
 # ----------------------------------------------------------------------------------------------
 # Perception-like annotation noise
 # ----------------------------------------------------------------------------------------------
+
+EXACT_STATIC = 0.35   # share of stationary tracks with noise-free (constant) annotations
+
 
 def _ar1(rng, k, rho, dims):
     """k steps of a unit-variance AR(1) process (stationary start)."""
@@ -927,7 +936,7 @@ def _logu(rng, lo, hi):
     return math.exp(rng.uniform(math.log(lo), math.log(hi)))
 
 
-def annotate(tracks, rng, keyframes: bool = True):
+def annotate(tracks, rng, keyframes: bool = True, exact_static: float = EXACT_STATIC):
     """Noisy copies of true tracks, like nuScenes annotations.
 
     keyframes=True: 2 Hz keyframes (global frame % 5 == 0) get the noise, intermediate frames are the
@@ -937,8 +946,8 @@ def annotate(tracks, rng, keyframes: bool = True):
     drift std log-uniform [0.08, 0.3] m, AR(1) with rho 0.985 per keyframe (time constant ~33 s);
     white std log-uniform [0.006, 0.03] m for moving, [0.004, 0.02] m for stationary tracks;
     1 % outlier keyframes (0.15 m std). Heading: drift [0.004, 0.03] rad + white [0.003, 0.02]
-    rad. 35 % of the stationary tracks get no noise at all (nuScenes has many parked cars whose
-    box never changes). keyframes=False: the same processes on every 10 Hz frame (drift rho
+    rad. A share ``exact_static`` (default 35 %) of the stationary tracks gets no noise at all
+    (nuScenes has many parked cars whose box never changes). keyframes=False: the same processes on every 10 Hz frame (drift rho
     0.985 ** (1/5)).
     """
     out = {}
@@ -961,7 +970,7 @@ def annotate(tracks, rng, keyframes: bool = True):
         else:
             drift, white = _logu(rng, 0.08, 0.3), _logu(rng, *((0.004, 0.02) if still else (0.006, 0.03)))
             drift_h, white_h = _logu(rng, 0.004, 0.03), _logu(rng, 0.003, 0.02)
-        if still and rng.uniform() < 0.35:
+        if still and rng.uniform() < exact_static:
             drift = white = drift_h = white_h = 0.0
         e = np.zeros((k, 3))
         e[:, :2] = drift * _ar1(rng, k, rho, 2) + white * rng.normal(0, 1, (k, 2))
@@ -997,11 +1006,12 @@ def world_transform(tracks, rng):
     return tracks
 
 
-def scene_tracks(seed: int, seconds: float, keyframes: bool = True, pedestrians: int = 0, **kw):
+def scene_tracks(seed: int, seconds: float, keyframes: bool = True, pedestrians: int = 0,
+                 exact_static: float = EXACT_STATIC, **kw):
     """Annotated (noisy), transformed tracks of one seed."""
     true = simulate(seed, seconds, pedestrians=pedestrians, **kw)
     rng = np.random.default_rng([seed, 7])
-    return world_transform(annotate(true, rng, keyframes), rng)
+    return world_transform(annotate(true, rng, keyframes, exact_static), rng)
 
 
 def scene_rows(seed: int, seconds: float = 20.0, pedestrians: int = 20, **kw):
@@ -1054,6 +1064,8 @@ def main(argv=None):
     ap.add_argument("--stride", type=int, default=10)
     ap.add_argument("--no-keyframes", action="store_true", help="10 Hz noise instead of 2 Hz keyframes")
     ap.add_argument("--park-scale", type=float, default=1.0, help="scales the kerbside parking occupancy")
+    ap.add_argument("--exact-static", type=float, default=EXACT_STATIC,
+                    help="share of stationary tracks stored without any noise (nuScenes-like); 0 = all noisy")
     ap.add_argument("--csv-seed", type=int, default=None, help="write one scene's raw rows (with pedestrians)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--stats", action="store_true",
@@ -1062,7 +1074,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.csv_seed is not None:
         rows = scene_rows(args.csv_seed, args.csv_seconds, keyframes=not args.no_keyframes,
-                          park_scale=args.park_scale)
+                          park_scale=args.park_scale, exact_static=args.exact_static)
         write_csv(rows, args.csv)
         print(f"wrote {args.csv}: {len(rows)} rows, {len({r[0] for r in rows})} tracks")
         if not args.out:
@@ -1076,7 +1088,8 @@ def main(argv=None):
     for split, base, count in (("train", 0, args.train_seeds), ("val", 1000, args.val_seeds),
                                ("test", 2000, args.test_seeds)):
         for seed in range(base, base + count):
-            tr = scene_tracks(seed, args.seconds, keyframes=not args.no_keyframes, park_scale=args.park_scale)
+            tr = scene_tracks(seed, args.seconds, keyframes=not args.no_keyframes, park_scale=args.park_scale,
+                              exact_static=args.exact_static)
             ws = scene_windows(tr, seed, args.stride)
             data[split].extend(ws)
             if split == "test":
@@ -1163,12 +1176,14 @@ def track_noise_stats(tracks) -> dict:
         vv = np.diff(p, axis=0)
         m = np.linalg.norm(vv, axis=1) > 0.3
         hdev.extend(np.angle(np.exp(1j * (h[:-1][m] - _dir(vv[m])))).tolist())
-    lat, hdev = np.asarray(lat), np.asarray(hdev)
+    def med(x, scale=1.0):
+        return float(scale * np.median(np.abs(x))) if len(x) else float("nan")
+
     return {"stationary tracks exactly constant": const / max(const + jit, 1),
-            "stationary jitter std (m, median)": float(np.median(jit_std)) if jit_std else 0.0,
-            "stationary keyframe step std (m, median)": float(np.median(jit_step)) if jit_step else 0.0,
-            "keyframe lateral 2nd diff, robust std (m)": float(1.4826 * np.median(np.abs(lat))) if len(lat) else float("nan"),
-            "heading - travel direction, median abs (rad)": float(np.median(np.abs(hdev))) if len(hdev) else float("nan")}
+            "stationary jitter std (m, median)": med(jit_std),
+            "stationary keyframe step std (m, median)": med(jit_step),
+            "keyframe lateral 2nd diff, robust std (m)": med(lat, 1.4826),
+            "heading - travel direction, median abs (rad)": med(hdev)}
 
 
 def compare(sim_windows, sim_tracks, nu_dir=None):
@@ -1185,10 +1200,15 @@ def compare(sim_windows, sim_tracks, nu_dir=None):
     a = {**window_stats(sim_windows), **track_noise_stats(sim_tracks)}
     au = {**window_stats(urban), **track_noise_stats(ut)}
     b = {**window_stats(nw), **track_noise_stats(nt)}
-    lines = ["| statistic | simulated (all) | simulated (urban only) | nuScenes TRAIN+VAL |", "|---|---|---|---|"]
+    lines = ["| statistic | simulated (all) | simulated (urban only) | nuScenes TRAIN+VAL |",
+             "|---|---|---|---|"]
     for k in a:
-        fmt = (lambda x: f"{x:.0f}") if k == "agent windows" else (
-            lambda x: f"{x:.1%}") if not any(w in k for w in ("(m", "(rad", "m/s", "/ window")) else (lambda x: f"{x:.3f}")
+        if k == "agent windows":
+            fmt = "{:.0f}".format
+        elif any(u in k for u in ("(m", "(rad", "m/s", "/ window")):
+            fmt = "{:.3f}".format
+        else:
+            fmt = "{:.1%}".format
         lines.append(f"| {k} | {fmt(a[k])} | {fmt(au[k])} | {fmt(b[k])} |")
     print("\n".join(lines))
     return a, b
