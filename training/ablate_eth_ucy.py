@@ -27,15 +27,17 @@ from mfp_train.eth_ucy import OBS, constant_velocity, default_data_dir, split_se
 # (name, what it changes, extra train_eth_ucy.py arguments); each row adds one choice to the one above.
 VARIANTS = [
     ("reference", "previous recipe: no prior, y_mean, step lr, no augmentation, select on NLL",
-     ["--no-prior", "--schedule", "step", "--no-mirror-aug", "--select", "nll"]),
+     ["--no-prior", "--schedule", "step", "--no-mirror-aug", "--select", "nll", "--wta", "0"]),
     ("+prior", "constant-velocity prior (last displacement), zero-initialised mean outputs",
-     ["--schedule", "step", "--no-mirror-aug", "--select", "nll"]),
-    ("+mirror", "mirror augmentation", ["--schedule", "step", "--select", "nll"]),
-    ("+cosine", "cosine learning-rate decay", ["--select", "nll"]),
-    ("+select ML", "model selection on ML ADE+FDE instead of NLL", []),
+     ["--schedule", "step", "--no-mirror-aug", "--select", "nll", "--wta", "0"]),
+    ("+mirror", "mirror augmentation", ["--schedule", "step", "--select", "nll", "--wta", "0"]),
+    ("+cosine", "cosine learning-rate decay", ["--select", "nll", "--wta", "0"]),
+    ("+select ML", "model selection on ML ADE+FDE instead of NLL", ["--wta", "0"]),
     ("+WTA prior 0.5", "winner-takes-all distance term on the most likely mode", ["--wta", "0.5", "--wta-mode", "prior"]),
     ("+WTA posterior 0.5", "winner-takes-all distance term on the posterior's mode", ["--wta", "0.5", "--wta-mode", "posterior"]),
-    ("prior fit 3", "+select ML, velocity fitted on the last 3 points", ["--prior-fit-steps", "3"]),
+    ("prior fit 3", "+select ML, velocity fitted on the last 3 points", ["--prior-fit-steps", "3", "--wta", "0"]),
+    ("+WTA prior 2", "+select ML, WTA on the most likely mode, weight 2", ["--wta", "2", "--wta-mode", "prior"]),
+    ("+WTA prior 5 (shipped)", "+select ML, WTA on the most likely mode, weight 5", ["--wta", "5", "--wta-mode", "prior"]),
 ]
 
 

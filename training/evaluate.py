@@ -54,14 +54,14 @@ class MfpBackend:
                      "(from the repository root, into this Python), or use --backend cli")
         self.model = mfp.Model.load(path)
 
-    def predict(self, hist, rollout, seed):
-        p = self.model.predict(hist, rollout=rollout)
+    def predict(self, hist, rollout, seed, headings=None):
+        p = self.model.predict(hist, rollout=rollout, headings=headings)
         s = np.asarray(p.sample(N_SAMPLES, seed))
         return (np.asarray(p.mode_probs, np.float64), np.asarray(p.means, np.float64),
                 np.asarray(p.covs, np.float64), s)
 
-    def loglik(self, hist, fut):
-        return np.asarray(self.model.log_likelihood(hist, fut), np.float64)
+    def loglik(self, hist, fut, headings=None):
+        return np.asarray(self.model.log_likelihood(hist, fut, headings=headings), np.float64)
 
 
 class CliBackend:
@@ -76,14 +76,18 @@ class CliBackend:
             sys.exit("mfp-cli not built: cargo build -p mfp-cli")
         self.tmp = tempfile.mkdtemp()
 
-    def _scene(self, hist):
+    def _scene(self, hist, headings=None):
         path = os.path.join(self.tmp, "scene.json")
+        agents = [{"id": str(i), "history": h.tolist()} for i, h in enumerate(hist)]
+        if headings is not None:
+            for a, hd in zip(agents, headings):
+                a["heading"] = float(hd)
         with open(path, "w") as f:
-            json.dump({"agents": [{"id": str(i), "history": h.tolist()} for i, h in enumerate(hist)]}, f)
+            json.dump({"agents": agents}, f)
         return path
 
-    def predict(self, hist, rollout, seed):
-        out = subprocess.run([self.exe, "predict", "--model", self.path, "--scene", self._scene(hist),
+    def predict(self, hist, rollout, seed, headings=None):
+        out = subprocess.run([self.exe, "predict", "--model", self.path, "--scene", self._scene(hist, headings),
                               "--rollout", rollout], check=True, capture_output=True, text=True).stdout
         doc = json.loads(out)
         probs = np.array([a["mode_probs"] for a in doc["agents"]], np.float64)
@@ -95,11 +99,11 @@ class CliBackend:
             covs = c3
         return probs, means, covs, None
 
-    def loglik(self, hist, fut):
+    def loglik(self, hist, fut, headings=None):
         fpath = os.path.join(self.tmp, "fut.json")
         with open(fpath, "w") as f:
             json.dump({"futures": {str(i): y.tolist() for i, y in enumerate(fut)}}, f)
-        out = subprocess.run([self.exe, "loglik", "--model", self.path, "--scene", self._scene(hist),
+        out = subprocess.run([self.exe, "loglik", "--model", self.path, "--scene", self._scene(hist, headings),
                               "--futures", fpath], check=True, capture_output=True, text=True).stdout
         return np.array([a["trajectory_loglik"] for a in json.loads(out)["agents"]], np.float64)
 
@@ -130,18 +134,23 @@ class TorchBackend:
             return [[] for _ in range(n)]
         return [[m for m in range(n) if m != i] for i in range(n)]
 
-    def predict(self, hist, rollout, seed):
+    def _headings(self, headings):
+        return None if headings is None else self.torch.as_tensor(np.asarray(headings), dtype=self.torch.float32)
+
+    def predict(self, hist, rollout, seed, headings=None):
         torch = self.torch
         with torch.no_grad():
-            s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist), y_mean=self.y_mean)
+            s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist),
+                         headings=self._headings(headings), y_mean=self.y_mean)
             params = s.rollout(rollout)["params"].double()
             mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         return s["mode_probs"].double().numpy(), mean.numpy(), cov.numpy(), None
 
-    def loglik(self, hist, fut):
+    def loglik(self, hist, fut, headings=None):
         torch = self.torch
         with torch.no_grad():
-            s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist), y_mean=self.y_mean)
+            s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist),
+                         headings=self._headings(headings), y_mean=self.y_mean)
             params = s.rollout("causal", fut=torch.as_tensor(fut, dtype=torch.float32))["params"].double()
             mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         pr = s["mode_probs"].double().numpy()
@@ -271,13 +280,15 @@ def evaluate_split(backend, test, cv_var, seed, dt=0.4):
     cv = Acc()
     rng = np.random.default_rng(seed)
     cal_rng = np.random.default_rng(seed + 1)
-    for i, (hist, fut) in enumerate(test):
+    for i, item in enumerate(test):
+        hist, fut = item[0], item[1]
+        headings = item[2] if len(item) > 2 else None
         steps = cal_steps(dt, fut.shape[1])
         parked = np.linalg.norm(hist[:, -1] - hist[:, 0], axis=-1) < 0.5
         n = len(hist)
-        causal = -backend.loglik(hist, fut)
+        causal = -backend.loglik(hist, fut, headings)
         for r, acc in res.items():
-            probs, means, covs, samples = backend.predict(hist, r, seed + i)
+            probs, means, covs, samples = backend.predict(hist, r, seed + i, headings)
             if samples is None:
                 samples = sample_mixture(probs, means, covs, N_SAMPLES, rng)
             else:
@@ -464,7 +475,7 @@ def evaluate_vehicles(args):
         if real:
             cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in nuscenes.load_windows("train", real)])
             for split, label in (("test", "nuScenes TEST (held out)"), ("val", "nuScenes VAL (model selection)")):
-                test = [(w["hist"], w["fut"]) for w in nuscenes.load_windows(split, real)]
+                test = [(w["hist"], w["fut"], w["headings"]) for w in nuscenes.load_windows(split, real)]
                 t1 = time.time()
                 model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.2)
                 results[label] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
@@ -475,7 +486,7 @@ def evaluate_vehicles(args):
             with open(args.vehicle_data, "rb") as f:
                 d = pickle.load(f)
             for sc in sorted({w["scenario"] for w in d["windows"]["test"]}):
-                test = [(w["hist"], w["fut"]) for w in d["windows"]["test"] if w["scenario"] == sc]
+                test = [(w["hist"], w["fut"], w["headings"]) for w in d["windows"]["test"] if w["scenario"] == sc]
                 cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == sc])
                 model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.2)
                 results[f"simulated {sc}"] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),

@@ -29,7 +29,7 @@ from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 
 
-def with_neighbours(windows, radius, noise=0.0, seed=0):
+def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True):
     rng = np.random.default_rng(seed)
     out = []
     for w in windows:
@@ -38,16 +38,18 @@ def with_neighbours(windows, radius, noise=0.0, seed=0):
             h = h + rng.normal(0.0, noise, h.shape)
             f = f + rng.normal(0.0, noise, f.shape)
         out.append(dict(hist=h, fut=f, nbrs=radius_neighbours(h[:, -1], radius),
+                        headings=w.get("headings") if use_headings else None,
                         scenario=w.get("scenario", "")))
     return out
 
 
-def load_scenes(path, split, radius, scenarios=None, noise=0.0):
+def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=True):
     """Simulated windows of one split (make_urban_data.py output; noise already applied there)."""
     with open(path, "rb") as f:
         d = pickle.load(f)
     ws = [w for w in d["windows"][split] if scenarios is None or w["scenario"] in scenarios]
-    return with_neighbours(ws, radius, noise, seed={"train": 0, "val": 1, "test": 2}[split])
+    return with_neighbours(ws, radius, noise, seed={"train": 0, "val": 1, "test": 2}[split],
+                           use_headings=use_headings)
 
 
 def model_params(args, name):
@@ -76,7 +78,8 @@ def check_rescale(params, sd_u, ym_u, sd_m, ym_m, scenes, scale):
             h = torch.as_tensor(sc["hist"], dtype=torch.float64)
             for net, hh, ym, f in ((nu, h, ym_u, scale), (nm, h * scale, ym_m, 1.0)):
                 net.double()
-                s = net(hh, sc["nbrs"], y_mean=torch.as_tensor(ym, dtype=torch.float64))
+                hd = None if sc.get("headings") is None else torch.as_tensor(sc["headings"], dtype=torch.float64)
+                s = net(hh, sc["nbrs"], headings=hd, y_mean=torch.as_tensor(ym, dtype=torch.float64))
                 p = s.rollout("interactive")["params"]
                 mean, cov = world_gaussians(p, s.ref, s.rot, s.base)
                 if f != 1.0:
@@ -119,19 +122,23 @@ def main(argv=None):
                     help="also train on the nuScenes TRAIN scenes, repeated this many times (0: simulated only)")
     ap.add_argument("--val", choices=["real", "sim"], default="real",
                     help="model selection on the nuScenes VAL scenes (real) or the simulated val seeds")
+    ap.add_argument("--no-headings", dest="headings", action="store_false",
+                    help="estimate headings from the history instead of using the tracked ones")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
-    tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise)
+    tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise, args.headings)
     n_sim = len(tr)
     if args.real_train_repeat:
-        real_tr = with_neighbours(nuscenes.load_windows("train", args.real_data), args.radius)
+        real_tr = with_neighbours(nuscenes.load_windows("train", args.real_data), args.radius,
+                                  use_headings=args.headings)
         tr = tr + real_tr * args.real_train_repeat
     if args.val == "real":
-        va = with_neighbours(nuscenes.load_windows("val", args.real_data), args.radius)
+        va = with_neighbours(nuscenes.load_windows("val", args.real_data), args.radius,
+                             use_headings=args.headings)
     else:
-        va = load_scenes(args.data, "val", args.radius, args.scenarios, args.noise)
+        va = load_scenes(args.data, "val", args.radius, args.scenarios, args.noise, args.headings)
     print(f"train: {n_sim} simulated scenes + {len(tr) - n_sim} real (repeated); val ({args.val}): {len(va)} scenes",
           flush=True)
     for sc in tr + va:

@@ -20,8 +20,9 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--no-mirror-aug", dest="mirror_aug", action="store_false")
     ap.add_argument("--rotate-aug", action="store_true",
                     help="random rotations (a no-op for the rotate point of view)")
-    ap.add_argument("--wta", type=float, default=0.0, help="weight of the winner-takes-all distance term")
-    ap.add_argument("--wta-mode", choices=["posterior", "prior"], default="posterior")
+    ap.add_argument("--wta", type=float, default=5.0,
+                    help="weight of the winner-takes-all distance term (0: none)")
+    ap.add_argument("--wta-mode", choices=["posterior", "prior"], default="prior")
     ap.add_argument("--select", choices=["nll", "ml"], default="ml",
                     help="validation score for model selection: trajectory NLL, or ADE+FDE of the most likely mode")
     ap.add_argument("--max-minutes", type=float, default=None)
