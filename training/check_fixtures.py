@@ -15,6 +15,9 @@
    order); step-by-step (sequence length 1, hidden carried) vs whole sequence for a forward GRU;
    the teacher rollout of a no-neighbour unidirectional model with futures equal to ref + y_mean
    (residual inputs zero) reproduces the independent rollout.
+6. Constant-velocity prior: with a zero output layer (mean rows and biases) and no y_mean, every
+   mode's world mean is the constant-velocity extrapolation (np.polyfit of the world history), in
+   the interactive, independent and hypothetical rollouts, far from the origin, both points of view.
 """
 
 from __future__ import annotations
@@ -49,6 +52,8 @@ CONFIG_KEYS = {
 }
 # Written only by use_context models.
 CONTEXT_CONFIG_KEYS = {"context_height", "context_width"}
+# Written only by models with a prior.
+PRIOR_CONFIG_KEYS = {"prior", "prior_fit_steps"}
 
 FAILURES = []
 
@@ -106,6 +111,8 @@ class NaiveMFP:
         self.ym = (y_mean.double().numpy() if (config["remove_y_mean"] and y_mean is not None)
                    else np.zeros((T, 2)))
         self.dirs = 2 if config["bidirectional"] else 1
+        self.prior = config.get("prior", "none")
+        self.fit = int(config.get("prior_fit_steps", 2))
 
     def lin(self, name, x):
         return self.w[name + ".weight"] @ x + self.w[name + ".bias"]
@@ -192,6 +199,18 @@ class NaiveMFP:
             headings = np.zeros(N)
             self.R = [np.eye(2) for _ in range(N)]
         self.headings = headings
+        # base[n, t]: y_mean[t] plus, with the prior, (t + 1) times the least-squares velocity of the
+        # last `fit` history points (np.polyfit of world positions, rotated into n's view).
+        T = c["fut_steps"]
+        self.vel = np.zeros((N, 2))
+        if self.prior == "constant_velocity":
+            steps = np.arange(self.fit, dtype=np.float64)
+            for n in range(N):
+                world_v = np.array([np.polyfit(steps, hist[n, -self.fit:, d], 1)[0] for d in range(2)])
+                self.vel[n] = self.R[n].T @ world_v
+        elif self.prior != "none":
+            raise ValueError(self.prior)
+        self.base = self.ym[None, :, :] + np.arange(1, T + 1)[None, :, None] * self.vel[:, None, :]
         raw = []
         for n in range(N):
             xs = [self.leaky(self.lin("ip_emb", self.R[n].T @ (hist[n, t] - self.ref[n])))
@@ -238,8 +257,11 @@ class NaiveMFP:
         raw = self.lin(f"op.{k}", h)
         return np.array([raw[0], raw[1], math.exp(raw[2]), math.exp(raw[3]), math.tanh(raw[4])])
 
-    def residual(self, n, t, p):
-        return self.R[n].T @ (p - self.ref[n]) - self.ym[t]
+    def feed(self, n, t, p):
+        """What forcing feeds for world point p at step t: the local position with a prior, the
+        residual (local minus y_mean, a reference quirk) without."""
+        local = self.R[n].T @ (p - self.ref[n])
+        return local if self.prior != "none" else local - self.ym[t]
 
     def pos_enc(self, n, q):
         c = self.c
@@ -267,7 +289,7 @@ class NaiveMFP:
             return params, None
         res = None
         if fut is not None:
-            res = np.array([[self.residual(n, t, fut[n, t]) for t in range(T)] for n in range(N)])
+            res = np.array([[self.feed(n, t, fut[n, t]) for t in range(T)] for n in range(N)])
         for k in range(K):
             hidden = [[np.zeros(D) for _ in range(2 * self.dirs)] for _ in range(N)]
             prev = np.zeros((N, 2))
@@ -294,7 +316,8 @@ class NaiveMFP:
                     outs, hidden[n] = self.gru(f"dec_lstm.{k}", [x], D, self.dirs, hidden[n])
                     params[k, t, n] = self.out(k, outs[0])
                     pos[k, t, n] = pe
-                    new_prev[n] = params[k, t, n, :2]
+                    # fed back: the raw mean, or with a prior the predicted local position
+                    new_prev[n] = params[k, t, n, :2] + (self.base[n, t] if self.prior != "none" else 0.0)
                 prev = new_prev
         return params, pos
 
@@ -308,7 +331,7 @@ class NaiveMFP:
                 for t in range(T):
                     mx, my, a, b, rho = params[k, t, n]
                     sx, sy = (1.0 / a, 1.0 / b) if self.c["sigma"] == "inverse_std" else (a, b)
-                    mean[n, k, t] = self.ref[n] + R @ (np.array([mx, my]) + self.ym[t])
+                    mean[n, k, t] = self.ref[n] + R @ (np.array([mx, my]) + self.base[n, t])
                     S = np.array([[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]])
                     cov[n, k, t] = R @ S @ R.T
         return mean, cov
@@ -347,6 +370,8 @@ def check_case(case_path, fdir):
           f"{config['sigma']})")
     # ---- structure
     keys = CONFIG_KEYS | (CONTEXT_CONFIG_KEYS if config.get("use_context") else set())
+    has_prior = config.get("prior", "none") != "none"
+    keys |= PRIOR_CONFIG_KEYS if has_prior else set()
     check(set(config) == keys, f"{name}: config keys {set(config) ^ keys}")
     check(config["name"] == name, f"{name}: config name")
     check((y_mean is not None) == bool(config["remove_y_mean"]), f"{name}: y_mean presence")
@@ -370,6 +395,8 @@ def check_case(case_path, fdir):
     rot = config["point_of_view"] == "rotate"
     if rot:
         expect["headings" if "headings" in t else "headings_est"] = (N,)
+    if has_prior:
+        expect["prior_velocity"] = (N, 2)
     kinds = [k for k in ROLLOUT_KINDS if k != "hypothetical" or meta["given"]]
     for r in kinds:
         expect[f"{r}.params"] = (K, T, N, 5)
@@ -418,12 +445,14 @@ def check_case(case_path, fdir):
                     cmp(key, enc[key])
             if rot and headings is None:
                 cmp("headings_est", enc.headings)
+            if has_prior:
+                cmp("prior_velocity", enc.prior_vel)
             for r in kinds:
                 out = enc.rollout(r, fut=fut64.to(dtype), given=meta["given"])
                 cmp(f"{r}.params", out["params"])
                 if "pos_enc" in out:
                     cmp(f"{r}.pos_enc", out["pos_enc"])
-                mean, cov = world_gaussians(out["params"], enc.ref, enc.rot, enc.y_mean, config["sigma"])
+                mean, cov = world_gaussians(out["params"], enc.ref, enc.rot, enc.base, config["sigma"])
                 cmp(f"{r}.mean", mean)
                 cmp(f"{r}.cov", cov)
                 if dtype == torch.float64:
@@ -444,6 +473,8 @@ def check_case(case_path, fdir):
         close(f"{name} naive {key}", v, t[key], 2e-5)
     if rot and headings is None:
         close(f"{name} naive headings_est", nv.headings, t["headings_est"], 1e-6)
+    if has_prior:
+        close(f"{name} naive prior_velocity", nv.vel, t["prior_velocity"], 1e-6)
     for r in kinds:
         par, pos = nv.rollout(r, fut64.numpy(), meta["given"])
         close(f"{name} naive {r}.params", par, t[f"{r}.params"], 2e-5)
@@ -537,6 +568,50 @@ def teacher_equals_independent(fdir):
     print(f"   teacher rollout with zero residual inputs == independent rollout (max err {err:.1e})")
 
 
+def zero_output_is_constant_velocity():
+    """A prior model whose output layer gives zero means predicts the constant-velocity path."""
+    print("constant-velocity prior, zero output layer")
+    rng = np.random.default_rng(12)
+    H, T, N = 8, 6, 4
+    worst = 0.0
+    for pov in ("translate", "rotate"):
+        for fit in (2, 4):
+            params = dict(modes=3, encoder_size=8, decoder_size=8, hist_len_orig_hz=H - 1,
+                          fut_len_orig_hz=T, subsampling=1, dyn_embedding_size=4,
+                          input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
+                          bi_direc=pov == "rotate", remove_y_mean=False, point_of_view=pov,
+                          prior="constant_velocity", prior_fit_steps=fit)
+            torch.manual_seed(3)
+            net = MFPNet(params).double()
+            with torch.no_grad():
+                for op in net.op:
+                    op.weight[:2].zero_()
+                    op.bias[:2].zero_()
+            # Curved, noisy walks around UTM-like coordinates (4e6 m).
+            steps = np.arange(H)[None, :, None]
+            vel = rng.uniform(-8, 8, size=(N, 1, 2))
+            hist = (np.array([4.2e6, -3.1e6]) + rng.uniform(-50, 50, size=(N, 1, 2)) + vel * steps
+                    + 0.05 * steps ** 2 + rng.normal(0, 0.2, size=(N, H, 2)))
+            # Independent expectation: world-frame least squares, relative to the present.
+            want = np.zeros((N, T, 2))
+            for n in range(N):
+                rel = hist[n, -fit:] - hist[n, -1]
+                v = np.array([np.polyfit(np.arange(fit), rel[:, d], 1)[0] for d in range(2)])
+                want[n] = hist[n, -1] + np.arange(1, T + 1)[:, None] * v
+            nbrs = [[m for m in range(N) if m != n] for n in range(N)]
+            h = torch.from_numpy(hist)
+            plan = torch.from_numpy(want + 1.0)
+            with torch.no_grad():
+                enc = net(h, nbrs)
+                for kind in ("interactive", "independent", "hypothetical"):
+                    out = enc.rollout(kind, fut=plan, given=[0])
+                    mean, _ = world_gaussians(out["params"], enc.ref, enc.rot, enc.base)
+                    err = close(f"zero output {pov} fit {fit} {kind}: mean == constant velocity",
+                                mean, np.broadcast_to(want[:, None], mean.shape), 1e-8, 0.0)
+                    worst = max(worst, err)
+    print(f"   every mode's mean is the constant-velocity path (max err {worst:.1e} m at 4e6 m)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dir", default=DEFAULT_DIR)
@@ -551,6 +626,7 @@ def main(argv=None):
         print("   ok" if len(FAILURES) == before else "   FAILED")
     gru_sanity()
     teacher_equals_independent(fdir)
+    zero_output_is_constant_velocity()
     total = sum(os.path.getsize(p) for p in glob.glob(os.path.join(fdir, "*.safetensors")))
     print(f"total fixture size {total / 1e6:.2f} MB")
     check(total < 25e6, "fixtures exceed 25 MB")

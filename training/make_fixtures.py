@@ -213,6 +213,23 @@ def case_specs():
         dict(name="small_k1_uni_16", seed=206, sizes=SMALL_SIZES, modes=1, bi=False, n=16,
              nbrs="radius25_drop0", given=[2, 5, 11], y_mean=ym, heading_spread=0.3,
              description="small sizes, K=1, unidirectional, 16 agents with partial lists (agent 0 has none)"),
+        # Constant-velocity prior (issue 12): means are base + network output, feedback in positions.
+        dict(name="small_k3_uni_rotate_cv2", seed=207, sizes=SMALL_SIZES, modes=3, bi=False, n=5,
+             nbrs="all", given=[1], y_mean=None, heading_spread=None, headings="estimated",
+             special={3: "stopped"}, speeds=(3.0, 12.0),
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="constant_velocity",
+                        prior_fit_steps=2),
+             description="small sizes, K=3, unidirectional, rotate point of view with estimated "
+                         "headings, constant-velocity prior fitted to the last displacement "
+                         "(agent 3 stopped: zero prior velocity), remove_y_mean false; "
+                         "prior_velocity holds the fitted velocities"),
+        dict(name="small_k2_bi_translate_cv4", seed=208, sizes=SMALL_SIZES, modes=2, bi=True, n=6,
+             nbrs="radius30_drop1", given=[0, 3], y_mean=ym, heading_spread=0.5, speeds=(3.0, 12.0),
+             yaw_rate_std=0.3,
+             extra=dict(prior="constant_velocity", prior_fit_steps=4),
+             description="small sizes, K=2, bidirectional, translate point of view, constant-velocity "
+                         "prior fitted by least squares to the last 4 history points, remove_y_mean "
+                         "with a non-zero y_mean, partial lists (agent 1 has none)"),
     ]
 
 
@@ -295,12 +312,16 @@ def make_case(spec, out_dir, verbose=True):
         for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "context_enc", "enc", "mode_probs"):
             if key in enc:
                 tensors[key] = f32(enc[key])
+        if p["prior"] != "none":
+            tensors["prior_velocity"] = f32(enc.prior_vel)
         stats = {}
         for kind in ROLLOUT_KINDS:
             if kind == "hypothetical" and not spec["given"]:
                 continue
             r = enc.rollout(kind, fut=fut, given=spec["given"])
-            mean, cov = world_gaussians(r["params"], enc.ref, enc.rot, enc.y_mean, p["sigma"])
+            # base = y_mean + prior path; without a prior y_mean itself (the files stay as they were).
+            zero_mean = enc.base if p["prior"] != "none" else enc.y_mean
+            mean, cov = world_gaussians(r["params"], enc.ref, enc.rot, zero_mean, p["sigma"])
             traj, marg, post = likelihoods(mean, cov, enc["mode_probs"], fut)
             tensors[f"{kind}.params"] = f32(r["params"])
             if "pos_enc" in r:

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use mfp_core::config::FORMAT_VERSION;
 use mfp_core::weights::{serialize_model, tensor_layout, TensorStore, Y_MEAN};
-use mfp_core::{MfpError, Model, ModelConfig, NeighborPolicy};
+use mfp_core::{MfpError, Model, ModelConfig, NeighborPolicy, Prior};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 
@@ -43,6 +43,8 @@ const USED: &[&str] = &[
     "neighbors",
     "name",
     "units",
+    "prior",
+    "prior_fit_steps",
 ];
 
 /// Keys of the reference configs that only matter to training.
@@ -187,6 +189,28 @@ fn config_from_params(
     // As training/export.py: dt defaults to 0.1 s per original step, rounded to 1e-9 s.
     let default_dt = (0.1 * subsampling as f64 * 1e9).round() / 1e9;
     let reference = ModelConfig::reference(1);
+    let prior = p.typed(
+        "prior",
+        Prior::None,
+        "\"none\" or \"constant_velocity\"",
+    )?;
+    let fit = match p.get("prior_fit_steps") {
+        Some(_) => Some(p.size("prior_fit_steps")?),
+        None => None,
+    };
+    // Written exactly when there is a prior, as training/export.py does.
+    let prior_fit_steps = match prior {
+        Prior::None => {
+            if fit.is_some() {
+                warnings.push(format!(
+                    "{}: prior is \"none\", prior_fit_steps ignored",
+                    p.file
+                ));
+            }
+            None
+        }
+        Prior::ConstantVelocity => Some(fit.unwrap_or(mfp_core::config::DEFAULT_PRIOR_FIT_STEPS)),
+    };
     let config = ModelConfig {
         format_version: FORMAT_VERSION,
         name,
@@ -226,6 +250,8 @@ fn config_from_params(
             NeighborPolicy::All,
             "{\"policy\": \"all\"}, {\"policy\": \"none\"} or {\"policy\": \"radius\", \"radius\": R}",
         )?,
+        prior,
+        prior_fit_steps,
         ..reference
     };
     config

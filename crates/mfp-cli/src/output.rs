@@ -2,7 +2,7 @@
 
 use std::io::Write;
 
-use mfp_core::{Likelihood, Model, ModelConfig, Prediction};
+use mfp_core::{Likelihood, Model, ModelConfig, Prediction, Prior};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -159,6 +159,11 @@ pub struct InfoDoc<'a> {
     name: &'a str,
     hash: &'a str,
     parameters: usize,
+    /// The prior, shown even when `none` (the config omits it then).
+    prior: Prior,
+    /// History points of the prior's velocity fit (only with a prior).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prior_fit_steps: Option<usize>,
     config: &'a ModelConfig,
 }
 
@@ -167,6 +172,9 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
         name: model.name(),
         hash: model.hash(),
         parameters: parameter_count(model),
+        prior: model.config().prior,
+        prior_fit_steps: (model.config().prior != Prior::None)
+            .then(|| model.config().prior_fit_steps()),
         config: model.config(),
     }
 }

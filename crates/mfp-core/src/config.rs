@@ -48,6 +48,27 @@ pub enum SigmaConvention {
     Std,
 }
 
+/// What a zero network mean stands for, besides `y_mean` (docs/model-format.md, "prior").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Prior {
+    /// Reference: the network predicts the future relative to the current position.
+    #[default]
+    None,
+    /// The network predicts the deviation from constant-velocity extrapolation, the velocity
+    /// being the least-squares slope of the last `prior_fit_steps` history points.
+    ConstantVelocity,
+}
+
+impl Prior {
+    fn is_none(&self) -> bool {
+        *self == Prior::None
+    }
+}
+
+/// History points of the constant-velocity fit when the config gives none (last displacement).
+pub const DEFAULT_PRIOR_FIT_STEPS: usize = 2;
+
 /// Which agents are each agent's neighbours when the scene gives no lists.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "policy", rename_all = "snake_case")]
@@ -163,6 +184,14 @@ pub struct ModelConfig {
     pub units: String,
     #[serde(default = "default_policy")]
     pub neighbors: NeighborPolicy,
+    /// Written only when not `none`, so configs of prior-free models stay as they were.
+    #[serde(default, skip_serializing_if = "Prior::is_none")]
+    pub prior: Prior,
+    /// History points of the prior's velocity fit, 2..=hist_steps; `None` means
+    /// [`DEFAULT_PRIOR_FIT_STEPS`]. Ignored without a prior: [`from_json`](Self::from_json) drops
+    /// it then and fills it in with a prior, so a parsed config writes it exactly with a prior.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_fit_steps: Option<usize>,
 }
 
 impl ModelConfig {
@@ -200,14 +229,32 @@ impl ModelConfig {
             context_width: default_context_width(),
             units: default_units(),
             neighbors: NeighborPolicy::All,
+            prior: Prior::None,
+            prior_fit_steps: None,
         }
+    }
+
+    /// History points the prior's velocity is fitted to.
+    pub fn prior_fit_steps(&self) -> usize {
+        self.prior_fit_steps.unwrap_or(DEFAULT_PRIOR_FIT_STEPS)
+    }
+
+    /// This config with the constant-velocity prior fitted to `fit_steps` history points.
+    pub fn with_constant_velocity(mut self, fit_steps: usize) -> Self {
+        self.prior = Prior::ConstantVelocity;
+        self.prior_fit_steps = Some(fit_steps);
+        self
     }
 
     /// Parse and validate the JSON stored under `mfp.config`.
     pub fn from_json(json: &str) -> Result<Self> {
-        let config: ModelConfig = serde_json::from_str(json)
+        let mut config: ModelConfig = serde_json::from_str(json)
             .map_err(|e| MfpError::config(format!("`mfp.config` is not a valid config: {e}")))?;
         config.validate()?;
+        config.prior_fit_steps = match config.prior {
+            Prior::None => None,
+            Prior::ConstantVelocity => Some(config.prior_fit_steps()),
+        };
         Ok(config)
     }
 
@@ -257,6 +304,14 @@ impl ModelConfig {
             return Err(MfpError::config(
                 "point_of_view `rotate` needs hist_steps >= 2 to estimate headings",
             ));
+        }
+        // Without a prior the fit is meaningless (and dropped by from_json).
+        let fit = self.prior_fit_steps();
+        if !self.prior.is_none() && (fit < 2 || fit > self.hist_steps) {
+            return Err(MfpError::config(format!(
+                "prior_fit_steps = {fit} is outside 2..=hist_steps (= {})",
+                self.hist_steps
+            )));
         }
         if self.modes == 0 || self.modes > MAX_MODES {
             return Err(MfpError::config(format!(
@@ -394,6 +449,50 @@ mod tests {
         let mut c = ModelConfig::reference(0);
         c.name = "x".into();
         assert!(c.validate().unwrap_err().to_string().contains("modes"));
+    }
+
+    #[test]
+    fn prior_fields_are_written_only_with_a_prior() {
+        let old = ModelConfig::reference(2).to_json();
+        assert!(!old.contains("prior"), "{old}");
+        let back = ModelConfig::from_json(&old).unwrap();
+        assert_eq!(back.prior, Prior::None);
+        assert_eq!(back.to_json(), old);
+        // Without a prior a fit is ignored and dropped.
+        let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
+        v["prior"] = "none".into();
+        v["prior_fit_steps"] = 3.into();
+        assert_eq!(ModelConfig::from_json(&v.to_string()).unwrap().to_json(), old);
+        // With one both are written, the fit filled in when absent.
+        v["prior"] = "constant_velocity".into();
+        v.as_object_mut().unwrap().remove("prior_fit_steps");
+        let c = ModelConfig::from_json(&v.to_string()).unwrap();
+        assert_eq!((c.prior, c.prior_fit_steps), (Prior::ConstantVelocity, Some(2)));
+        let json = c.to_json();
+        assert!(json.contains(r#""prior":"constant_velocity","prior_fit_steps":2"#));
+        assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+        let c = ModelConfig::reference(2).with_constant_velocity(16);
+        assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
+    }
+
+    #[test]
+    fn prior_fit_steps_and_kind_are_checked() {
+        for fit in [0, 1, 17] {
+            let c = ModelConfig::reference(2).with_constant_velocity(fit);
+            let err = ModelConfig::from_json(&c.to_json()).unwrap_err().to_string();
+            assert!(
+                err.contains("prior_fit_steps") && err.contains("2..=hist_steps (= 16)"),
+                "{err}"
+            );
+        }
+        let mut v: serde_json::Value =
+            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+        v["prior"] = "constant_acceleration".into();
+        let err = ModelConfig::from_json(&v.to_string()).unwrap_err().to_string();
+        assert!(err.contains("constant_acceleration"), "{err}");
+        v["prior"] = "constant_velocity".into();
+        v["prior_fit_steps"] = (-1).into();
+        assert!(ModelConfig::from_json(&v.to_string()).is_err());
     }
 
     #[test]

@@ -14,7 +14,7 @@ const LN_2: f64 = std::f64::consts::LN_2;
 /// One step's Gaussian in the agent's point-of-view frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalGaussian {
-    /// Mean in the local frame (network mean plus `y_mean`).
+    /// Mean in the local frame (network mean plus `y_mean`, plus the prior path with one).
     pub mean: Vector2<f64>,
     pub log_sigma_x: f64,
     pub log_sigma_y: f64,
@@ -44,6 +44,14 @@ impl LocalGaussian {
             log_sigma_y: sign * raw[3] as f64,
             rho_raw: raw[4] as f64,
         }
+    }
+
+    /// From the raw 5-vector and what a zero network mean stands for at this step, `base`
+    /// (`y_mean` plus the prior path, see [`crate::prior`]).
+    pub fn from_raw_base(raw: &[f32], base: [f64; 2], sigma: SigmaConvention) -> Self {
+        let mut g = LocalGaussian::from_raw(raw, [0.0; 2], sigma);
+        g.mean = Vector2::new(raw[0] as f64 + base[0], raw[1] as f64 + base[1]);
+        g
     }
 
     pub fn sigma(&self) -> (f64, f64) {

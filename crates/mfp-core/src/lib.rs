@@ -40,13 +40,14 @@ pub mod nn;
 pub mod online;
 pub mod pov;
 pub mod prediction;
+pub mod prior;
 pub mod raster;
 pub mod rollout;
 pub mod scene;
 pub mod weights;
 pub mod workspace;
 
-pub use config::{ModelConfig, NeighborPolicy, PointOfView, RbfKernel, SigmaConvention};
+pub use config::{ModelConfig, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention};
 pub use context::ContextImage;
 pub use error::{MfpError, Result};
 pub use model::{Encoding, Model, Path2, Rollout};

@@ -9,13 +9,14 @@ use rand_distr::{Distribution, Uniform};
 use sha2::{Digest, Sha256};
 
 use crate::attention::{attention_weights, history_feature, EdgeGeometry};
-use crate::config::{ModelConfig, PointOfView};
+use crate::config::{ModelConfig, PointOfView, Prior};
 use crate::context::encode_contexts;
 use crate::encoder::encode_histories;
 use crate::error::{MfpError, Result};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
+use crate::prior::{base, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 use crate::weights::{read_config, serialize_model, tensor_layout, ModelParams, TensorStore};
@@ -55,6 +56,9 @@ pub struct Encoding {
     pub frames: Vec<Frame>,
     /// Headings actually used by a rotating point of view (given or estimated).
     pub headings: Vec<f64>,
+    /// Per agent the constant-velocity prior's velocity per step, in its point of view (zeros
+    /// without a prior).
+    pub prior_velocity: Vec<[f64; 2]>,
     /// `[N, layers·encoder_size]`.
     pub raw_enc: Vec<f32>,
     /// `[N, dyn_embedding_size]`.
@@ -143,6 +147,7 @@ impl Model {
         Ok(Encoding {
             frames: ws.frames,
             headings: ws.headings,
+            prior_velocity: ws.prior_velocity,
             raw_enc: ws.raw_enc,
             hist_enc: ws.hist_enc,
             neighbors: ws.neighbors,
@@ -182,6 +187,7 @@ impl Model {
         let mut ws = Workspace::default();
         ws.frames.clone_from(&enc.frames);
         ws.headings.clone_from(&enc.headings);
+        ws.prior_velocity.clone_from(&enc.prior_velocity);
         ws.raw_enc.clone_from(&enc.raw_enc);
         ws.hist_enc.clone_from(&enc.hist_enc);
         ws.neighbors.clone_from(&enc.neighbors);
@@ -219,6 +225,13 @@ impl Model {
                     ws.headings[n] = h;
                     Frame::rotate(a.position(), h)
                 }
+            });
+        }
+        ws.prior_velocity.clear();
+        for (a, f) in scene.agents.iter().zip(&ws.frames) {
+            ws.prior_velocity.push(match cfg.prior {
+                Prior::None => [0.0; 2],
+                Prior::ConstantVelocity => prior_velocity(f, &a.history, cfg.prior_fit_steps()),
             });
         }
         // Time-major local histories, [hist_steps, N, 2].
@@ -318,7 +331,7 @@ impl Model {
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = ego;
                     for t in 0..steps {
-                        let r = self.residual(&ws.frames[n], path, t, lag);
+                        let r = self.feed(&ws.frames[n], path, t, lag);
                         ws.feeds.q[n * steps + t] = r;
                         ws.feeds.ego[n * steps + t] = r;
                     }
@@ -344,7 +357,7 @@ impl Model {
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = true;
                     for t in 0..steps {
-                        let r = self.residual(&ws.frames[n], path, t, 1);
+                        let r = self.feed(&ws.frames[n], path, t, 1);
                         ws.feeds.q[n * steps + t] = r;
                         ws.feeds.ego[n * steps + t] = r;
                     }
@@ -449,18 +462,22 @@ impl Model {
         Ok(())
     }
 
-    /// Residual-frame vector of a world path fed at step t: path step `t - lag` in the agent's
-    /// point of view minus `y_mean` (zeros before the path starts).
-    fn residual(&self, frame: &Frame, path: &[[f64; 2]], t: usize, lag: usize) -> [f32; 2] {
+    /// What forcing feeds at step t for a world path: path step `t - lag` in the agent's point
+    /// of view (zeros before the path starts), minus `y_mean` without a prior (the reference
+    /// feeds that residual as if it were a position), as it is with one.
+    fn feed(&self, frame: &Frame, path: &[[f64; 2]], t: usize, lag: usize) -> [f32; 2] {
         if t < lag {
             return [0.0, 0.0];
         }
-        let (s, ym) = (t - lag, &self.params.y_mean);
+        let s = t - lag;
         let l = frame.to_local(Vector2::new(path[s][0], path[s][1]));
-        [
-            (l.x - ym[s][0] as f64) as f32,
-            (l.y - ym[s][1] as f64) as f32,
-        ]
+        match self.config.prior {
+            Prior::None => {
+                let ym = self.params.y_mean[s];
+                [(l.x - ym[0] as f64) as f32, (l.y - ym[1] as f64) as f32]
+            }
+            Prior::ConstantVelocity => [l.x as f32, l.y as f32],
+        }
     }
 
     fn assemble(&self, ws: &Workspace, stepwise: bool, out: &mut Prediction) {
@@ -503,11 +520,16 @@ impl Model {
             for k in 0..k_n {
                 for t in 0..t_n {
                     let i = ((k * t_n + t) * rows + n) * 5;
-                    out.gaussians.push(LocalGaussian::from_raw(
-                        &out.raw[i..i + 5],
-                        self.params.y_mean[t],
-                        cfg.sigma,
-                    ));
+                    let ym = self.params.y_mean[t];
+                    let raw = &out.raw[i..i + 5];
+                    out.gaussians.push(match cfg.prior {
+                        Prior::None => LocalGaussian::from_raw(raw, ym, cfg.sigma),
+                        Prior::ConstantVelocity => LocalGaussian::from_raw_base(
+                            raw,
+                            base(ym, ws.prior_velocity[n], t),
+                            cfg.sigma,
+                        ),
+                    });
                 }
             }
         }

@@ -12,9 +12,12 @@
 //! What is fed back as positions is by default each agent's own raw network mean of the
 //! previous step (the reference feeds the residual after `y_mean` was removed back as if it
 //! were a position; reproduced because trained weights expect it), or what [`FeedBuffers`] fix.
+//! With a prior, the predicted position in the agent's point of view, `base + mean` (see
+//! [`crate::prior`]), is fed back instead.
 
 use crate::attention::{position_feature, PositionInputs};
-use crate::config::ModelConfig;
+use crate::config::{ModelConfig, Prior};
+use crate::prior::base;
 use crate::weights::ModelParams;
 use crate::workspace::{zeroed, FeedBuffers, Task, Workspace};
 
@@ -24,6 +27,21 @@ struct Shared<'a> {
     enc: &'a [f32],
     pos: PositionInputs<'a>,
     feeds: &'a FeedBuffers,
+    /// Prior velocities of all agents and `y_mean`, for models with a prior.
+    prior: Option<(&'a [[f64; 2]], &'a [[f32; 2]])>,
+}
+
+impl Shared<'_> {
+    /// What the interactive rollout feeds back for agent n after `step` from its raw outputs.
+    fn fed_back(&self, n: usize, step: usize, raw: &[f32]) -> [f32; 2] {
+        match self.prior {
+            None => [raw[0], raw[1]],
+            Some((v, ym)) => {
+                let b = base(ym[step], v[n], step);
+                [(b[0] + raw[0] as f64) as f32, (b[1] + raw[1] as f64) as f32]
+            }
+        }
+    }
 }
 
 /// Copy direction `d` of a `rows × width` state into row block `t` of a sequence buffer.
@@ -171,6 +189,7 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
         geometry,
         feeds,
         prev,
+        prior_velocity,
         ..
     } = ws;
     prev.clear();
@@ -185,6 +204,10 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
             geometry,
         },
         feeds,
+        prior: match cfg.prior {
+            Prior::None => None,
+            Prior::ConstantVelocity => Some((prior_velocity, &p.y_mean)),
+        },
     };
     let threads: &crate::workspace::Threads = threads;
     threads.install(|| {
@@ -201,8 +224,8 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
                 for step in 0..cfg.fut_steps {
                     step_task(t, step, &s, &own);
                     for (i, o) in own.iter_mut().enumerate() {
-                        let r = &t.raw[(step * rows + i) * 5..];
-                        *o = [r[0], r[1]];
+                        // The task holds all rows: row i is agent i.
+                        *o = s.fed_back(i, step, &t.raw[(step * rows + i) * 5..]);
                     }
                 }
                 t.own_prev = own;
@@ -218,8 +241,9 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
                 });
                 for t in tasks.iter() {
                     for i in 0..t.rows {
-                        let r = &t.raw[(step * t.rows + i) * 5..];
-                        prev[t.mode * rows + t.row0 + i] = [r[0], r[1]];
+                        let n = t.row0 + i;
+                        prev[t.mode * rows + n] =
+                            s.fed_back(n, step, &t.raw[(step * t.rows + i) * 5..]);
                     }
                 }
             }

@@ -103,6 +103,9 @@ pub struct Workspace {
     pub(crate) neighbors: Neighbors,
     pub(crate) frames: Vec<Frame>,
     pub(crate) headings: Vec<f64>,
+    /// Per agent the constant-velocity prior's velocity per step in its point of view (zeros
+    /// without a prior).
+    pub(crate) prior_velocity: Vec<[f64; 2]>,
     pub(crate) local: Vec<f32>,
     pub(crate) emb: Vec<f32>,
     pub(crate) enc_gi: Vec<f32>,
@@ -157,6 +160,7 @@ impl Workspace {
             },
             frames: Vec::new(),
             headings: Vec::new(),
+            prior_velocity: Vec::new(),
             local: Vec::new(),
             emb: Vec::new(),
             enc_gi: Vec::new(),
@@ -243,6 +247,7 @@ impl Workspace {
             + self.geometry.capacity() * std::mem::size_of::<EdgeGeometry>()
             + self.frames.capacity() * std::mem::size_of::<Frame>()
             + self.prev.capacity() * 8
+            + self.prior_velocity.capacity() * 16
             + self.feeds.q.capacity() * 16
     }
 

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{case_names, max_abs_diff, Case};
-use mfp_core::{Model, Prediction, Rollout};
+use mfp_core::{Model, Prediction, Prior, Rollout};
 
 const ENC_TOL: f64 = 1e-5;
 const MEAN_TOL: f64 = 1e-4;
@@ -153,6 +153,28 @@ fn fixtures_are_present() {
         names.len() >= 6,
         "expected the committed parity fixtures, found {names:?}"
     );
+}
+
+/// The constant-velocity prior cases (issue 12) run through every check of this file; here their
+/// presence and the fitted velocities (`base = y_mean + (t + 1) v`, in the point of view).
+#[test]
+fn prior_cases_are_present_and_their_velocities_match() {
+    let names = case_names();
+    for want in ["small_k3_uni_rotate_cv2", "small_k2_bi_translate_cv4"] {
+        assert!(names.iter().any(|n| n == want), "missing fixture {want}");
+        let case = Case::load(want);
+        let model = case.model();
+        assert_eq!(model.config().prior, Prior::ConstantVelocity);
+        let enc = model.encode(&case.scene()).expect("encode");
+        let v: Vec<f64> = enc.prior_velocity.iter().flatten().copied().collect();
+        check(
+            &case,
+            "prior_velocity",
+            &v,
+            &case.f64s("prior_velocity"),
+            ENC_TOL,
+        );
+    }
 }
 
 #[test]

@@ -23,7 +23,7 @@ use pyo3::types::{PyByteArray, PyBytes, PyDict, PyList};
 use rand::RngCore;
 use rayon::prelude::*;
 
-use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction};
+use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction, Prior};
 
 mod input;
 
@@ -83,10 +83,20 @@ fn frozen_array<T: Element>(
     Ok(a.unbind())
 }
 
-/// Config as a Python dict (via the JSON format of `docs/model-format.md`).
+/// Config as a Python dict (via the JSON format of `docs/model-format.md`), with `prior` and
+/// `prior_fit_steps` always present (the file omits them without a prior; passing the dict back
+/// to `Model.random` still writes the same file, since a fit without a prior is dropped).
 fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?
-        .call_method1("loads", (config.to_json(),))
+    let d = py
+        .import("json")?
+        .call_method1("loads", (config.to_json(),))?;
+    let prior = match config.prior {
+        Prior::None => "none",
+        Prior::ConstantVelocity => "constant_velocity",
+    };
+    d.call_method1("setdefault", ("prior", prior))?;
+    d.call_method1("setdefault", ("prior_fit_steps", config.prior_fit_steps()))?;
+    Ok(d)
 }
 
 /// A config dict (full, or partial over the reference architecture) or None.
