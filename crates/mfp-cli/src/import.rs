@@ -189,11 +189,7 @@ fn config_from_params(
     // As training/export.py: dt defaults to 0.1 s per original step, rounded to 1e-9 s.
     let default_dt = (0.1 * subsampling as f64 * 1e9).round() / 1e9;
     let reference = ModelConfig::reference(1);
-    let prior = p.typed(
-        "prior",
-        Prior::None,
-        "\"none\" or \"constant_velocity\"",
-    )?;
+    let prior = p.typed("prior", Prior::None, "\"none\" or \"constant_velocity\"")?;
     let fit = match p.get("prior_fit_steps") {
         Some(_) => Some(p.size("prior_fit_steps")?),
         None => None,

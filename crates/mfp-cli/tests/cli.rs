@@ -756,3 +756,40 @@ fn import_strips_dataparallel_prefix() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(Model::load(&out).unwrap().hash(), fx.model().hash());
 }
+
+#[test]
+fn import_takes_the_prior_and_info_shows_it() {
+    let fx = Fixture::new("prior");
+    let sd = fx.state_dict("sd.safetensors", &fx.tensors, Dtype::F32);
+    // Without a prior: info says so, the file's config does not mention it.
+    let (out, o) = fx.import(&sd, &fx.params(), &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(doc["prior"], "none");
+    assert!(doc.get("prior_fit_steps").is_none() && doc["config"].get("prior").is_none());
+    // With one: both fields in the file, and in info.
+    let mut p = fx.params();
+    p["prior"] = json!("constant_velocity");
+    p["prior_fit_steps"] = json!(3);
+    let (out, o) = fx.import(&sd, &p, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(
+        (&doc["prior"], &doc["prior_fit_steps"]),
+        (&json!("constant_velocity"), &json!(3))
+    );
+    assert_eq!(doc["config"]["prior_fit_steps"], 3);
+    let model = Model::load(&out).unwrap();
+    assert_eq!(model.config().prior_fit_steps(), 3);
+    // The fit must lie in 2..=hist_steps (4 here); an unknown prior is named.
+    p["prior_fit_steps"] = json!(5);
+    assert_fails(
+        &fx.import(&sd, &p, &[]).1,
+        &["prior_fit_steps = 5", "hist_steps (= 4)"],
+    );
+    p["prior"] = json!("constant_acceleration");
+    assert_fails(
+        &fx.import(&sd, &p, &[]).1,
+        &["`prior`", "constant_velocity"],
+    );
+}

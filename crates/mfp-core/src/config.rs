@@ -462,12 +462,18 @@ mod tests {
         let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
         v["prior"] = "none".into();
         v["prior_fit_steps"] = 3.into();
-        assert_eq!(ModelConfig::from_json(&v.to_string()).unwrap().to_json(), old);
+        assert_eq!(
+            ModelConfig::from_json(&v.to_string()).unwrap().to_json(),
+            old
+        );
         // With one both are written, the fit filled in when absent.
         v["prior"] = "constant_velocity".into();
         v.as_object_mut().unwrap().remove("prior_fit_steps");
         let c = ModelConfig::from_json(&v.to_string()).unwrap();
-        assert_eq!((c.prior, c.prior_fit_steps), (Prior::ConstantVelocity, Some(2)));
+        assert_eq!(
+            (c.prior, c.prior_fit_steps),
+            (Prior::ConstantVelocity, Some(2))
+        );
         let json = c.to_json();
         assert!(json.contains(r#""prior":"constant_velocity","prior_fit_steps":2"#));
         assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
@@ -479,7 +485,9 @@ mod tests {
     fn prior_fit_steps_and_kind_are_checked() {
         for fit in [0, 1, 17] {
             let c = ModelConfig::reference(2).with_constant_velocity(fit);
-            let err = ModelConfig::from_json(&c.to_json()).unwrap_err().to_string();
+            let err = ModelConfig::from_json(&c.to_json())
+                .unwrap_err()
+                .to_string();
             assert!(
                 err.contains("prior_fit_steps") && err.contains("2..=hist_steps (= 16)"),
                 "{err}"
@@ -488,7 +496,9 @@ mod tests {
         let mut v: serde_json::Value =
             serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
         v["prior"] = "constant_acceleration".into();
-        let err = ModelConfig::from_json(&v.to_string()).unwrap_err().to_string();
+        let err = ModelConfig::from_json(&v.to_string())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("constant_acceleration"), "{err}");
         v["prior"] = "constant_velocity".into();
         v["prior_fit_steps"] = (-1).into();

@@ -35,12 +35,16 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn model() -> Model {
+fn config() -> ModelConfig {
     let mut c = ModelConfig::reference(3);
     c.fut_steps = 10;
     c.encoder_size = 16;
     c.decoder_size = 32;
-    Model::random(&c, 3).unwrap()
+    c
+}
+
+fn model() -> Model {
+    Model::random(&config(), 3).unwrap()
 }
 
 fn scene(n: usize) -> Scene {
@@ -64,10 +68,15 @@ fn allocations_of(f: impl FnOnce()) -> usize {
     ALLOCS.load(Ordering::SeqCst)
 }
 
-/// One test, so no other test allocates while counting.
+/// One test, so no other test allocates while counting; also for a constant-velocity prior model
+/// (its per-agent velocities live in the workspace).
 #[test]
 fn steady_state_predictions_allocate_nothing_and_thread_count_changes_no_bit() {
-    let model = model();
+    check(&model());
+    check(&Model::random(&config().with_constant_velocity(4), 3).unwrap());
+}
+
+fn check(model: &Model) {
     let s = scene(13);
     let fut: Vec<Vec<[f64; 2]>> = (0..13)
         .map(|i| (0..10).map(|t| [i as f64 + t as f64, 1.0]).collect())

@@ -61,7 +61,9 @@ class Model:
     def default() -> "Model":
         """The model bundled in this build; RuntimeError if there is none."""
     @property
-    def config(self) -> Dict[str, Any]: ...
+    def config(self) -> Dict[str, Any]:
+        """The config (docs/model-format.md) as a dict; `prior` ("none" or "constant_velocity")
+        and `prior_fit_steps` are always present, though files without a prior omit them."""
     @property
     def name(self) -> str: ...
     @property

@@ -1,0 +1,191 @@
+//! The constant-velocity prior: a network whose output layer gives zero means predicts exactly
+//! the constant-velocity extrapolation of each agent's history, in every rollout, both points of
+//! view, far from the origin. The extrapolation is computed here from the world history by the
+//! normal equations of the line fit, independently of the engine's centred least squares.
+
+use mfp_core::weights::{serialize_model, tensor_layout};
+use mfp_core::{Agent, Model, ModelConfig, PointOfView, Prediction, Rollout, Scene, Workspace};
+
+const H: usize = 8;
+const T: usize = 6;
+const N: usize = 10;
+/// Two units in the last place of the scene's 4.2e6 m coordinates (1 ulp = 0.93 nm there): the
+/// mean and the extrapolation each round once when the offset is added to the position.
+const TOL: f64 = 2.0 * f64::EPSILON * 4.2e6;
+
+fn config(pov: PointOfView, fit: usize) -> ModelConfig {
+    let mut c = ModelConfig::reference(3).with_constant_velocity(fit);
+    c.hist_steps = H;
+    c.fut_steps = T;
+    c.encoder_size = 16;
+    c.decoder_size = 12;
+    c.input_embedding_size = 8;
+    c.dyn_embedding_size = 8;
+    c.nbr_atten_embedding_size = 12;
+    c.dec_nbr_enc_size = 4;
+    c.point_of_view = pov;
+    c.bidirectional = pov == PointOfView::Rotate;
+    c.remove_y_mean = false;
+    c
+}
+
+/// Deterministic weights in ±1/√fan_in; with `zero_means` the mean rows and biases of every
+/// `op.k` are zero, so the network's means are exactly 0 whatever it is fed.
+fn model(c: &ModelConfig, zero_means: bool) -> Model {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    };
+    let tensors: Vec<(String, Vec<usize>, Vec<f32>)> = tensor_layout(c)
+        .into_iter()
+        .map(|(name, shape)| {
+            let fan_in = if shape.len() >= 2 {
+                shape[1..].iter().product()
+            } else {
+                shape[0]
+            };
+            let bound = 1.0 / (fan_in.max(1) as f32).sqrt();
+            let mut v: Vec<f32> = (0..shape.iter().product::<usize>())
+                .map(|_| next() * bound)
+                .collect();
+            let is_op = name.starts_with("op.") && !name.starts_with("op_modes");
+            if zero_means && is_op {
+                // weight [5, D]: rows 0 and 1; bias [5]: entries 0 and 1.
+                let row = if shape.len() == 2 { shape[1] } else { 1 };
+                v[..2 * row].iter_mut().for_each(|x| *x = 0.0);
+            }
+            (name, shape, v)
+        })
+        .collect();
+    Model::from_bytes(&serialize_model(c, &tensors).expect("serialize")).expect("model")
+}
+
+/// Curved, noisy paths around UTM-like coordinates, heading every which way.
+fn scene() -> Scene {
+    let agents = (0..N)
+        .map(|a| {
+            let af = a as f64;
+            let (th, speed) = (0.9 * af, 2.0 + 0.7 * af);
+            let pts: Vec<[f64; 2]> = (0..H)
+                .map(|t| {
+                    let tf = t as f64;
+                    let wobble = 0.13 * ((7 * a + 3 * t) as f64).sin();
+                    let turn = th + 0.08 * tf;
+                    [
+                        4.2e6 + 9.0 * af + speed * tf * turn.cos() + wobble,
+                        -3.1e6 - 6.0 * af + speed * tf * turn.sin() - 0.5 * wobble,
+                    ]
+                })
+                .collect();
+            Agent::new(&pts)
+        })
+        .collect();
+    Scene::new(agents)
+}
+
+/// World-frame constant-velocity path of `history` fitted to its last `fit` points: the slope
+/// of the line through (i, p_i − p_now) by the normal equations, extrapolated from p_now.
+fn expected(history: &[[f64; 2]], fit: usize) -> Vec<[f64; 2]> {
+    let now = history[history.len() - 1];
+    let pts = &history[history.len() - fit..];
+    let n = fit as f64;
+    let sx: f64 = (0..fit).map(|i| i as f64).sum();
+    let sxx: f64 = (0..fit).map(|i| (i * i) as f64).sum();
+    let slope = |d: usize| {
+        let sy: f64 = pts.iter().map(|p| p[d] - now[d]).sum();
+        let sxy: f64 = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| i as f64 * (p[d] - now[d]))
+            .sum();
+        (n * sxy - sx * sy) / (n * sxx - sx * sx)
+    };
+    let v = [slope(0), slope(1)];
+    (1..=T)
+        .map(|s| [now[0] + s as f64 * v[0], now[1] + s as f64 * v[1]])
+        .collect()
+}
+
+fn max_err(pred: &Prediction, want: &[Vec<[f64; 2]>]) -> f64 {
+    let mut worst = 0.0f64;
+    for (n, w) in want.iter().enumerate() {
+        if pred.is_fixed(n) {
+            continue;
+        }
+        for k in 0..pred.modes() {
+            for (t, p) in w.iter().enumerate() {
+                let m = pred.mean(n, k, t);
+                worst = worst.max((m.x - p[0]).abs()).max((m.y - p[1]).abs());
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn zero_output_layer_predicts_constant_velocity_exactly() {
+    let scene = scene();
+    let hist: Vec<Vec<[f64; 2]>> = scene
+        .agents
+        .iter()
+        .map(|a| a.history.iter().map(|p| [p.x, p.y]).collect())
+        .collect();
+    for pov in [PointOfView::Translate, PointOfView::Rotate] {
+        for fit in [2, 4] {
+            let model = model(&config(pov, fit), true);
+            let want: Vec<_> = hist.iter().map(|h| expected(h, fit)).collect();
+            // The last displacement, spelled out, for fit 2.
+            if fit == 2 {
+                let h = &hist[3];
+                let d = [h[H - 1][0] - h[H - 2][0], h[H - 1][1] - h[H - 2][1]];
+                assert!((want[3][2][0] - (h[H - 1][0] + 3.0 * d[0])).abs() < 1e-9);
+            }
+            let plan: Vec<[f64; 2]> = want[0].iter().map(|p| [p[0] + 1.0, p[1]]).collect();
+            let given = [(0usize, plan)];
+            for (what, rollout) in [
+                ("interactive", Rollout::Interactive),
+                ("independent", Rollout::Independent),
+                ("hypothetical", Rollout::Hypothetical(&given)),
+            ] {
+                let pred = model.predict(&scene, rollout).expect("predict");
+                let err = max_err(&pred, &want);
+                println!("{pov:?} fit {fit} {what}: max |mean - cv| {err:.2e} m");
+                assert!(
+                    err <= TOL,
+                    "{pov:?} fit {fit} {what}: {err:e} m off the constant-velocity path"
+                );
+            }
+        }
+    }
+}
+
+/// Row-block tasks (several threads, N ≥ 8) feed back the same prior positions as one task per
+/// mode: identical results, bit for bit.
+#[test]
+fn prior_feedback_is_the_same_on_any_thread_count() {
+    let scene = scene();
+    for pov in [PointOfView::Translate, PointOfView::Rotate] {
+        let model = model(&config(pov, 3), false);
+        let (mut one, mut four) = (Workspace::with_threads(1), Workspace::with_threads(4));
+        let (mut a, mut b) = (Prediction::default(), Prediction::default());
+        model
+            .predict_into(&mut one, &scene, Rollout::Interactive, &mut a)
+            .unwrap();
+        model
+            .predict_into(&mut four, &scene, Rollout::Interactive, &mut b)
+            .unwrap();
+        assert_eq!(a.raw(), b.raw());
+        assert_eq!(a.pos_enc(), b.pos_enc());
+        // A non-zero network really moves the means off the prior path.
+        let hist: Vec<Vec<[f64; 2]>> = scene
+            .agents
+            .iter()
+            .map(|g| g.history.iter().map(|p| [p.x, p.y]).collect())
+            .collect();
+        let want: Vec<_> = hist.iter().map(|h| expected(h, 3)).collect();
+        assert!(max_err(&a, &want) > 1e-3);
+    }
+}
