@@ -30,6 +30,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod attention;
+pub mod calibration;
 pub mod config;
 pub mod context;
 pub mod encoder;
@@ -46,6 +47,7 @@ pub mod scene;
 pub mod weights;
 pub mod workspace;
 
+pub use calibration::{gaussian_hdr_level, HdrSampler};
 pub use config::{ModelConfig, NeighborPolicy, PointOfView, RbfKernel, SigmaConvention};
 pub use context::ContextImage;
 pub use error::{MfpError, Result};
