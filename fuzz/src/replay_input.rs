@@ -4,7 +4,7 @@
 
 use std::sync::OnceLock;
 
-use mfp_cli::replay::{self, ReplayArgs};
+use mfp_cli::replay::{self, ReplayArgs, ReplayModel};
 use mfp_core::Model;
 
 fn model() -> &'static Model {
@@ -31,7 +31,7 @@ pub fn run(data: &[u8]) {
     let args = ReplayArgs {
         input: &i,
         out: Some(&o),
-        model: model().clone(),
+        models: vec![ReplayModel::every_agent(model().clone(), "tiny")],
         topic: None,
         every: 1,
         pad: data.first().is_some_and(|b| b & 1 == 1),
@@ -40,6 +40,7 @@ pub fn run(data: &[u8]) {
         threads: Some(1),
         timeout: 1.0,
         frame_id: "map",
+        hdr_samples: 64,
     };
     let _ = replay::run(&args);
     // Nothing half-written: the directory holds the input and at most the finished output.

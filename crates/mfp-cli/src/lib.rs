@@ -3,6 +3,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod agent_type;
 pub mod convert;
 pub mod error;
 pub mod import;
@@ -14,4 +15,5 @@ pub mod plot;
 pub mod raster;
 pub mod replay;
 pub mod scene_json;
+pub mod score;
 pub mod viz;

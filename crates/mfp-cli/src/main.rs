@@ -10,6 +10,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use mfp_core::{Model, Path2, Rollout};
 
+use mfp_cli::agent_type::AgentType;
 use mfp_cli::error::{model_error, CliError, CliResult, Context};
 use mfp_cli::scene_json::SceneFile;
 use mfp_cli::{convert, fail, import, output, plot, raster, replay};
@@ -52,6 +53,15 @@ const DEFAULT_MODEL: Option<&[u8]> = Some(include_bytes!(concat!(
 #[cfg(not(mfp_default_model))]
 const DEFAULT_MODEL: Option<&[u8]> = None;
 
+/// The pedestrian model compiled into the binary (`weights/pedestrian.safetensors`).
+#[cfg(mfp_pedestrian_model)]
+const PEDESTRIAN_MODEL: Option<&[u8]> = Some(include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../weights/pedestrian.safetensors"
+)));
+#[cfg(not(mfp_pedestrian_model))]
+const PEDESTRIAN_MODEL: Option<&[u8]> = None;
+
 #[derive(Subcommand)]
 enum Command {
     /// Predict every agent of an MCAP log at every model tick, write the predictions (and a
@@ -62,9 +72,14 @@ enum Command {
         /// Output (default: `<input stem>.mfp.mcap` beside the input).
         #[arg(long, value_name = "OUT.mcap")]
         out: Option<String>,
-        /// Model file (default: the model compiled into this binary).
-        #[arg(long, value_name = "MODEL")]
-        model: Option<String>,
+        /// Model file for every agent (`--model PATH`), or for one class (`--model
+        /// vehicle=PATH`, `pedestrian=`, `cyclist=`; repeatable). Defaults: the models compiled
+        /// into this binary, vehicle (also cyclists) and pedestrian.
+        #[arg(long, value_name = "[TYPE=]MODEL")]
+        model: Vec<String>,
+        /// Monte-Carlo draws per highest-density-region level (calibration).
+        #[arg(long, value_name = "N", default_value_t = mfp_core::calibration::DEFAULT_SAMPLES)]
+        hdr_samples: usize,
         /// Topic with the agent states (default: every channel with schema `mfp.AgentStates`).
         #[arg(long, value_name = "NAME")]
         topic: Option<String>,
@@ -283,15 +298,106 @@ fn loglik(
     output::emit(&doc, out, false)
 }
 
-fn replay_model(model: Option<&str>) -> CliResult<Model> {
-    match (model, DEFAULT_MODEL) {
-        (Some(path), _) => load_model(path),
-        (None, Some(bytes)) => Model::from_bytes(bytes)
-            .map_err(|e| CliError(format!("the bundled default model is invalid: {e}"))),
-        (None, None) => Err(CliError(
-            "no default model is bundled in this build (weights/default.safetensors was absent when it was compiled); pass --model PATH".into(),
-        )),
+/// Where a class's model comes from.
+#[derive(Clone, PartialEq)]
+enum ModelSource {
+    Path(String),
+    Embedded(&'static str, &'static [u8]),
+}
+
+impl ModelSource {
+    fn label(&self) -> String {
+        match self {
+            ModelSource::Path(p) => p.clone(),
+            ModelSource::Embedded(name, _) => format!("embedded weights/{name}"),
+        }
     }
+    fn load(&self) -> CliResult<Model> {
+        match self {
+            ModelSource::Path(p) => load_model(p),
+            ModelSource::Embedded(name, bytes) => Model::from_bytes(bytes)
+                .map_err(|e| CliError(format!("the bundled model weights/{name} is invalid: {e}"))),
+        }
+    }
+}
+
+/// `--model` arguments → one model per class: `TYPE=PATH` for that class, a bare `PATH` for
+/// every class without its own, else the bundled vehicle model (also for cyclists) and the
+/// bundled pedestrian model (the vehicle one when none is bundled). Classes whose models have
+/// the same hash share one replay model.
+fn replay_models(args: &[String]) -> CliResult<Vec<replay::ReplayModel>> {
+    let mut every: Option<&str> = None;
+    let mut typed: Vec<(AgentType, &str)> = Vec::new();
+    for a in args {
+        let split = a
+            .split_once('=')
+            .map(|(t, path)| (t, AgentType::parse_class(t), path));
+        match split {
+            Some((_, Some(class), path)) => {
+                if path.is_empty() {
+                    fail!("--model {a}: no model file after `=`");
+                }
+                if typed.iter().any(|(c, _)| *c == class) {
+                    fail!("--model {class}=… given twice");
+                }
+                typed.push((class, path));
+            }
+            Some((t, None, _)) if !std::path::Path::new(a).exists() => {
+                fail!("--model {a}: `{t}` is not a model class (vehicle, pedestrian or cyclist)")
+            }
+            _ => {
+                if every.is_some() {
+                    fail!("--model PATH (for every agent) given twice; name a class with --model TYPE=PATH");
+                }
+                every = Some(a);
+            }
+        }
+    }
+    let path_of = |class: AgentType| {
+        typed
+            .iter()
+            .find(|(c, _)| *c == class)
+            .map(|(_, p)| ModelSource::Path(p.to_string()))
+            .or_else(|| every.map(|p| ModelSource::Path(p.to_string())))
+    };
+    let vehicle = match path_of(AgentType::Vehicle) {
+        Some(s) => s,
+        None => match DEFAULT_MODEL {
+            Some(bytes) => ModelSource::Embedded("default.safetensors", bytes),
+            None => fail!(
+                "no default model is bundled in this build (weights/default.safetensors was absent when it was compiled); pass --model PATH"
+            ),
+        },
+    };
+    let sources = AgentType::ALL.map(|class| match (class, path_of(class)) {
+        (_, Some(s)) => s,
+        (AgentType::Pedestrian, None) => match PEDESTRIAN_MODEL {
+            Some(bytes) => ModelSource::Embedded("pedestrian.safetensors", bytes),
+            None => vehicle.clone(),
+        },
+        (_, None) => vehicle.clone(),
+    });
+    let mut out: Vec<replay::ReplayModel> = Vec::new();
+    let mut loaded: Vec<(ModelSource, usize)> = Vec::new();
+    for (class, source) in AgentType::ALL.into_iter().zip(sources) {
+        if let Some(&(_, i)) = loaded.iter().find(|(s, _)| *s == source) {
+            out[i].classes.push(class);
+            continue;
+        }
+        let model = source.load()?;
+        if let Some(i) = out.iter().position(|m| m.model.hash() == model.hash()) {
+            out[i].classes.push(class);
+            loaded.push((source, i));
+            continue;
+        }
+        loaded.push((source.clone(), out.len()));
+        out.push(replay::ReplayModel {
+            model,
+            classes: vec![class],
+            source: source.label(),
+        });
+    }
+    Ok(out)
 }
 
 /// First SIGINT, SIGTERM or SIGHUP: replay stops reading and finishes a complete output; a
@@ -322,6 +428,7 @@ fn run(cli: Cli) -> CliResult<()> {
             input,
             out,
             model,
+            hdr_samples,
             topic,
             every,
             pad,
@@ -334,12 +441,15 @@ fn run(cli: Cli) -> CliResult<()> {
             if !(timeout.is_finite() && timeout > 0.0) {
                 fail!("--timeout must be a positive number of seconds");
             }
-            let model = replay_model(model.as_deref())?;
+            if hdr_samples == 0 {
+                fail!("--hdr-samples must be at least 1");
+            }
+            let models = replay_models(&model)?;
             stop_replay_on_signals();
             replay::run(&replay::ReplayArgs {
                 input: &input,
                 out: out.as_deref(),
-                model,
+                models,
                 topic: topic.as_deref(),
                 every,
                 pad,
@@ -348,6 +458,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 threads,
                 timeout,
                 frame_id: &frame_id,
+                hdr_samples,
             })
         }
         Command::Convert {

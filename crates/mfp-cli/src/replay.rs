@@ -9,15 +9,17 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use mfp_core::online::{ObserveError, Tracker, TrackerConfig};
-use mfp_core::{AgentId, Model, Prediction, Rollout, Workspace};
+use mfp_core::{AgentId, HdrSampler, Model, Prediction, Rollout, Workspace};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
+use crate::agent_type::AgentType;
 use crate::error::{CliError, CliResult};
 use crate::fail;
 use crate::mcap_in::McapInput;
 use crate::mcap_out::AtomicMcap;
-use crate::viz::{self, TickView};
+use crate::score::{score, Horizons, Metrics, Pending, PendingAgent};
+use crate::viz::{self, Deletions, TickView};
 
 /// `println!` that ignores a closed stdout (`mfp-cli replay … | head` must not panic).
 macro_rules! say {
@@ -49,10 +51,30 @@ pub const AGENT_SCHEMA: &str = "mfp.AgentStates";
 pub const PRED_TOPIC: &str = "/mfp/predictions";
 pub const SCENE_TOPIC: &str = "/mfp/scene";
 
+/// One model of a replay and the agent classes it predicts.
+pub struct ReplayModel {
+    pub model: Model,
+    pub classes: Vec<AgentType>,
+    /// Where it came from (a path, or the embedded default), for the summary.
+    pub source: String,
+}
+
+impl ReplayModel {
+    /// One model for every agent.
+    pub fn every_agent(model: Model, source: impl Into<String>) -> Self {
+        ReplayModel {
+            model,
+            classes: AgentType::ALL.to_vec(),
+            source: source.into(),
+        }
+    }
+}
+
 pub struct ReplayArgs<'a> {
     pub input: &'a str,
     pub out: Option<&'a str>,
-    pub model: Model,
+    /// Every class in exactly one model's `classes`.
+    pub models: Vec<ReplayModel>,
     pub topic: Option<&'a str>,
     pub every: u64,
     pub pad: bool,
@@ -61,6 +83,18 @@ pub struct ReplayArgs<'a> {
     pub threads: Option<usize>,
     pub timeout: f64,
     pub frame_id: &'a str,
+    /// Monte-Carlo draws per HDR level (calibration).
+    pub hdr_samples: usize,
+}
+
+fn check_models(models: &[ReplayModel]) -> CliResult<()> {
+    for class in AgentType::ALL {
+        let n = models.iter().filter(|m| m.classes.contains(&class)).count();
+        if n != 1 {
+            fail!("{n} models predict class `{class}` (replay needs exactly one per class)");
+        }
+    }
+    Ok(())
 }
 
 #[derive(Deserialize)]
@@ -151,197 +185,21 @@ impl Skips {
     }
 }
 
-/// A prediction waiting for its future to be observed.
-struct Pending {
-    tick: u64,
-    ids: Vec<AgentId>,
-    pred: Prediction,
-    /// Per agent: current position and last step's velocity (per tick), for the CV baseline.
-    cv: Vec<([f64; 2], [f64; 2])>,
-}
-
-/// Horizons reported separately: the step nearest to each whole second.
-pub fn horizon_steps(dt: f64, fut_steps: usize) -> Vec<usize> {
-    let mut out = Vec::new();
-    for s in 1.. {
-        let step = (s as f64 / dt).round() as usize;
-        if step == 0 {
-            continue;
-        }
-        if step > fut_steps {
-            break;
-        }
-        if !out.contains(&(step - 1)) {
-            out.push(step - 1);
-        }
-        if s > 10_000 {
-            break;
-        }
-    }
-    out
-}
-
-#[derive(Default)]
-struct Metrics {
-    n: u64,
-    agents: HashSet<AgentId>,
-    ade: f64,
-    fde: f64,
-    min_ade: f64,
-    min_fde: f64,
-    nll: f64,
-    nll_n: u64,
-    nll_non_finite: u64,
-    /// Per step: sum of -log marginal density.
-    nll_step: Vec<f64>,
-    cv_ade: f64,
-    cv_fde: f64,
-    /// Per step: sum of squared CV errors (m²).
-    cv_e2: Vec<f64>,
-    not_observed: u64,
-}
-
-impl Metrics {
-    fn score(&mut self, tracker: &Tracker, p: &Pending) {
-        let (k_n, t_n) = (p.pred.modes(), p.pred.fut_steps());
-        if self.nll_step.is_empty() {
-            self.nll_step = vec![0.0; t_n];
-            self.cv_e2 = vec![0.0; t_n];
-        }
-        let mut futures: Vec<Vec<[f64; 2]>> = Vec::with_capacity(p.ids.len());
-        let mut observed = Vec::with_capacity(p.ids.len());
-        for (n, id) in p.ids.iter().enumerate() {
-            let fut: Option<Vec<[f64; 2]>> = (1..=t_n as u64)
-                .map(|s| {
-                    tracker
-                        .observed_at(id, tracker.tick_time(p.tick + s))
-                        .map(|v| [v.x, v.y])
-                })
-                .collect();
-            observed.push(fut.is_some());
-            futures.push(fut.unwrap_or_else(|| vec![p.cv[n].0; t_n]));
-        }
-        if !observed.iter().any(|&o| o) {
-            self.not_observed += p.ids.len() as u64;
-            return;
-        }
-        let lik = p.pred.likelihood(&futures);
-        for (n, fut) in futures.iter().enumerate() {
-            if !observed[n] {
-                self.not_observed += 1;
-                continue;
-            }
-            let err = |k: usize, t: usize| {
-                let m = p.pred.mean(n, k, t);
-                ((m.x - fut[t][0]).powi(2) + (m.y - fut[t][1]).powi(2)).sqrt()
-            };
-            let best = (0..k_n)
-                .max_by(|&a, &b| p.pred.mode_prob(n, a).total_cmp(&p.pred.mode_prob(n, b)))
-                .unwrap_or(0);
-            let ade_k = |k: usize| (0..t_n).map(|t| err(k, t)).sum::<f64>() / t_n as f64;
-            self.ade += ade_k(best);
-            self.fde += err(best, t_n - 1);
-            self.min_ade += (0..k_n).map(ade_k).fold(f64::INFINITY, f64::min);
-            self.min_fde += (0..k_n)
-                .map(|k| err(k, t_n - 1))
-                .fold(f64::INFINITY, f64::min);
-            let l = lik.trajectory[n];
-            let marg = &lik.marginal[n * t_n..(n + 1) * t_n];
-            if l.is_finite() && marg.iter().all(|m| m.is_finite()) {
-                self.nll -= l;
-                for t in 0..t_n {
-                    self.nll_step[t] -= marg[t];
-                }
-                self.nll_n += 1;
-            } else {
-                self.nll_non_finite += 1;
-            }
-            let (pos, vel) = p.cv[n];
-            let mut cv_sum = 0.0;
-            for t in 0..t_n {
-                let s = (t + 1) as f64;
-                let e2 = (pos[0] + vel[0] * s - fut[t][0]).powi(2)
-                    + (pos[1] + vel[1] * s - fut[t][1]).powi(2);
-                self.cv_e2[t] += e2;
-                cv_sum += e2.sqrt();
-                if t == t_n - 1 {
-                    self.cv_fde += e2.sqrt();
-                }
-            }
-            self.cv_ade += cv_sum / t_n as f64;
-            self.n += 1;
-            self.agents.insert(p.ids[n].clone());
-        }
-    }
-
-    /// Fitted per-step isotropic variance of the CV baseline (m² per coordinate), floored.
-    fn cv_var(&self, t: usize) -> f64 {
-        (self.cv_e2[t] / (2.0 * self.n as f64)).max(1e-6)
-    }
-    /// Mean NLL of the CV Gaussian at step t with its in-sample MLE variance.
-    fn cv_nll_step(&self, t: usize) -> f64 {
-        let var = self.cv_var(t);
-        let mean_e2 = self.cv_e2[t] / self.n as f64;
-        (std::f64::consts::TAU * var).ln() + mean_e2 / (2.0 * var)
-    }
-
-    fn json(&self, dt: f64, k_n: usize, horizons: &[usize]) -> Value {
-        if self.n == 0 {
-            return json!({"scored": 0, "not_observed": self.not_observed});
-        }
-        let n = self.n as f64;
-        let nn = self.nll_n.max(1) as f64;
-        let t_n = self.cv_e2.len();
-        let at: Vec<Value> = horizons
-            .iter()
-            .map(|&t| {
-                json!({
-                    "horizon_s": ((t + 1) as f64 * dt * 1e6).round() / 1e6,
-                    "step": t + 1,
-                    "mfp_nll": self.nll_step[t] / nn,
-                    "cv_nll": self.cv_nll_step(t),
-                })
-            })
-            .collect();
-        json!({
-            "scored": self.n,
-            "agents_scored": self.agents.len(),
-            "not_observed": self.not_observed,
-            "modes": k_n,
-            "mfp": {
-                "ade": self.ade / n, "fde": self.fde / n,
-                "min_ade": self.min_ade / n, "min_fde": self.min_fde / n,
-                "nll": self.nll / nn, "nll_scored": self.nll_n, "nll_non_finite": self.nll_non_finite,
-            },
-            "cv": {
-                "ade": self.cv_ade / n, "fde": self.cv_fde / n,
-                "nll": (0..t_n).map(|t| self.cv_nll_step(t)).sum::<f64>(),
-                "sigma_m": (0..t_n).map(|t| self.cv_var(t).sqrt()).collect::<Vec<_>>(),
-            },
-            "nll_at": at,
-            "notes": {
-                "ade_fde": "MFP ADE/FDE use the most likely mode; minADE/minFDE the best of K modes (independently)",
-                "nll": "nats per trajectory (sum over steps, 2-D positions); MFP: exact mixture likelihood of the true future under the rollout's prediction",
-                "cv": "constant velocity from the last two history positions; its NLL is an isotropic Gaussian per step whose variance is the maximum-likelihood fit on this same log (in-sample, so optimistic for the baseline)",
-            }
-        })
-    }
-}
-
 fn f3(v: &Value) -> String {
     v.as_f64()
         .map(|x| format!("{x:>9.3}"))
         .unwrap_or_else(|| format!("{:>9}", "-"))
 }
 
-pub fn print_table(m: &Value) {
+/// The scoring table of one class (`title`, e.g. "vehicle (model NAME)") or of the pool.
+pub fn print_table(title: &str, m: &Value) {
     if m["scored"].as_u64().unwrap_or(0) == 0 {
-        say!("scoring: no prediction had a fully observed future");
+        say!("scoring: {title}: no prediction had a fully observed future");
         return;
     }
     let k = m["modes"].as_u64().unwrap_or(0);
     say!(
-        "scoring: {} predictions of {} agents with a fully observed future ({} without)",
+        "scoring: {title}: {} predictions of {} agents with a fully observed future ({} without)",
         m["scored"],
         m["agents_scored"],
         m["not_observed"]
@@ -382,7 +240,19 @@ pub fn print_table(m: &Value) {
             );
         }
     }
-    say!("  (MFP ADE/FDE: most likely mode; CV NLL: Gaussian with per-horizon variance fitted on this log)");
+    if let Some(at) = m["calibration"]["at"].as_array() {
+        for h in at {
+            for (q, key) in [(50, "in_50"), (90, "in_90")] {
+                say!(
+                    "  {:<22}{}{}   (ideal {:.2})",
+                    format!("in {q}% region @{}s", h["horizon_s"]),
+                    f3(&h[format!("mfp_{key}")]),
+                    f3(&h[format!("cv_{key}")]),
+                    q as f64 / 100.0
+                );
+            }
+        }
+    }
 }
 
 /// `<stem>.mfp.mcap` beside the input.
@@ -395,35 +265,127 @@ pub fn default_output(input: &str) -> PathBuf {
     p.with_file_name(format!("{stem}.mfp.mcap"))
 }
 
-struct Driver<'a> {
-    args: &'a ReplayArgs<'a>,
+/// One model of the run with everything that lives on its tick grid: each model has its own
+/// `dt` and history length, so its own [`Tracker`] fed with every agent state (all agents are
+/// its neighbours), its own ticks, and its own predictions waiting for their futures. It
+/// outputs and scores only the agents of its classes.
+struct Slot<'a> {
+    model: &'a Model,
+    classes: Vec<AgentType>,
+    source: &'a str,
+    /// `vehicle+cyclist`: the classes, as messages and the summary name them.
+    label: String,
     tracker: Tracker,
     ws: Workspace,
     pred: Prediction,
-    out: AtomicMcap,
-    pred_ch: u16,
-    scene_ch: u16,
-    types: HashMap<AgentId, String>,
     pending: VecDeque<Pending>,
-    metrics: Metrics,
-    skips: Skips,
+    horizons: Horizons,
     ellipse_steps: Vec<usize>,
     /// Next tick to process.
     next_tick: Option<u64>,
+    score_lag: u64,
+    timeout_ticks: u64,
     ticks: u64,
     predicted_ticks: u64,
     agent_predictions: u64,
     short_history: u64,
     stale: u64,
-    seen: HashSet<AgentId>,
-    predicted: HashSet<AgentId>,
     predict_secs: f64,
-    score_lag: u64,
+    /// Scene entities published at the previous tick (deleted by id when several models share
+    /// the scene topic).
+    entities: Vec<String>,
 }
 
-impl Driver<'_> {
-    fn process_tick(&mut self, tick: u64) -> CliResult<()> {
-        let cfg = self.args.model.config();
+/// What every slot shares: the output, the counts, the scores per class.
+struct Shared<'a> {
+    args: &'a ReplayArgs<'a>,
+    out: AtomicMcap,
+    pred_ch: u16,
+    scene_ch: u16,
+    /// Several models: scene entities are named per model and deleted by id.
+    multi: bool,
+    /// Latest `type` label per agent.
+    labels: HashMap<AgentId, String>,
+    metrics: [Option<Metrics>; 3],
+    hdr: HdrSampler,
+    skips: Skips,
+    seen: HashSet<AgentId>,
+    predicted: HashSet<AgentId>,
+}
+
+impl Shared<'_> {
+    fn class_of(&self, id: &AgentId) -> AgentType {
+        AgentType::from_label(self.labels.get(id).map(String::as_str))
+    }
+}
+
+impl<'a> Slot<'a> {
+    fn new(m: &'a ReplayModel, args: &ReplayArgs<'_>) -> CliResult<Self> {
+        let cfg = m.model.config();
+        if !(cfg.dt.is_finite() && cfg.dt > 0.0) {
+            fail!(
+                "model `{}`: dt {} is not a positive number of seconds",
+                cfg.name,
+                cfg.dt
+            );
+        }
+        let mut tcfg = TrackerConfig::for_model(cfg);
+        tcfg.pad = args.pad;
+        tcfg.timeout = args.timeout;
+        // Sensors rarely tick exactly at the model's rate: carry an agent up to two steps past
+        // its latest observation (constant velocity) before calling it stale.
+        tcfg.max_extrapolation = 2.0 * cfg.dt;
+        let dt_ns = (cfg.dt * 1e9).round().max(1.0);
+        let score_lag = (args.timeout * 1e9 / dt_ns).ceil() as u64 + 1;
+        tcfg.keep_ticks = cfg.hist_steps + cfg.fut_steps + score_lag as usize + 2;
+        // Ellipses at a third, two thirds and the end of the horizon.
+        let f = cfg.fut_steps;
+        let mut ellipse_steps: Vec<usize> = [f / 3, 2 * f / 3, f]
+            .iter()
+            .filter(|&&t| t >= 1)
+            .map(|t| t - 1)
+            .collect();
+        ellipse_steps.dedup();
+        let tracker = Tracker::new(tcfg);
+        let timeout_ticks = (args.timeout * 1e9 / tracker.dt_ns() as f64).ceil() as u64 + 1;
+        Ok(Slot {
+            model: &m.model,
+            classes: m.classes.clone(),
+            source: &m.source,
+            label: m
+                .classes
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join("+"),
+            tracker,
+            ws: match args.threads {
+                Some(n) => Workspace::with_threads(n),
+                None => Workspace::default(),
+            },
+            pred: Prediction::default(),
+            pending: VecDeque::new(),
+            horizons: Horizons {
+                dt: cfg.dt,
+                fut_steps: cfg.fut_steps,
+                modes: cfg.modes,
+            },
+            ellipse_steps,
+            next_tick: None,
+            score_lag,
+            timeout_ticks,
+            ticks: 0,
+            predicted_ticks: 0,
+            agent_predictions: 0,
+            short_history: 0,
+            stale: 0,
+            predict_secs: 0.0,
+            entities: Vec::new(),
+        })
+    }
+
+    fn process_tick(&mut self, tick: u64, sh: &mut Shared<'_>) -> CliResult<()> {
+        let cfg = self.model.config();
         let fut = cfg.fut_steps as u64;
         let time = self.tracker.tick_time(tick);
         self.ticks += 1;
@@ -435,121 +397,194 @@ impl Driver<'_> {
                 break;
             }
             if let Some(p) = self.pending.pop_front() {
-                self.metrics.score(&self.tracker, &p);
+                score(
+                    &self.tracker,
+                    &p,
+                    &mut sh.metrics,
+                    &self.horizons,
+                    &mut sh.hdr,
+                );
             }
         }
-        if !tick.is_multiple_of(self.args.every) {
+        if !tick.is_multiple_of(sh.args.every) {
             return Ok(());
         }
         self.short_history += at.skipped.short_history as u64;
         self.stale += at.skipped.stale as u64;
-        if at.scene.is_empty() {
+        // This model's agents; the others are in the scene as neighbours only.
+        let own: Vec<(usize, AgentType)> = at
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(n, id)| (n, sh.class_of(id)))
+            .filter(|(_, c)| self.classes.contains(c))
+            .collect();
+        if own.is_empty() {
             return Ok(());
         }
-        let rollout = if self.args.independent {
+        let rollout = if sh.args.independent {
             Rollout::Independent
         } else {
             Rollout::Interactive
         };
         let t0 = Instant::now();
         let r = self
-            .args
             .model
             .predict_into(&mut self.ws, &at.scene, rollout, &mut self.pred);
         self.predict_secs += t0.elapsed().as_secs_f64();
         if r.is_err() {
-            self.skips.add("tick: prediction failed");
+            sh.skips.add("tick: prediction failed");
             return Ok(());
         }
         self.predicted_ticks += 1;
-        self.agent_predictions += at.ids.len() as u64;
-        for id in &at.ids {
-            if !self.predicted.contains(id) {
-                self.predicted.insert(id.clone());
+        self.agent_predictions += own.len() as u64;
+        for &(n, _) in &own {
+            if !sh.predicted.contains(&at.ids[n]) {
+                sh.predicted.insert(at.ids[n].clone());
             }
         }
-        let types: Vec<Option<String>> =
-            at.ids.iter().map(|i| self.types.get(i).cloned()).collect();
+        let rows: Vec<usize> = own.iter().map(|&(n, _)| n).collect();
+        let labels: Vec<Option<String>> = rows
+            .iter()
+            .map(|&n| sh.labels.get(&at.ids[n]).cloned())
+            .collect();
+        let classes: Vec<&str> = own.iter().map(|(_, c)| c.name()).collect();
+        let prefix = if sh.multi {
+            format!("{}/", self.label)
+        } else {
+            String::new()
+        };
+        let model_classes: Vec<&str> = self.classes.iter().map(|c| c.name()).collect();
         let view = TickView {
             time_ns: time,
             tick,
-            model: &self.args.model,
-            rollout: if self.args.independent {
+            model: self.model,
+            model_classes: &model_classes,
+            rollout: if sh.args.independent {
                 "independent"
             } else {
                 "interactive"
             },
-            frame_id: self.args.frame_id,
+            frame_id: sh.args.frame_id,
             scene: &at.scene,
             ids: &at.ids,
-            types: &types,
+            rows: &rows,
+            types: &labels,
+            classes: &classes,
             pred: &self.pred,
             ellipse_steps: &self.ellipse_steps,
-            lifetime_ns: self.tracker.dt_ns().saturating_mul(self.args.every),
+            lifetime_ns: self.tracker.dt_ns().saturating_mul(sh.args.every),
+            entity_prefix: &prefix,
+            delete: if sh.multi {
+                Deletions::Ids(&self.entities)
+            } else {
+                Deletions::All
+            },
         };
         let pj = viz::predictions_json(&view);
         let sj = viz::scene_update_json(&view);
-        self.out.write(self.pred_ch, time, pj.as_bytes())?;
-        self.out.write(self.scene_ch, time, sj.as_bytes())?;
+        sh.out.write(sh.pred_ch, time, pj.as_bytes())?;
+        sh.out.write(sh.scene_ch, time, sj.as_bytes())?;
+        if sh.multi {
+            self.entities = rows
+                .iter()
+                .map(|&n| viz::entity_id(&prefix, &at.ids[n]))
+                .collect();
+        }
         let h = cfg.hist_steps;
-        let cv = at
-            .scene
-            .agents
+        let agents = own
             .iter()
-            .map(|a| {
+            .map(|&(n, class)| {
+                let a = &at.scene.agents[n];
                 let p = a.history[h - 1];
                 let v = if h >= 2 {
                     p - a.history[h - 2]
                 } else {
                     p * 0.0
                 };
-                ([p.x, p.y], [v.x, v.y])
+                PendingAgent {
+                    row: n,
+                    id: at.ids[n].clone(),
+                    class,
+                    cv: ([p.x, p.y], [v.x, v.y]),
+                }
             })
             .collect();
         self.pending.push_back(Pending {
             tick,
-            ids: at.ids,
             pred: self.pred.clone(),
-            cv,
+            agents,
         });
         Ok(())
     }
 
-    /// Process every tick strictly before `time` (all messages up to a tick's time are in).
-    fn advance_to(&mut self, time: u64, inclusive: bool) -> CliResult<()> {
+    /// The last tick to process before (or at, when `inclusive`) `time`; `None` when there is
+    /// none yet. The first message only sets the first tick (at or after it).
+    fn last_tick(&mut self, time: u64, inclusive: bool) -> Option<u64> {
         let dt = self.tracker.dt_ns();
-        let Some(mut next) = self.next_tick else {
-            // First message: the first tick at or after it.
+        if self.next_tick.is_none() {
             self.next_tick = Some(time.div_ceil(dt));
-            return Ok(());
-        };
-        let last = if inclusive {
-            time / dt
+            return None;
+        }
+        if inclusive {
+            Some(time / dt)
         } else if time == 0 {
-            return Ok(());
+            None
         } else {
-            (time - 1) / dt
-        };
-        if last < next {
-            return Ok(());
+            Some((time - 1) / dt)
         }
-        // A gap longer than the timeout: every agent is gone, skip the empty ticks.
-        let timeout_ticks = (self.args.timeout * 1e9 / dt as f64).ceil() as u64 + 1;
-        while next <= last {
-            if next + timeout_ticks < last && self.tracker.is_empty() {
-                next = last;
+    }
+}
+
+struct Driver<'a> {
+    slots: Vec<Slot<'a>>,
+    sh: Shared<'a>,
+}
+
+impl Driver<'_> {
+    /// Process every tick of every model strictly before `time` (all messages up to a tick's
+    /// time are in), in time order across the models.
+    fn advance_to(&mut self, time: u64, inclusive: bool) -> CliResult<()> {
+        let last: Vec<Option<u64>> = self
+            .slots
+            .iter_mut()
+            .map(|s| s.last_tick(time, inclusive))
+            .collect();
+        loop {
+            let mut best: Option<(u64, usize)> = None;
+            for (i, s) in self.slots.iter_mut().enumerate() {
+                let (Some(next), Some(last)) = (s.next_tick, last[i]) else {
+                    continue;
+                };
+                if next > last {
+                    continue;
+                }
+                // A gap longer than the timeout: every agent is gone, skip the empty ticks.
+                let next = if next + s.timeout_ticks < last && s.tracker.is_empty() {
+                    last
+                } else {
+                    next
+                };
+                s.next_tick = Some(next);
+                let t = s.tracker.tick_time(next);
+                if best.is_none_or(|(bt, _)| t < bt) {
+                    best = Some((t, i));
+                }
             }
-            self.process_tick(next)?;
-            next += 1;
-            if self.tracker.is_empty() && next + timeout_ticks < last {
-                next = last;
-            }
+            let Some((_, i)) = best else {
+                return Ok(());
+            };
+            let slot = &mut self.slots[i];
+            let Some(tick) = slot.next_tick else {
+                return Ok(());
+            };
+            slot.process_tick(tick, &mut self.sh)?;
+            slot.next_tick = Some(tick + 1);
         }
-        self.next_tick = Some(next);
-        Ok(())
     }
 
     fn observe_message(&mut self, time: u64, data: &[u8]) {
+        let sh = &mut self.sh;
         let parsed: Result<StatesMsg, serde_json::Error> = serde_json::from_slice(data);
         let parsed = match parsed {
             Ok(m) => Ok(m),
@@ -561,7 +596,7 @@ impl Driver<'_> {
         let msg = match parsed {
             Ok(m) => m,
             Err(e) => {
-                self.skips.add(match e.classify() {
+                sh.skips.add(match e.classify() {
                     serde_json::error::Category::Data => {
                         "message: JSON is not an mfp.AgentStates message"
                     }
@@ -572,33 +607,38 @@ impl Driver<'_> {
         };
         for a in msg.agents {
             let Some(id) = agent_id(&a.id) else {
-                self.skips
+                sh.skips
                     .add("agent state: id is not an integer or a string");
                 continue;
             };
             let (Some(x), Some(y)) = (a.x, a.y) else {
-                self.skips
-                    .add("agent state: position missing or not finite");
+                sh.skips.add("agent state: position missing or not finite");
                 continue;
             };
-            match self.tracker.observe(time, id.clone(), x, y, a.heading) {
+            // Every model sees every agent. The first model's tracker decides whether the state
+            // is accepted (the trackers only differ after one of them timed an agent out).
+            let Some((first, rest)) = self.slots.split_first_mut() else {
+                return;
+            };
+            match first.tracker.observe(time, id.clone(), x, y, a.heading) {
                 Ok(()) => {
+                    for s in rest.iter_mut() {
+                        let _ = s.tracker.observe(time, id.clone(), x, y, a.heading);
+                    }
                     if let Some(k) = a.kind {
-                        self.types.insert(id.clone(), k);
+                        sh.labels.insert(id.clone(), k);
                     }
-                    if !self.seen.contains(&id) {
-                        self.seen.insert(id);
+                    if !sh.seen.contains(&id) {
+                        sh.seen.insert(id);
                     }
                 }
-                Err(ObserveError::NonFinite) => self
-                    .skips
-                    .add("agent state: position missing or not finite"),
+                Err(ObserveError::NonFinite) => {
+                    sh.skips.add("agent state: position missing or not finite")
+                }
                 Err(ObserveError::TimeBackwards { .. }) => {
-                    self.skips.add("agent state: time goes backwards")
+                    sh.skips.add("agent state: time goes backwards")
                 }
-                Err(ObserveError::Duplicate { .. }) => {
-                    self.skips.add("agent state: duplicate time")
-                }
+                Err(ObserveError::Duplicate { .. }) => sh.skips.add("agent state: duplicate time"),
             }
         }
     }
@@ -612,17 +652,15 @@ fn is_agent_channel(ch: &mcap::Channel<'_>, topic: Option<&str>) -> bool {
 }
 
 pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
-    let cfg = args.model.config().clone();
     if args.every == 0 {
         fail!("--every must be at least 1");
     }
-    if !(cfg.dt.is_finite() && cfg.dt > 0.0) {
-        fail!(
-            "model `{}`: dt {} is not a positive number of seconds",
-            cfg.name,
-            cfg.dt
-        );
-    }
+    check_models(&args.models)?;
+    let slots = args
+        .models
+        .iter()
+        .map(|m| Slot::new(m, args))
+        .collect::<CliResult<Vec<_>>>()?;
     let out_path = match args.out {
         Some(o) => PathBuf::from(o),
         None => default_output(args.input),
@@ -649,49 +687,22 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         "foxglove.SceneUpdate",
         viz::SCENE_UPDATE_SCHEMA,
     )?;
-    let mut tcfg = TrackerConfig::for_model(&cfg);
-    tcfg.pad = args.pad;
-    tcfg.timeout = args.timeout;
-    // Sensors rarely tick exactly at the model's rate: carry an agent up to two steps past its
-    // latest observation (constant velocity) before calling it stale.
-    tcfg.max_extrapolation = 2.0 * cfg.dt;
-    let dt_ns = (cfg.dt * 1e9).round().max(1.0);
-    let score_lag = (args.timeout * 1e9 / dt_ns).ceil() as u64 + 1;
-    tcfg.keep_ticks = cfg.hist_steps + cfg.fut_steps + score_lag as usize + 2;
-    // Ellipses at a third, two thirds and the end of the horizon.
-    let f = cfg.fut_steps;
-    let mut ellipse_steps: Vec<usize> = [f / 3, 2 * f / 3, f]
-        .iter()
-        .filter(|&&t| t >= 1)
-        .map(|t| t - 1)
-        .collect();
-    ellipse_steps.dedup();
+    let multi = slots.len() > 1;
     let mut d = Driver {
-        args,
-        tracker: Tracker::new(tcfg),
-        ws: match args.threads {
-            Some(n) => Workspace::with_threads(n),
-            None => Workspace::default(),
+        slots,
+        sh: Shared {
+            args,
+            out,
+            pred_ch,
+            scene_ch,
+            multi,
+            labels: HashMap::new(),
+            metrics: [None, None, None],
+            hdr: HdrSampler::new(args.hdr_samples, mfp_core::calibration::DEFAULT_SEED),
+            skips: Skips::default(),
+            seen: HashSet::new(),
+            predicted: HashSet::new(),
         },
-        pred: Prediction::default(),
-        out,
-        pred_ch,
-        scene_ch,
-        types: HashMap::new(),
-        pending: VecDeque::new(),
-        metrics: Metrics::default(),
-        skips: Skips::default(),
-        ellipse_steps,
-        next_tick: None,
-        ticks: 0,
-        predicted_ticks: 0,
-        agent_predictions: 0,
-        short_history: 0,
-        stale: 0,
-        seen: HashSet::new(),
-        predicted: HashSet::new(),
-        predict_secs: 0.0,
-        score_lag,
     };
     let bar = if std::io::stderr().is_terminal() {
         let b = match total {
@@ -729,15 +740,18 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         messages += 1;
         if messages % 64 == 0 {
             bar.set_position(messages);
-            bar.set_message(format!("{} predictions", d.agent_predictions));
+            bar.set_message(format!(
+                "{} predictions",
+                d.slots.iter().map(|s| s.agent_predictions).sum::<u64>()
+            ));
         }
         let topic = m.channel.topic.as_str();
         if topic == PRED_TOPIC || topic == SCENE_TOPIC {
-            d.skips
+            d.sh.skips
                 .add("message: earlier /mfp output in the input (not copied)");
             continue;
         }
-        d.out
+        d.sh.out
             .copy(&m.channel, m.log_time, m.publish_time, m.sequence, &m.data)?;
         if !is_agent_channel(&m.channel, args.topic) {
             copied_other += 1;
@@ -753,7 +767,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             continue;
         }
         if m.channel.message_encoding != "json" {
-            d.skips.add("message: agent channel not JSON-encoded");
+            d.sh.skips.add("message: agent channel not JSON-encoded");
             continue;
         }
         *agent_topics.entry(m.channel.topic.clone()).or_insert(0) += 1;
@@ -795,21 +809,28 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     }
     d.advance_to(last_time, true)?;
     // Everything observed is in: score what lies inside the log; the rest runs past its end.
-    let last_tick = d.tracker.tick_at_or_before(last_time);
-    let fut = cfg.fut_steps as u64;
     let mut unscored_end = 0u64;
-    while let Some(p) = d.pending.pop_front() {
-        if p.tick + fut <= last_tick {
-            d.metrics.score(&d.tracker, &p);
-        } else {
-            unscored_end += p.ids.len() as u64;
+    for slot in &mut d.slots {
+        let last_tick = slot.tracker.tick_at_or_before(last_time);
+        let fut = slot.horizons.fut_steps as u64;
+        while let Some(p) = slot.pending.pop_front() {
+            if p.tick + fut <= last_tick {
+                score(
+                    &slot.tracker,
+                    &p,
+                    &mut d.sh.metrics,
+                    &slot.horizons,
+                    &mut d.sh.hdr,
+                );
+            } else {
+                unscored_end += p.agents.len() as u64;
+            }
         }
     }
     let elapsed = started.elapsed().as_secs_f64();
-    let horizons = horizon_steps(cfg.dt, cfg.fut_steps);
-    let metrics = d.metrics.json(cfg.dt, cfg.modes, &horizons);
-    let never_predicted = d.seen.len() - d.predicted.len().min(d.seen.len());
-    let mut skipped = d.skips.json();
+    let (metrics, by_type) = metrics_json(&d);
+    let never_predicted = d.sh.seen.len() - d.sh.predicted.len().min(d.sh.seen.len());
+    let mut skipped = d.sh.skips.json();
     if bad_chunks > 0 {
         skipped["input: corrupt chunk (CRC or decompression), left out"] = json!(bad_chunks);
     }
@@ -817,25 +838,72 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         skipped["input: reading stopped early (corrupt or truncated file)"] = json!(1);
         let _ = e;
     }
+    // The top-level model fields are the vehicle model's (every run has one); `models` lists
+    // each model with its classes and counts.
+    let main = d
+        .slots
+        .iter()
+        .find(|s| s.classes.contains(&AgentType::Vehicle))
+        .unwrap_or(&d.slots[0]);
+    let cfg = main.model.config();
+    let sum = |f: fn(&Slot<'_>) -> u64| d.slots.iter().map(f).sum::<u64>();
+    let (predicted_ticks, predictions) = (sum(|s| s.predicted_ticks), sum(|s| s.agent_predictions));
+    let predict_secs: f64 = d.slots.iter().map(|s| s.predict_secs).sum();
+    let models: Vec<Value> = d
+        .slots
+        .iter()
+        .map(|s| {
+            let c = s.model.config();
+            json!({
+                "name": c.name, "hash": s.model.hash(), "source": s.source,
+                "types": s.classes.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                "dt": c.dt, "hist_steps": c.hist_steps, "fut_steps": c.fut_steps, "modes": c.modes,
+                "ticks": s.ticks, "predicted_ticks": s.predicted_ticks, "predictions": s.agent_predictions,
+                "agent_ticks_short_history": s.short_history, "agent_ticks_stale": s.stale,
+                "predict_seconds": s.predict_secs,
+            })
+        })
+        .collect();
+    let mut agents_by_type = serde_json::Map::new();
+    let mut labels: BTreeMap<String, u64> = BTreeMap::new();
+    for class in AgentType::ALL {
+        let n =
+            d.sh.seen
+                .iter()
+                .filter(|id| d.sh.class_of(id) == class)
+                .count();
+        agents_by_type.insert(class.name().into(), json!(n));
+    }
+    for id in &d.sh.seen {
+        let l =
+            d.sh.labels
+                .get(id)
+                .cloned()
+                .unwrap_or_else(|| "(none)".into());
+        *labels.entry(l).or_insert(0) += 1;
+    }
     let summary = json!({
         "input": args.input,
         "output": out_path.display().to_string(),
         "layout": layout,
-        "model": {"name": cfg.name, "hash": args.model.hash()},
+        "model": {"name": cfg.name, "hash": main.model.hash()},
         "dt": cfg.dt, "hist_steps": cfg.hist_steps, "fut_steps": cfg.fut_steps,
+        "models": models,
         "rollout": if args.independent { "independent" } else { "interactive" },
         "messages": messages,
         "agent_messages": agent_messages,
         "agent_topics": agent_topics,
         "other_messages_copied": copied_other,
-        "agents": d.seen.len(),
-        "agents_predicted": d.predicted.len(),
+        "agents": d.sh.seen.len(),
+        "agents_by_type": agents_by_type,
+        "agent_type_labels": labels,
+        "agents_predicted": d.sh.predicted.len(),
         "agents_never_predicted": never_predicted,
-        "ticks": d.ticks,
-        "predicted_ticks": d.predicted_ticks,
-        "predictions": d.agent_predictions,
-        "agent_ticks_short_history": d.short_history,
-        "agent_ticks_stale": d.stale,
+        "ticks": sum(|s| s.ticks),
+        "predicted_ticks": predicted_ticks,
+        "predictions": predictions,
+        "agent_ticks_short_history": sum(|s| s.short_history),
+        "agent_ticks_stale": sum(|s| s.stale),
         "future_past_end_of_log": unscored_end,
         "skipped": skipped,
         "read_error": read_error,
@@ -845,10 +913,11 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             "last_log_time_ns": last_time,
         })),
         "seconds": elapsed,
-        "predict_seconds": d.predict_secs,
-        "ticks_per_second": if d.predict_secs > 0.0 { d.predicted_ticks as f64 / d.predict_secs } else { 0.0 },
-        "agents_per_tick": if d.predicted_ticks > 0 { d.agent_predictions as f64 / d.predicted_ticks as f64 } else { 0.0 },
+        "predict_seconds": predict_secs,
+        "ticks_per_second": if predict_secs > 0.0 { predicted_ticks as f64 / predict_secs } else { 0.0 },
+        "agents_per_tick": if predicted_ticks > 0 { predictions as f64 / predicted_ticks as f64 } else { 0.0 },
         "metrics": metrics,
+        "metrics_by_type": by_type,
     });
     let mut meta = BTreeMap::new();
     meta.insert("complete".to_string(), interrupted.is_none().to_string());
@@ -857,8 +926,8 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     if let Some(signal) = interrupted {
         meta.insert("interrupted".to_string(), signal.to_string());
     }
-    d.out.metadata("mfp.replay", meta)?;
-    d.out.commit()?;
+    d.sh.out.metadata("mfp.replay", meta)?;
+    d.sh.out.commit()?;
     if let Some(signal) = interrupted {
         say!(
             "replay: interrupted ({signal}) after {messages} messages, at log time {last_time} ns; \
@@ -866,7 +935,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         );
     }
     print_summary(&summary);
-    print_table(&summary["metrics"]);
+    print_tables(&summary);
     if let Some(p) = args.metrics_json {
         let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
         std::fs::write(p, text + "\n").map_err(|e| CliError(format!("{p}: cannot write: {e}")))?;
@@ -874,19 +943,123 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     Ok(())
 }
 
+/// The scores as JSON: pooled over the classes when their models' horizons agree (else a
+/// note and the totals), and per class.
+fn metrics_json(d: &Driver<'_>) -> (Value, Value) {
+    let mut by_type = serde_json::Map::new();
+    let present: Vec<(AgentType, &Metrics)> = AgentType::ALL
+        .into_iter()
+        .zip(&d.sh.metrics)
+        .filter_map(|(c, m)| m.as_ref().map(|m| (c, m)))
+        .collect();
+    for &(class, m) in &present {
+        let mut v = m.json(&d.sh.hdr);
+        if let Some(slot) = d.slots.iter().find(|s| s.classes.contains(&class)) {
+            v["model"] = json!({"name": slot.model.name(), "hash": slot.model.hash()});
+        }
+        by_type.insert(class.name().into(), v);
+    }
+    let pooled = match present.first() {
+        None => json!({"scored": 0, "not_observed": 0}),
+        Some((_, first)) if present.iter().all(|(_, m)| m.horizons == first.horizons) => {
+            let mut all = Metrics::new(first.horizons.clone());
+            for (_, m) in &present {
+                all.merge(m);
+            }
+            all.json(&d.sh.hdr)
+        }
+        Some(_) => json!({
+            "pooled": false,
+            "scored": present.iter().map(|(_, m)| m.scored()).sum::<u64>(),
+            "note": "the classes' models differ in dt, fut_steps or modes: see metrics_by_type",
+        }),
+    };
+    (pooled, Value::Object(by_type))
+}
+
+/// One table per class, then the pool when there are several classes and it exists.
+fn print_tables(s: &Value) {
+    let by_type = s["metrics_by_type"].as_object();
+    let n = by_type.map_or(0, |m| m.len());
+    if let Some(m) = by_type {
+        for class in AgentType::ALL {
+            if let Some(v) = m.get(class.name()) {
+                let name = v["model"]["name"].as_str().unwrap_or("");
+                print_table(&format!("{class} (model {name})"), v);
+            }
+        }
+    }
+    if n == 0 {
+        print_table("all agents", &s["metrics"]);
+    } else if n > 1 {
+        if s["metrics"]["pooled"] == false {
+            say!("scoring: all agents: not pooled (the models' horizons differ)");
+        } else {
+            print_table("all agents", &s["metrics"]);
+        }
+    }
+    if s["metrics"]["scored"].as_u64().unwrap_or(0) > 0 {
+        say!("  (MFP ADE/FDE: most likely mode; CV NLL: Gaussian with per-horizon variance fitted on this log;");
+        say!("   in q% region: fraction of true positions inside the highest-density region holding q)");
+    }
+}
+
 fn print_summary(s: &Value) {
+    let short = |h: &Value| {
+        let h = h.as_str().unwrap_or("");
+        h[..12.min(h.len())].to_string()
+    };
+    let models: Vec<String> = s["models"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|m| {
+            let types: Vec<&str> = m["types"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(Value::as_str)
+                .collect();
+            let name = m["name"].as_str().unwrap_or("");
+            if s["models"].as_array().is_some_and(|a| a.len() == 1) {
+                format!("model {name} {}", short(&m["hash"]))
+            } else {
+                format!(
+                    "{}: model {name} {} (dt {} s, {}→{})",
+                    types.join("+"),
+                    short(&m["hash"]),
+                    m["dt"],
+                    m["hist_steps"],
+                    m["fut_steps"]
+                )
+            }
+        })
+        .collect();
     say!(
-        "replay: {} → {} ({} input, model {} {})",
+        "replay: {} → {} ({} input, {})",
         s["input"].as_str().unwrap_or(""),
         s["output"].as_str().unwrap_or(""),
         s["layout"].as_str().unwrap_or(""),
-        s["model"]["name"].as_str().unwrap_or(""),
-        &s["model"]["hash"].as_str().unwrap_or("")
-            [..12.min(s["model"]["hash"].as_str().unwrap_or("").len())],
+        models.join("; "),
     );
     say!(
         "  {} messages ({} agent states); {} agents, {} predicted, {} never predicted (short history)",
         s["messages"], s["agent_messages"], s["agents"], s["agents_predicted"], s["agents_never_predicted"]
+    );
+    let by_type: Vec<String> = AgentType::ALL
+        .iter()
+        .map(|c| format!("{c} {}", s["agents_by_type"][c.name()]))
+        .collect();
+    let labels: Vec<String> = s["agent_type_labels"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    say!(
+        "  agents by type: {} (labels: {})",
+        by_type.join(", "),
+        labels.join(", ")
     );
     say!(
         "  {} ticks, {} predicted; {} agent predictions ({:.1} agents/tick); {} agent-ticks skipped for short history, {} stale",
@@ -929,13 +1102,6 @@ mod tests {
             r#"{"agents":[{"id":"NaN","x":null,"y":null}]}"#
         );
         assert!(sanitize_non_finite(br#"{"a":"NaN"}"#).is_none());
-    }
-
-    #[test]
-    fn horizons_are_whole_seconds() {
-        assert_eq!(horizon_steps(0.1, 30), vec![9, 19, 29]);
-        assert_eq!(horizon_steps(0.4, 12), vec![2, 4, 7, 9]);
-        assert_eq!(horizon_steps(0.2, 3), Vec::<usize>::new());
     }
 
     #[test]

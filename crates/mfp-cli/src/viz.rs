@@ -38,20 +38,44 @@ fn r(v: f64) -> f64 {
     }
 }
 
+/// How a tick's scene update removes the previous tick's entities.
+pub enum Deletions<'a> {
+    /// Everything on the topic (one model publishes it).
+    All,
+    /// These entity ids (several models share the topic, each deletes its own).
+    Ids(&'a [String]),
+}
+
 pub struct TickView<'a> {
     pub time_ns: u64,
     pub tick: u64,
     pub model: &'a Model,
+    /// The agent classes this model predicts in this run.
+    pub model_classes: &'a [&'a str],
     pub rollout: &'a str,
     pub frame_id: &'a str,
+    /// Every agent the model saw (neighbours included), `ids[n]` is agent n of `scene`/`pred`.
     pub scene: &'a Scene,
     pub ids: &'a [AgentId],
+    /// The agents published, as rows of `scene`/`pred`; `types` and `classes` follow `rows`.
+    pub rows: &'a [usize],
+    /// The `type` label of the input.
     pub types: &'a [Option<String>],
+    /// The class it maps to (which model predicted it).
+    pub classes: &'a [&'a str],
     pub pred: &'a Prediction,
     /// Steps (0-based) at which ellipses are drawn.
     pub ellipse_steps: &'a [usize],
     /// Entity lifetime (ns).
     pub lifetime_ns: u64,
+    /// Prepended to entity ids (`vehicle/` when several models share the scene topic).
+    pub entity_prefix: &'a str,
+    pub delete: Deletions<'a>,
+}
+
+/// The scene entity id of an agent.
+pub fn entity_id(prefix: &str, id: &AgentId) -> String {
+    format!("{prefix}agent/{id}")
 }
 
 /// `[sxx, sxy, syy]` of agent n, mode k, step t (world frame).
@@ -64,6 +88,7 @@ pub fn cov3(pred: &Prediction, n: usize, k: usize, t: usize) -> [f64; 3] {
 struct ModelRef<'a> {
     name: &'a str,
     hash: &'a str,
+    types: &'a [&'a str],
 }
 
 #[derive(Serialize)]
@@ -77,6 +102,7 @@ struct AgentOut<'a> {
     id: Value,
     #[serde(rename = "type", skip_serializing_if = "Option::is_none")]
     kind: Option<&'a str>,
+    class: &'a str,
     history: Vec<[f64; 2]>,
     mode_probs: Vec<f64>,
     modes: Vec<ModeOut>,
@@ -96,10 +122,14 @@ struct PredictionsOut<'a> {
 /// The `mfp.Predictions` message of one tick.
 pub fn predictions_json(v: &TickView<'_>) -> String {
     let (k_n, t_n) = (v.pred.modes(), v.pred.fut_steps());
-    let agents = (0..v.ids.len())
-        .map(|n| AgentOut {
+    let agents = v
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(i, &n)| AgentOut {
             id: id_json(&v.ids[n]),
-            kind: v.types[n].as_deref(),
+            kind: v.types[i].as_deref(),
+            class: v.classes[i],
             history: v.scene.agents[n]
                 .history
                 .iter()
@@ -125,6 +155,7 @@ pub fn predictions_json(v: &TickView<'_>) -> String {
         model: ModelRef {
             name: v.model.name(),
             hash: v.model.hash(),
+            types: v.model_classes,
         },
         rollout: v.rollout,
         dt: v.model.config().dt,
@@ -219,7 +250,7 @@ struct Deletion {
     timestamp: Time,
     #[serde(rename = "type")]
     kind: u8,
-    id: &'static str,
+    id: String,
 }
 #[derive(Serialize)]
 struct SceneUpdateOut<'a> {
@@ -303,8 +334,11 @@ pub fn ellipse(cx: f64, cy: f64, c: [f64; 3], segments: usize) -> Vec<[f64; 2]> 
 /// modes (p ≥ 0.2, and the most likely) at `ellipse_steps`. Deletes the previous tick's.
 pub fn scene_update_json(v: &TickView<'_>) -> String {
     let (k_n, t_n) = (v.pred.modes(), v.pred.fut_steps());
-    let entities = (0..v.ids.len())
-        .map(|n| {
+    let entities = v
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(i, &n)| {
             let agent = &v.scene.agents[n];
             let now = agent.position();
             let mut lines = vec![line(
@@ -336,7 +370,7 @@ pub fn scene_update_json(v: &TickView<'_>) -> String {
                     }
                 }
             }
-            let text = match &v.types[n] {
+            let text = match &v.types[i] {
                 Some(t) => format!("{} ({t})", v.ids[n]),
                 None => v.ids[n].to_string(),
             };
@@ -346,7 +380,7 @@ pub fn scene_update_json(v: &TickView<'_>) -> String {
             Entity {
                 timestamp: time(v.time_ns),
                 frame_id: v.frame_id,
-                id: format!("agent/{}", v.ids[n]),
+                id: entity_id(v.entity_prefix, &v.ids[n]),
                 lifetime: time(v.lifetime_ns),
                 frame_locked: false,
                 metadata: vec![KeyValue {
@@ -379,12 +413,23 @@ pub fn scene_update_json(v: &TickView<'_>) -> String {
             }
         })
         .collect();
-    let doc = SceneUpdateOut {
-        deletions: vec![Deletion {
+    let deletions = match v.delete {
+        Deletions::All => vec![Deletion {
             timestamp: time(v.time_ns),
             kind: 1,
-            id: "",
+            id: String::new(),
         }],
+        Deletions::Ids(ids) => ids
+            .iter()
+            .map(|id| Deletion {
+                timestamp: time(v.time_ns),
+                kind: 0,
+                id: id.clone(),
+            })
+            .collect(),
+    };
+    let doc = SceneUpdateOut {
+        deletions,
         entities,
     };
     serde_json::to_string(&doc).unwrap_or_default()
