@@ -84,7 +84,8 @@ impl HdrSampler {
     }
 
     /// HDR level of `y` under the mixture `Σ_k exp(ln_w_k) N(g_k)`, all in one frame; the
-    /// log-weights must be normalised. NaN when the density at `y` is not a number.
+    /// log-weights must be normalised. NaN for a non-finite `y`, no components, or when the
+    /// density at `y` is not a number.
     pub fn level_of_mixture(&mut self, comps: &[(f64, LocalGaussian)], y: Vector2<f64>) -> f64 {
         self.comps.clear();
         self.comps.extend_from_slice(comps);
@@ -92,7 +93,7 @@ impl HdrSampler {
     }
 
     fn level_of_components(&mut self, y: Vector2<f64>) -> f64 {
-        if self.comps.is_empty() {
+        if self.comps.is_empty() || !(y.x.is_finite() && y.y.is_finite()) {
             return f64::NAN;
         }
         let at_truth = self.log_density(y);

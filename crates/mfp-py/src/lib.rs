@@ -362,6 +362,97 @@ impl PyPrediction {
         array(py, &[num, n, t, 2], flat)
     }
 
+    /// Highest-density-region levels of true positions: per agent the probability mass of the
+    /// predicted marginal (the K-mode Gaussian mixture at that step) that is denser than the
+    /// true point, `P(p(X) > p(y))`. The point lies inside the q-region iff its level < q, so
+    /// calibrated predictions give levels uniform on [0, 1].
+    ///
+    /// `truth` is `[N, 2]` world positions at the 0-based `step` (returns `[N]`), or, with
+    /// `step=None`, `[N, T, 2]` whole futures (returns `[N, T]`). Seeded Monte Carlo with
+    /// `samples` draws per level (default 1000; standard error ≤ 0.5/sqrt(samples));
+    /// deterministic: `seed` None uses a fixed default. NaN for fixed agents and non-finite truths.
+    #[pyo3(signature = (truth, step=None, samples=None, seed=None))]
+    fn hdr_level<'py>(
+        &self,
+        py: Python<'py>,
+        truth: &Bound<'py, PyAny>,
+        step: Option<&Bound<'py, PyAny>>,
+        samples: Option<&Bound<'py, PyAny>>,
+        seed: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let (n, t_n) = (self.pred.n_agents(), self.pred.fut_steps());
+        let int_arg = |obj: &Bound<'py, PyAny>| {
+            if obj.is_instance_of::<pyo3::types::PyBool>() {
+                None
+            } else {
+                obj.extract::<i64>().ok()
+            }
+        };
+        let samples = match samples.filter(|s| !s.is_none()) {
+            None => mfp_core::calibration::DEFAULT_SAMPLES as u64,
+            Some(s) => match int_arg(s) {
+                Some(v) if v >= 1 => v as u64,
+                _ => return Err(value_error("samples: expected a positive integer")),
+            },
+        };
+        let step = match step.filter(|s| !s.is_none()) {
+            None => None,
+            Some(s) => match int_arg(s) {
+                Some(v) if v >= 0 && (v as u64) < t_n as u64 => Some(v as usize),
+                _ => {
+                    return Err(value_error(format!(
+                        "step: expected None or an integer in [0, {t_n})"
+                    )))
+                }
+            },
+        };
+        let seed = match seed.filter(|s| !s.is_none()) {
+            None => mfp_core::calibration::DEFAULT_SEED,
+            Some(s) => seed_from(Some(s))?,
+        };
+        let (steps, expected): (Vec<usize>, String) = match step {
+            Some(t) => (vec![t], format!("[{n}, 2]")),
+            None => ((0..t_n).collect(), format!("[{n}, {t_n}, 2]")),
+        };
+        let a = input::float_array(truth, "truth", &expected)?;
+        let want: Vec<usize> = match step {
+            Some(_) => vec![n, 2],
+            None => vec![n, t_n, 2],
+        };
+        if a.shape() != want.as_slice() {
+            return Err(value_error(format!(
+                "truth: expected shape {expected}, got {}",
+                input::shape_str(a.shape())
+            )));
+        }
+        let work = (samples as u128) * (n as u128) * (steps.len() as u128);
+        if work > MAX_SAMPLE_POINTS as u128 {
+            return Err(value_error(format!(
+                "samples: {samples} draws for {n} agents x {} steps exceed the limit of \
+                 {MAX_SAMPLE_POINTS} draws per call; use fewer samples or steps",
+                steps.len()
+            )));
+        }
+        let flat: Vec<f64> = a.iter().copied().collect();
+        let pred = &self.pred;
+        let levels: Vec<f64> = py.detach(|| {
+            let mut hdr = mfp_core::HdrSampler::new(samples as usize, seed);
+            let mut out = Vec::with_capacity(n * steps.len());
+            for agent in 0..n {
+                for (j, &t) in steps.iter().enumerate() {
+                    let i = (agent * steps.len() + j) * 2;
+                    out.push(hdr.level(pred, agent, t, [flat[i], flat[i + 1]]));
+                }
+            }
+            out
+        });
+        let shape: Vec<usize> = match step {
+            Some(_) => vec![n],
+            None => vec![n, t_n],
+        };
+        array(py, &shape, levels)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Prediction(rollout='{}', n_agents={}, modes={}, fut_steps={})",

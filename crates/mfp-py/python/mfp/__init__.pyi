@@ -43,6 +43,17 @@ class Prediction:
     def rollout(self) -> Rollout: ...
     def sample(self, num: int, seed: Optional[int] = None) -> npt.NDArray[np.float64]:
         """[num, N, T, 2] joint samples; deterministic for an integer seed."""
+    def hdr_level(
+        self,
+        truth: npt.ArrayLike,
+        step: Optional[int] = None,
+        samples: int = 1000,
+        seed: Optional[int] = None,
+    ) -> npt.NDArray[np.float64]:
+        """Highest-density-region level P(p(X) > p(y)) of true positions under each agent's
+        step marginal (inside the q-region iff level < q). truth [N, 2] at `step` → [N], or
+        [N, T, 2] with step=None → [N, T]. Seeded Monte Carlo (standard error <=
+        0.5/sqrt(samples)); NaN for fixed agents."""
 
 class Model:
     """A loaded MFP network; immutable and thread-safe."""
