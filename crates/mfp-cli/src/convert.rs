@@ -9,6 +9,10 @@
 //!   metres; time from `Global_Time` (ms), else `Frame_ID · dt` (0.1 s).
 //! - Argoverse-2 style CSV with a header: `track_id, timestep, position_x, position_y
 //!   [, heading][, object_type]`; time = `timestep · dt` (0.1 s).
+//! - An `mfp.AgentStates` MCAP log (e.g. to turn it into a ROS 2 one); time = log time.
+//!
+//! `--to ros2` writes a rosbag2-style MCAP of Autoware `TrackedObjects` (CDR) instead, so every
+//! dataset also replays through the ROS 2 path.
 // Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
 #![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
@@ -27,6 +31,17 @@ pub enum Format {
     EthUcy,
     Ngsim,
     Argoverse,
+    /// An `mfp.AgentStates` MCAP log.
+    Mcap,
+}
+
+/// What `convert` writes.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Target {
+    /// `mfp.AgentStates` JSON.
+    Json,
+    /// Autoware `TrackedObjects` (CDR, rosbag2 layout).
+    Ros2,
 }
 
 struct Row {
@@ -301,11 +316,60 @@ pub struct ConvertArgs<'a> {
     pub topic: &'a str,
 }
 
-/// Convert and write; returns (frames, rows, agents).
+/// The agent states of an `mfp.AgentStates` log (every such channel), at their log times.
+fn mcap_log(path: &str) -> CliResult<Vec<Row>> {
+    let mut rows = Vec::new();
+    for (i, m) in crate::mcap_in::McapInput::open(path)?.enumerate() {
+        let m = m.map_err(|e| CliError(format!("{path}: {e}")))?;
+        if m.channel
+            .schema
+            .as_ref()
+            .is_none_or(|s| s.name != AGENT_STATES)
+        {
+            continue;
+        }
+        let bad = |what: &str| {
+            CliError(format!(
+                "{path}: message {i} on `{}`: {what}",
+                m.channel.topic
+            ))
+        };
+        let v: Value = serde_json::from_slice(&m.data).map_err(|_| bad("not JSON"))?;
+        let agents = v["agents"]
+            .as_array()
+            .ok_or_else(|| bad("no `agents` array"))?;
+        for a in agents {
+            let (Some(x), Some(y)) = (a["x"].as_f64(), a["y"].as_f64()) else {
+                return Err(bad("an agent without numbers x and y"));
+            };
+            if !(a["id"].is_number() || a["id"].is_string()) {
+                return Err(bad("an agent whose id is not a number or a string"));
+            }
+            rows.push(Row {
+                time_ns: m.log_time,
+                id: a["id"].clone(),
+                x,
+                y,
+                heading: a["heading"].as_f64(),
+                kind: a["type"].as_str().map(str::to_string),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+const AGENT_STATES: &str = "mfp.AgentStates";
+
+/// Convert and write `mfp.AgentStates` JSON; returns (frames, rows, agents).
 pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
+    run_to(a, Target::Json)
+}
+
+/// Convert and write `target`; returns (frames, rows, agents).
+pub fn run_to(a: &ConvertArgs<'_>, target: Target) -> CliResult<(usize, usize, usize)> {
     let dt = a.dt.unwrap_or(match a.format {
         Format::EthUcy => 0.4,
-        Format::Ngsim | Format::Argoverse => 0.1,
+        Format::Ngsim | Format::Argoverse | Format::Mcap => 0.1,
     });
     if !(dt.is_finite() && dt > 0.0) {
         fail!("--dt must be a positive number of seconds");
@@ -316,6 +380,30 @@ pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
             a.input
         );
     }
+    let rows = if a.format == Format::Mcap {
+        mcap_log(a.input)?
+    } else {
+        text_rows(a, dt)?
+    };
+    if rows.is_empty() {
+        fail!("{}: no trajectory rows", a.input);
+    }
+    let mut frames: BTreeMap<u64, Vec<Row>> = BTreeMap::new();
+    let mut agents = std::collections::HashSet::new();
+    let n_rows = rows.len();
+    for r in rows {
+        agents.insert(r.id.to_string());
+        frames.entry(r.time_ns).or_default().push(r);
+    }
+    match target {
+        Target::Json => write_json(a, &frames)?,
+        Target::Ros2 => write_ros2(a, &frames)?,
+    }
+    Ok((frames.len(), n_rows, agents.len()))
+}
+
+/// The rows of a text dataset.
+fn text_rows(a: &ConvertArgs<'_>, dt: f64) -> CliResult<Vec<Row>> {
     let bytes =
         std::fs::read(a.input).map_err(|e| CliError(format!("{}: cannot read: {e}", a.input)))?;
     let text = String::from_utf8(bytes).map_err(|e| {
@@ -328,39 +416,65 @@ pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
             bytes.get(at).copied().unwrap_or(0)
         ))
     })?;
-    let rows = match a.format {
-        Format::EthUcy => eth_ucy(a.input, &text, dt)?,
-        Format::Ngsim => ngsim(a.input, &text, dt)?,
-        Format::Argoverse => argoverse(a.input, &text, dt)?,
-    };
-    if rows.is_empty() {
-        fail!("{}: no trajectory rows", a.input);
+    match a.format {
+        Format::EthUcy => eth_ucy(a.input, &text, dt),
+        Format::Ngsim => ngsim(a.input, &text, dt),
+        Format::Argoverse => argoverse(a.input, &text, dt),
+        Format::Mcap => mcap_log(a.input),
     }
-    let mut frames: BTreeMap<u64, Vec<Value>> = BTreeMap::new();
-    let mut agents = std::collections::HashSet::new();
-    let n_rows = rows.len();
-    for r in rows {
-        agents.insert(r.id.to_string());
-        let mut v = serde_json::Map::new();
-        v.insert("id".into(), r.id);
-        v.insert("x".into(), json!(r.x));
-        v.insert("y".into(), json!(r.y));
-        if let Some(h) = r.heading {
-            v.insert("heading".into(), json!(h));
-        }
-        if let Some(k) = r.kind {
-            v.insert("type".into(), json!(k));
-        }
-        frames.entry(r.time_ns).or_default().push(Value::Object(v));
-    }
+}
+
+fn write_json(a: &ConvertArgs<'_>, frames: &BTreeMap<u64, Vec<Row>>) -> CliResult<()> {
     let mut out = AtomicMcap::create(Path::new(a.out))?;
-    let ch = out.add_json_channel(a.topic, "mfp.AgentStates", AGENT_STATES_SCHEMA)?;
-    for (t, agents) in &frames {
+    let ch = out.add_json_channel(a.topic, AGENT_STATES, AGENT_STATES_SCHEMA)?;
+    for (t, rows) in frames {
+        let agents: Vec<Value> = rows
+            .iter()
+            .map(|r| {
+                let mut v = serde_json::Map::new();
+                v.insert("id".into(), r.id.clone());
+                v.insert("x".into(), json!(r.x));
+                v.insert("y".into(), json!(r.y));
+                if let Some(h) = r.heading {
+                    v.insert("heading".into(), json!(h));
+                }
+                if let Some(k) = &r.kind {
+                    v.insert("type".into(), json!(k));
+                }
+                Value::Object(v)
+            })
+            .collect();
         let msg = json!({ "agents": agents }).to_string();
         out.write(ch, *t, msg.as_bytes())?;
     }
-    out.commit()?;
-    Ok((frames.len(), n_rows, agents.len()))
+    out.commit()
+}
+
+/// One `TrackedObjects` per frame, stamped with the frame's time, in frame `map`.
+fn write_ros2(a: &ConvertArgs<'_>, frames: &BTreeMap<u64, Vec<Row>>) -> CliResult<()> {
+    use crate::ros2::{autoware, msg};
+    let mut bag = crate::ros2::TrackedObjectsBag::create(Path::new(a.out), a.topic)?;
+    for (t, rows) in frames {
+        let objects = rows
+            .iter()
+            .map(|r| {
+                let id = match &r.id {
+                    Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                };
+                autoware::tracked_object(&id, r.x, r.y, r.heading, r.kind.as_deref())
+            })
+            .collect();
+        let m = msg::TrackedObjects {
+            header: msg::Header {
+                stamp: autoware::ros_time(*t),
+                frame_id: "map".into(),
+            },
+            objects,
+        };
+        bag.write(*t, &m)?;
+    }
+    bag.commit()
 }
 
 #[cfg(test)]

@@ -13,5 +13,6 @@ pub mod output;
 pub mod plot;
 pub mod raster;
 pub mod replay;
+pub mod ros2;
 pub mod scene_json;
 pub mod viz;

@@ -41,6 +41,16 @@ enum FormatArg {
     Ngsim,
     /// Argoverse-2-style CSV `track_id,timestep,position_x,position_y[,heading]` (10 Hz).
     Argoverse,
+    /// An `mfp.AgentStates` MCAP log (time = log time).
+    Mcap,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ToArg {
+    /// `mfp.AgentStates` JSON messages.
+    Json,
+    /// A rosbag2-style MCAP of Autoware `TrackedObjects` (CDR).
+    Ros2,
 }
 
 /// The model compiled into the binary (`weights/default.safetensors` at build time).
@@ -65,7 +75,8 @@ enum Command {
         /// Model file (default: the model compiled into this binary).
         #[arg(long, value_name = "MODEL")]
         model: Option<String>,
-        /// Topic with the agent states (default: every channel with schema `mfp.AgentStates`).
+        /// Topic with the agent states (default: every `mfp.AgentStates` channel and every
+        /// Autoware `TrackedObjects` / `PredictedObjects` (CDR) one).
         #[arg(long, value_name = "NAME")]
         topic: Option<String>,
         /// Predict at every N-th model tick.
@@ -103,6 +114,9 @@ enum Command {
         /// Topic to write the agent states on.
         #[arg(long, value_name = "NAME", default_value = "/agents")]
         topic: String,
+        /// Output messages.
+        #[arg(long, value_enum, default_value = "json")]
+        to: ToArg,
     },
     /// Render one tick of a replay output (agents, histories, modes, ellipses) to a PNG.
     Plot {
@@ -356,19 +370,26 @@ fn run(cli: Cli) -> CliResult<()> {
             out,
             dt,
             topic,
+            to,
         } => {
             let format = match format {
                 FormatArg::EthUcy => convert::Format::EthUcy,
                 FormatArg::Ngsim => convert::Format::Ngsim,
                 FormatArg::Argoverse => convert::Format::Argoverse,
+                FormatArg::Mcap => convert::Format::Mcap,
             };
-            let (frames, rows, agents) = convert::run(&convert::ConvertArgs {
+            let to = match to {
+                ToArg::Json => convert::Target::Json,
+                ToArg::Ros2 => convert::Target::Ros2,
+            };
+            let args = convert::ConvertArgs {
                 format,
                 input: &input,
                 out: &out,
                 dt,
                 topic: &topic,
-            })?;
+            };
+            let (frames, rows, agents) = convert::run_to(&args, to)?;
             {
                 use std::io::Write as _;
                 let _ = writeln!(

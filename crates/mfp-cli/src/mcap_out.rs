@@ -41,9 +41,15 @@ fn err(path: &Path, e: impl std::fmt::Display) -> CliError {
 
 impl AtomicMcap {
     pub fn create(dest: &Path) -> CliResult<Self> {
+        Self::create_with_profile(dest, "")
+    }
+
+    /// [`create`](Self::create) with the header's `profile` set (`ros2` for a rosbag2-style log).
+    pub fn create_with_profile(dest: &Path, profile: &str) -> CliResult<Self> {
         let tmp = temp_beside(dest, "out.mcap");
         let file = File::create(&tmp).map_err(|e| err(dest, e))?;
         let opts = WriteOptions::new()
+            .profile(profile)
             .compression(Some(mcap::Compression::Zstd))
             .library(format!("mfp-cli/{}", env!("CARGO_PKG_VERSION")));
         let writer = opts.create(BufWriter::new(file)).map_err(|e| {
@@ -82,6 +88,25 @@ impl AtomicMcap {
             .add_schema(schema_name, "jsonschema", schema.as_bytes())
             .map_err(|e| err(&dest, e))?;
         w.add_channel(sid, topic, "json", &BTreeMap::new())
+            .map_err(|e| err(&dest, e))
+    }
+
+    /// A new channel with any schema and message encoding (e.g. `ros2msg` / `cdr`); returns its
+    /// id. Write on it with [`write`](Self::write).
+    pub fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> CliResult<u16> {
+        let dest = self.dest.clone();
+        let w = self.w()?;
+        let (name, encoding, data) = schema;
+        let sid = w
+            .add_schema(name, encoding, data)
+            .map_err(|e| err(&dest, e))?;
+        w.add_channel(sid, topic, message_encoding, metadata)
             .map_err(|e| err(&dest, e))
     }
 

@@ -17,6 +17,7 @@ use crate::error::{CliError, CliResult};
 use crate::fail;
 use crate::mcap_in::McapInput;
 use crate::mcap_out::AtomicMcap;
+use crate::ros2::{self, Ros2};
 use crate::viz::{self, TickView};
 
 /// `println!` that ignores a closed stdout (`mfp-cli replay … | head` must not panic).
@@ -419,6 +420,7 @@ struct Driver<'a> {
     predicted: HashSet<AgentId>,
     predict_secs: f64,
     score_lag: u64,
+    ros2: Ros2,
 }
 
 impl Driver<'_> {
@@ -491,6 +493,7 @@ impl Driver<'_> {
         let sj = viz::scene_update_json(&view);
         self.out.write(self.pred_ch, time, pj.as_bytes())?;
         self.out.write(self.scene_ch, time, sj.as_bytes())?;
+        self.ros2.write_tick(&mut self.out, &view)?;
         let h = cfg.hist_steps;
         let cv = at
             .scene
@@ -570,7 +573,12 @@ impl Driver<'_> {
                 return;
             }
         };
-        for a in msg.agents {
+        self.observe_agents(time, msg.agents);
+    }
+
+    /// One message's agent states (JSON or ROS 2 alike) into the tracker.
+    fn observe_agents(&mut self, time: u64, agents: Vec<StateIn>) {
+        for a in agents {
             let Some(id) = agent_id(&a.id) else {
                 self.skips
                     .add("agent state: id is not an integer or a string");
@@ -607,7 +615,10 @@ impl Driver<'_> {
 fn is_agent_channel(ch: &mcap::Channel<'_>, topic: Option<&str>) -> bool {
     match topic {
         Some(t) => ch.topic == t,
-        None => ch.schema.as_ref().is_some_and(|s| s.name == AGENT_SCHEMA),
+        None => ch
+            .schema
+            .as_ref()
+            .is_some_and(|s| s.name == AGENT_SCHEMA || ros2::is_agent_schema(&s.name)),
     }
 }
 
@@ -692,6 +703,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         predicted: HashSet::new(),
         predict_secs: 0.0,
         score_lag,
+        ros2: Ros2::default(),
     };
     let bar = if std::io::stderr().is_terminal() {
         let b = match total {
@@ -732,7 +744,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             bar.set_message(format!("{} predictions", d.agent_predictions));
         }
         let topic = m.channel.topic.as_str();
-        if topic == PRED_TOPIC || topic == SCENE_TOPIC {
+        if topic == PRED_TOPIC || topic == SCENE_TOPIC || topic == ros2::PREDICTED_OBJECTS_TOPIC {
             d.skips
                 .add("message: earlier /mfp output in the input (not copied)");
             continue;
@@ -740,6 +752,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         d.out
             .copy(&m.channel, m.log_time, m.publish_time, m.sequence, &m.data)?;
         if !is_agent_channel(&m.channel, args.topic) {
+            d.ros2.note_other(&m.channel, args.topic);
             copied_other += 1;
             other_topics
                 .entry(m.channel.topic.clone())
@@ -750,6 +763,29 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
                         .map(|s| s.name.clone())
                         .unwrap_or_else(|| "no schema".into())
                 });
+            continue;
+        }
+        if m.channel.message_encoding == "cdr" {
+            // ROS 2: records like the JSON path's, timed by their header stamps.
+            let Ok(states) = d
+                .ros2
+                .decode(&m.channel, m.log_time, &m.data)
+                .map_err(|why| d.skips.add(why))
+            else {
+                continue;
+            };
+            *agent_topics.entry(m.channel.topic.clone()).or_insert(0) += 1;
+            agent_messages += 1;
+            d.advance_to(states.time_ns, false)?;
+            let agents = states.agents.into_iter().map(|a| StateIn {
+                id: Value::String(a.id),
+                x: Some(a.x).filter(|x| x.is_finite()),
+                y: Some(a.y).filter(|y| y.is_finite()),
+                heading: a.heading,
+                kind: Some(a.kind.to_string()),
+            });
+            d.observe_agents(states.time_ns, agents.collect());
+            last_time = last_time.max(states.time_ns);
             continue;
         }
         if m.channel.message_encoding != "json" {
@@ -782,14 +818,16 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             .collect();
         match args.topic {
             Some(t) => fail!(
-                "{}: no JSON messages on topic `{t}` (topics: {})",
+                "{}: no JSON messages on topic `{t}` (topics: {}){}",
                 args.input,
-                seen.join(", ")
+                seen.join(", "),
+                d.ros2.skipped_note()
             ),
             None => fail!(
-                "{}: no channel with schema `{AGENT_SCHEMA}` (topics: {}); name the agent topic with --topic",
+                "{}: no channel with schema `{AGENT_SCHEMA}` (topics: {}) or a readable Autoware TrackedObjects / PredictedObjects channel{}; name the agent topic with --topic",
                 args.input,
-                if seen.is_empty() { "none".to_string() } else { seen.join(", ") }
+                if seen.is_empty() { "none".to_string() } else { seen.join(", ") },
+                d.ros2.skipped_note()
             ),
         }
     }
@@ -817,7 +855,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         skipped["input: reading stopped early (corrupt or truncated file)"] = json!(1);
         let _ = e;
     }
-    let summary = json!({
+    let mut summary = json!({
         "input": args.input,
         "output": out_path.display().to_string(),
         "layout": layout,
@@ -850,6 +888,9 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         "agents_per_tick": if d.predicted_ticks > 0 { d.agent_predictions as f64 / d.predicted_ticks as f64 } else { 0.0 },
         "metrics": metrics,
     });
+    if let Some(r) = d.ros2.summary() {
+        summary["ros2"] = r;
+    }
     let mut meta = BTreeMap::new();
     meta.insert("complete".to_string(), interrupted.is_none().to_string());
     meta.insert("messages".to_string(), messages.to_string());
@@ -910,6 +951,9 @@ fn print_summary(s: &Value) {
             let parts: Vec<String> = m.iter().map(|(k, v)| format!("{k}: {v}")).collect();
             say!("  skipped: {}", parts.join("; "));
         }
+    }
+    for line in ros2::summary_lines(&s["ros2"]) {
+        say!("  {line}");
     }
     if let Some(e) = s["read_error"].as_str() {
         say!("  warning: reading stopped early: {e}; replayed what came before it");

@@ -1,6 +1,8 @@
 //! The CLI-side fuzz targets of `fuzz/` (bodies shared through `#[path]`) on every committed seed
 //! and every input that once crashed them (`fuzz/regressions/<target>/`).
 
+#[path = "../../../fuzz/src/cdr_decode.rs"]
+mod cdr_decode;
 #[path = "../../../fuzz/src/convert_input.rs"]
 mod convert_input;
 #[path = "../../../fuzz/src/corpus.rs"]
@@ -41,6 +43,11 @@ fn convert_input_regressions_and_seeds() {
         convert_input::run,
         Some(convert_input::dir()),
     );
+}
+
+#[test]
+fn cdr_decode_regressions_and_seeds() {
+    replay_all("cdr_decode", cdr_decode::run, None);
 }
 
 #[test]
