@@ -117,7 +117,8 @@ def plain(v):
     if isinstance(v, list):
         return [plain(x) for x in v]
     if hasattr(v, "__dataclass_fields__"):
-        return {k: plain(getattr(v, k)) for k in v.__dataclass_fields__ if k != "__msgtype__"}
+        # Fields only: rosbags also lists the constants (upper case) and the type name.
+        return {k: plain(getattr(v, k)) for k in v.__dataclass_fields__ if k != "__msgtype__" and not k.isupper()}
     if isinstance(v, (np.integer,)):
         return int(v)
     if isinstance(v, (np.floating,)):

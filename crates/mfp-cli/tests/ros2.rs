@@ -180,7 +180,11 @@ fn a_converted_dataset_replays_through_the_ros2_path() {
 
     // The output: input ids, classes and shapes; K paths of 1 + 6 poses; confidences sum to 1.
     let input: TrackedObjects = cdr::decode(&msgs[10].1).unwrap();
-    let by_id: BTreeMap<_, _> = input.objects.iter().map(|o| (o.object_id, o)).collect();
+    let by_id: BTreeMap<_, _> = input
+        .objects
+        .iter()
+        .map(|o| (o.object_id.uuid, o))
+        .collect();
     let preds = messages(&out, "/mfp/predicted_objects");
     assert_eq!(preds.len() as u64, m["predicted_ticks"].as_u64().unwrap());
     let (ch, _) = &preds[0];
@@ -197,7 +201,7 @@ fn a_converted_dataset_replays_through_the_ros2_path() {
         assert_eq!(p.header.frame_id, "map");
         assert_eq!(p.objects.len(), 3);
         for o in &p.objects {
-            let src = by_id[&o.object_id];
+            let src = by_id[&o.object_id.uuid];
             assert_eq!(o.classification, src.classification);
             assert_eq!(o.shape, src.shape);
             let k = &o.kinematics;
