@@ -335,23 +335,26 @@ fn mcap_log(path: &str) -> CliResult<Vec<Row>> {
             ))
         };
         let v: Value = serde_json::from_slice(&m.data).map_err(|_| bad("not JSON"))?;
-        let agents = v["agents"]
-            .as_array()
+        let agents = v
+            .get("agents")
+            .and_then(Value::as_array)
             .ok_or_else(|| bad("no `agents` array"))?;
         for a in agents {
-            let (Some(x), Some(y)) = (a["x"].as_f64(), a["y"].as_f64()) else {
+            let field = |k: &str| a.get(k).unwrap_or(&Value::Null);
+            let (Some(x), Some(y)) = (field("x").as_f64(), field("y").as_f64()) else {
                 return Err(bad("an agent without numbers x and y"));
             };
-            if !(a["id"].is_number() || a["id"].is_string()) {
+            let id = field("id");
+            if !(id.is_number() || id.is_string()) {
                 return Err(bad("an agent whose id is not a number or a string"));
             }
             rows.push(Row {
                 time_ns: m.log_time,
-                id: a["id"].clone(),
+                id: id.clone(),
                 x,
                 y,
-                heading: a["heading"].as_f64(),
-                kind: a["type"].as_str().map(str::to_string),
+                heading: field("heading").as_f64(),
+                kind: field("type").as_str().map(str::to_string),
             });
         }
     }
