@@ -20,6 +20,7 @@ use crate::mcap_in::McapInput;
 use crate::mcap_out::AtomicMcap;
 use crate::score::{score, Horizons, Metrics, Pending, PendingAgent};
 use crate::viz::{self, Deletions, TickView};
+use crate::ros2::{self, Ros2};
 
 /// `println!` that ignores a closed stdout (`mfp-cli replay … | head` must not panic).
 macro_rules! say {
@@ -311,6 +312,8 @@ struct Shared<'a> {
     skips: Skips,
     seen: HashSet<AgentId>,
     predicted: HashSet<AgentId>,
+    /// ROS 2 input channels and the Autoware output (inactive for JSON logs).
+    ros2: Ros2,
 }
 
 impl Shared<'_> {
@@ -485,6 +488,7 @@ impl<'a> Slot<'a> {
         let sj = viz::scene_update_json(&view);
         sh.out.write(sh.pred_ch, time, pj.as_bytes())?;
         sh.out.write(sh.scene_ch, time, sj.as_bytes())?;
+        sh.ros2.write_tick(&mut sh.out, &view)?;
         if sh.multi {
             self.entities = rows
                 .iter()
@@ -605,7 +609,13 @@ impl Driver<'_> {
                 return;
             }
         };
-        for a in msg.agents {
+        self.observe_agents(time, msg.agents);
+    }
+
+    /// One message's agent states (JSON or ROS 2 alike) into the tracker.
+    fn observe_agents(&mut self, time: u64, agents: Vec<StateIn>) {
+        let sh = &mut self.sh;
+        for a in agents {
             let Some(id) = agent_id(&a.id) else {
                 sh.skips
                     .add("agent state: id is not an integer or a string");
@@ -647,7 +657,10 @@ impl Driver<'_> {
 fn is_agent_channel(ch: &mcap::Channel<'_>, topic: Option<&str>) -> bool {
     match topic {
         Some(t) => ch.topic == t,
-        None => ch.schema.as_ref().is_some_and(|s| s.name == AGENT_SCHEMA),
+        None => ch
+            .schema
+            .as_ref()
+            .is_some_and(|s| s.name == AGENT_SCHEMA || ros2::is_agent_schema(&s.name)),
     }
 }
 
@@ -702,6 +715,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             skips: Skips::default(),
             seen: HashSet::new(),
             predicted: HashSet::new(),
+            ros2: Ros2::default(),
         },
     };
     let bar = if std::io::stderr().is_terminal() {
@@ -746,7 +760,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             ));
         }
         let topic = m.channel.topic.as_str();
-        if topic == PRED_TOPIC || topic == SCENE_TOPIC {
+        if topic == PRED_TOPIC || topic == SCENE_TOPIC || topic == ros2::PREDICTED_OBJECTS_TOPIC {
             d.sh.skips
                 .add("message: earlier /mfp output in the input (not copied)");
             continue;
@@ -754,6 +768,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         d.sh.out
             .copy(&m.channel, m.log_time, m.publish_time, m.sequence, &m.data)?;
         if !is_agent_channel(&m.channel, args.topic) {
+            d.sh.ros2.note_other(&m.channel, args.topic);
             copied_other += 1;
             other_topics
                 .entry(m.channel.topic.clone())
@@ -764,6 +779,30 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
                         .map(|s| s.name.clone())
                         .unwrap_or_else(|| "no schema".into())
                 });
+            continue;
+        }
+        if m.channel.message_encoding == "cdr" {
+            // ROS 2: records like the JSON path's, timed by their header stamps.
+            let Ok(states) = d
+                .sh
+                .ros2
+                .decode(&m.channel, m.log_time, &m.data)
+                .map_err(|why| d.sh.skips.add(why))
+            else {
+                continue;
+            };
+            *agent_topics.entry(m.channel.topic.clone()).or_insert(0) += 1;
+            agent_messages += 1;
+            d.advance_to(states.time_ns, false)?;
+            let agents = states.agents.into_iter().map(|a| StateIn {
+                id: Value::String(a.id),
+                x: Some(a.x).filter(|x| x.is_finite()),
+                y: Some(a.y).filter(|y| y.is_finite()),
+                heading: a.heading,
+                kind: Some(a.kind.to_string()),
+            });
+            d.observe_agents(states.time_ns, agents.collect());
+            last_time = last_time.max(states.time_ns);
             continue;
         }
         if m.channel.message_encoding != "json" {
@@ -796,14 +835,16 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             .collect();
         match args.topic {
             Some(t) => fail!(
-                "{}: no JSON messages on topic `{t}` (topics: {})",
+                "{}: no JSON messages on topic `{t}` (topics: {}){}",
                 args.input,
-                seen.join(", ")
+                seen.join(", "),
+                d.sh.ros2.skipped_note()
             ),
             None => fail!(
-                "{}: no channel with schema `{AGENT_SCHEMA}` (topics: {}); name the agent topic with --topic",
+                "{}: no channel with schema `{AGENT_SCHEMA}` (topics: {}) or a readable Autoware TrackedObjects / PredictedObjects channel{}; name the agent topic with --topic",
                 args.input,
-                if seen.is_empty() { "none".to_string() } else { seen.join(", ") }
+                if seen.is_empty() { "none".to_string() } else { seen.join(", ") },
+                d.sh.ros2.skipped_note()
             ),
         }
     }
@@ -882,7 +923,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
                 .unwrap_or_else(|| "(none)".into());
         *labels.entry(l).or_insert(0) += 1;
     }
-    let summary = json!({
+    let mut summary = json!({
         "input": args.input,
         "output": out_path.display().to_string(),
         "layout": layout,
@@ -919,6 +960,9 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         "metrics": metrics,
         "metrics_by_type": by_type,
     });
+    if let Some(r) = d.sh.ros2.summary() {
+        summary["ros2"] = r;
+    }
     let mut meta = BTreeMap::new();
     meta.insert("complete".to_string(), interrupted.is_none().to_string());
     meta.insert("messages".to_string(), messages.to_string());
@@ -1083,6 +1127,9 @@ fn print_summary(s: &Value) {
             let parts: Vec<String> = m.iter().map(|(k, v)| format!("{k}: {v}")).collect();
             say!("  skipped: {}", parts.join("; "));
         }
+    }
+    for line in ros2::summary_lines(&s["ros2"]) {
+        say!("  {line}");
     }
     if let Some(e) = s["read_error"].as_str() {
         say!("  warning: reading stopped early: {e}; replayed what came before it");
