@@ -489,3 +489,42 @@ fn the_committed_ros2_sample_matches_the_json_one() {
         }
     }
 }
+
+/// The fuzz body (`fuzz/src/cdr_decode.rs` checks: no panic, stable re-encoding) on thousands
+/// of deterministic mutations of the fixtures: flipped bytes, and 4-byte windows overwritten
+/// with hostile length prefixes, in both byte orders.
+#[test]
+fn mutated_fixtures_decode_or_fail_cleanly() {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for (sel, stem) in [(0u8, "tracked_objects"), (1, "predicted_objects")] {
+        for tag in ["le", "be"] {
+            let bytes = std::fs::read(data(&format!("{stem}.{tag}.cdr"))).unwrap();
+            for round in 0..1500 {
+                let mut m = bytes.clone();
+                let at = next() as usize % m.len();
+                if round % 2 == 0 {
+                    m[at] ^= 1 << (next() % 8);
+                } else {
+                    let v = [u32::MAX, u32::MAX / 2, 0x7fff_fff0, 1 << 24, 0][next() as usize % 5];
+                    let be = next() % 2 == 0;
+                    let at = at.min(m.len().saturating_sub(4)) & !3;
+                    let b = if be { v.to_be_bytes() } else { v.to_le_bytes() };
+                    m[at..at + 4].copy_from_slice(&b);
+                }
+                let mut input = vec![sel];
+                input.extend_from_slice(&m);
+                cdr_decode_body(&input);
+            }
+        }
+    }
+}
+
+#[path = "../../../fuzz/src/cdr_decode.rs"]
+mod cdr_decode;
+use cdr_decode::run as cdr_decode_body;
