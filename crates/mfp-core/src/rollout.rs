@@ -27,17 +27,23 @@ struct Shared<'a> {
     enc: &'a [f32],
     pos: PositionInputs<'a>,
     feeds: &'a FeedBuffers,
-    /// Prior velocities of all agents and `y_mean`, for models with a prior.
-    prior: Option<(&'a [[f64; 2]], &'a [[f32; 2]])>,
+    /// For models with a prior.
+    prior: Option<PriorPath<'a>>,
+}
+
+/// What `base[n, t]` is made of: every agent's prior velocity and `y_mean`.
+struct PriorPath<'a> {
+    velocity: &'a [[f64; 2]],
+    y_mean: &'a [[f32; 2]],
 }
 
 impl Shared<'_> {
     /// What the interactive rollout feeds back for agent n after `step` from its raw outputs.
     fn fed_back(&self, n: usize, step: usize, raw: &[f32]) -> [f32; 2] {
-        match self.prior {
+        match &self.prior {
             None => [raw[0], raw[1]],
-            Some((v, ym)) => {
-                let b = base(ym[step], v[n], step);
+            Some(p) => {
+                let b = base(p.y_mean[step], p.velocity[n], step);
                 [(b[0] + raw[0] as f64) as f32, (b[1] + raw[1] as f64) as f32]
             }
         }
@@ -206,7 +212,10 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
         feeds,
         prior: match cfg.prior {
             Prior::None => None,
-            Prior::ConstantVelocity => Some((prior_velocity, &p.y_mean)),
+            Prior::ConstantVelocity => Some(PriorPath {
+                velocity: prior_velocity,
+                y_mean: &p.y_mean,
+            }),
         },
     };
     let threads: &crate::workspace::Threads = threads;
