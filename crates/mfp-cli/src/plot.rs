@@ -214,19 +214,15 @@ pub fn run(
     if time.is_some_and(|t| !t.is_finite()) {
         fail!("--time must be a finite number of seconds");
     }
-    // Pass 1: the predictions message to draw.
+    // Pass 1: the predictions to draw. Several models predict at one time in separate
+    // messages (adjacent in log-time order): they are drawn together, each agent keeping its
+    // model's `dt` (`_dt`) for the window of its true future.
     let mut first_time: Option<u64> = None;
     let mut best: Option<(u64, Value)> = None;
     let mut best_key = f64::NEG_INFINITY;
-    for item in McapInput::open(input)? {
-        let Ok(m) = item else { break };
-        first_time = Some(first_time.map_or(m.log_time, |t| t.min(m.log_time)));
-        if m.channel.topic != PRED_TOPIC {
-            continue;
-        }
-        let Ok(v) = serde_json::from_slice::<Value>(&m.data) else {
-            continue;
-        };
+    let mut group: Option<(u64, Value)> = None;
+    let mut consider = |g: Option<(u64, Value)>, first_time: Option<u64>| {
+        let Some((t_ns, v)) = g else { return };
         let n = v
             .get("agents")
             .and_then(Value::as_array)
@@ -235,23 +231,50 @@ pub fn run(
             // Closest to the requested time (seconds since the log's first message).
             Some(t) => {
                 let t0 = first_time.unwrap_or(0);
-                -((m.log_time.saturating_sub(t0)) as f64 * 1e-9 - t).abs()
+                -((t_ns.saturating_sub(t0)) as f64 * 1e-9 - t).abs()
             }
             None => n,
         };
         if key > best_key {
             best_key = key;
-            best = Some((m.log_time, v));
+            best = Some((t_ns, v));
+        }
+    };
+    for item in McapInput::open(input)? {
+        let Ok(m) = item else { break };
+        first_time = Some(first_time.map_or(m.log_time, |t| t.min(m.log_time)));
+        if m.channel.topic != PRED_TOPIC {
+            continue;
+        }
+        let Ok(mut v) = serde_json::from_slice::<Value>(&m.data) else {
+            continue;
+        };
+        let msg_dt = v.get("dt").cloned().unwrap_or(Value::Null);
+        if let Some(agents) = v.get_mut("agents").and_then(Value::as_array_mut) {
+            for a in agents.iter_mut().filter(|a| a.is_object()) {
+                a["_dt"] = msg_dt.clone();
+            }
+        }
+        match &mut group {
+            Some((t, g)) if *t == m.log_time => {
+                let more = v
+                    .get_mut("agents")
+                    .and_then(Value::as_array_mut)
+                    .map(std::mem::take)
+                    .unwrap_or_default();
+                if let Some(agents) = g.get_mut("agents").and_then(Value::as_array_mut) {
+                    agents.extend(more);
+                }
+            }
+            _ => consider(group.replace((m.log_time, v)), first_time),
         }
     }
+    consider(group.take(), first_time);
     let Some((tick_time, pred)) = best else {
         fail!("{input}: no {PRED_TOPIC} messages (is this a `mfp-cli replay` output?)");
     };
-    let dt = pred
-        .get("dt")
-        .and_then(Value::as_f64)
-        .filter(|d| d.is_finite() && *d > 0.0)
-        .unwrap_or(0.1);
+    let positive = |d: Option<f64>| d.filter(|d| d.is_finite() && *d > 0.0);
+    let dt = positive(pred.get("dt").and_then(Value::as_f64)).unwrap_or(0.1);
     let agents = pred
         .get("agents")
         .and_then(Value::as_array)
@@ -263,7 +286,17 @@ pub fn run(
         .map_or(0, |m| m.len());
     // Pass 2: the true future of the drawn agents.
     // Saturating: a huge `dt` (or step count) in the message must not wrap the window around.
-    let horizon_ns = (fut_steps as f64 * dt * 1e9) as u64;
+    let horizon_s = agents
+        .iter()
+        .map(|a| {
+            let steps = a
+                .get("modes")
+                .and_then(|m| m.get(0)?.get("mean")?.as_array())
+                .map_or(0, Vec::len);
+            steps as f64 * positive(a.get("_dt").and_then(Value::as_f64)).unwrap_or(dt)
+        })
+        .fold(fut_steps as f64 * dt, f64::max);
+    let horizon_ns = (horizon_s * 1e9) as u64;
     let horizon_end = tick_time.saturating_add(horizon_ns);
     let ids: HashMap<String, usize> = agents
         .iter()

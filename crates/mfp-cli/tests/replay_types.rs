@@ -245,6 +245,16 @@ fn explicit_models_per_class_predict_their_agents_and_see_every_neighbour() {
         assert!(text.contains(want), "`{want}` not in:\n{text}");
     }
 
+    // `plot` draws both models' agents of one time.
+    let png = dir.join("mixed.png");
+    let o = Command::new(BIN)
+        .args(["plot", &s(&out), "--out", &s(&png), "--time", "8"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let line = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(line.contains("7 agents"), "{line}");
+
     // Car 1 is a neighbour of the pedestrians: without it their predictions change, while they
     // are still predicted by the same model at the same ticks.
     let out2 = dir.join("alone.mfp.mcap");
