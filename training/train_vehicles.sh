@@ -1,20 +1,20 @@
 #!/usr/bin/env bash
-# Vehicle pipeline, from the repository root:
-#   training/train_vehicles.sh
-# 1. highway-env data (highway, merge, roundabout, intersection; train seeds 0-4, val 1000, test 2000)
-# 2. weights/vehicles.safetensors (+ copy to weights/default.safetensors, the CLI's embedded default)
-# 3. the NLL-vs-K sweep models on intersection only (weights/intersection_k/, for the K table)
-# 4. samples/highway_sample.mcap from a held-out seed (3000)
-# Needs `pip install highway-env mcap`. RUN_DIR defaults to /work/runs/highway (outside the repo).
+# The vehicle default, from the repository root:  training/train_vehicles.sh [NUSCENES_MINI_DIR]
+# 1. simulated urban + highway traffic (training/make_urban_data.py, seeded; ~1 min),
+# 2. weights/vehicles.safetensors: EM with the recipe of mfp_train/recipe.py on the simulated windows
+#    plus the nuScenes mini TRAIN scenes (x20), model selection on the nuScenes VAL scenes
+#    (the TEST scenes are read only by evaluate.py), copied to weights/default.safetensors,
+# 3. samples/urban_sample.mcap from a held-out simulator seed (3000, 20 s, vehicles + pedestrians).
+# PYTHON: an environment with training/requirements.txt (default python3). RUN_DIR: data and
+# checkpoints (default ../runs/urban beside the repository).
 set -euo pipefail
-PY=${PYTHON:-/work/venv/bin/python}
-RUN_DIR=${RUN_DIR:-/work/runs/highway}
-mkdir -p "$RUN_DIR" weights/intersection_k samples
-[ -f "$RUN_DIR/data.pkl" ] || "$PY" -W ignore training/make_highway_data.py --out "$RUN_DIR/data.pkl" --train 5 --val 1 --test 1
-"$PY" training/train_vehicles.py --data "$RUN_DIR/data.pkl" --out weights/vehicles.safetensors --ckpt-dir "$RUN_DIR" --pre-epochs 8 --int-epochs 32
+PY=${PYTHON:-python3}
+RUN_DIR=${RUN_DIR:-../runs/urban}
+REAL=${1:-../shared/data/nuscenes_mini}
+mkdir -p "$RUN_DIR"
+"$PY" training/make_urban_data.py --out "$RUN_DIR/data.pkl"
+"$PY" training/train_vehicles.py --data "$RUN_DIR/data.pkl" --real-data "$REAL" --ckpt-dir "$RUN_DIR" \
+  --out weights/vehicles.safetensors --int-epochs 7 --real-train-repeat 20 --wta 20
 cp weights/vehicles.safetensors weights/default.safetensors
-for k in 1 2 3 4 5; do
-  "$PY" training/train_vehicles.py --data "$RUN_DIR/data.pkl" --scenarios intersection --modes $k --pre-epochs 6 --int-epochs 14 \
-    --out "weights/intersection_k/intersection_k$k.safetensors" --ckpt-dir "$RUN_DIR"
-done
-"$PY" -W ignore training/make_sample_log.py --out samples/highway_sample.mcap
+"$PY" training/make_urban_data.py --csv-seed 3000 --csv "$RUN_DIR/urban_3000.csv" --csv-seconds 20
+cargo run --release -p mfp-cli -- convert --format argoverse "$RUN_DIR/urban_3000.csv" --out samples/urban_sample.mcap

@@ -18,9 +18,9 @@ use crate::error::{CliError, CliResult};
 use crate::fail;
 use crate::mcap_in::McapInput;
 use crate::mcap_out::AtomicMcap;
+use crate::ros2::{self, Ros2};
 use crate::score::{score, Horizons, Metrics, Pending, PendingAgent};
 use crate::viz::{self, Deletions, TickView};
-use crate::ros2::{self, Ros2};
 
 /// `println!` that ignores a closed stdout (`mfp-cli replay … | head` must not panic).
 macro_rules! say {
@@ -783,11 +783,10 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
         }
         if m.channel.message_encoding == "cdr" {
             // ROS 2: records like the JSON path's, timed by their header stamps.
-            let Ok(states) = d
-                .sh
-                .ros2
-                .decode(&m.channel, m.log_time, &m.data)
-                .map_err(|why| d.sh.skips.add(why))
+            let Ok(states) =
+                d.sh.ros2
+                    .decode(&m.channel, m.log_time, &m.data)
+                    .map_err(|why| d.sh.skips.add(why))
             else {
                 continue;
             };
