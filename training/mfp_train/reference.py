@@ -94,7 +94,7 @@ def resolve_params(params: dict) -> dict:
     if p["prior"] not in PRIORS:
         raise ValueError(f"prior must be one of {PRIORS}, got {p['prior']!r}")
     fit = int(p["prior_fit_steps"])
-    if not 2 <= fit <= p["hist_steps"]:
+    if p["prior"] != "none" and not 2 <= fit <= p["hist_steps"]:
         raise ValueError(f"prior_fit_steps must be in 2..hist_steps = {p['hist_steps']}, got {fit}")
     return p
 
