@@ -15,7 +15,7 @@ export DATA=${1:-../shared/data/eth_ucy}
 export PY=${PYTHON:-python3}
 export LOG_DIR=${LOG_DIR:-../runs/eth_ucy}
 export TRAIN_ARGS=${TRAIN_ARGS:-}
-export EPOCHS=${EPOCHS:-8}
+export EPOCHS=${EPOCHS:-6}
 mkdir -p "$LOG_DIR" weights
 printf '%s\n' "eth eth_ucy_eth" "univ eth_ucy_univ --int-epochs $((3 * EPOCHS))" "hotel eth_ucy_hotel" \
   "zara2 eth_ucy_zara2" "zara1 eth_ucy_zara1" "all pedestrian" | xargs -P 2 -I{} sh -c \
