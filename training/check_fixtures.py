@@ -1,6 +1,6 @@
 """Check the parity fixtures and the GRU plumbing.
 
-    /work/venv/bin/python training/check_fixtures.py [--dir DIR]
+    python training/check_fixtures.py [--dir DIR]
 
 1. Structure: model config keys exactly as docs/model-format.md, every fixture tensor present with
    the documented shape and dtype, CSR consistent, total size.

@@ -1,10 +1,10 @@
 """Optional: run the authors' published network on our fixtures and compare.
 
-    /work/venv/bin/python training/compare_upstream.py [--git-dir BARE_GIT_DIR | --src CHECKOUT] [--dir FIXTURES]
+    python training/compare_upstream.py [--git-dir BARE_GIT_DIR | --src CHECKOUT] [--dir FIXTURES]
 
 Nothing of the upstream code is copied into this repository: the script extracts
-``multiple_futures_prediction/{__init__,model_ngsim,my_utils}.py`` from a bare git mirror (default
-/work/.mirror/apple+ml-multiple-futures-prediction/repo) into a temporary directory, or imports them
+``multiple_futures_prediction/{__init__,model_ngsim,my_utils}.py`` from a bare git mirror (``--git-dir``, or
+the environment variable MFP_UPSTREAM_GIT) into a temporary directory, or imports them
 from a checkout, and executes them. ``scipy`` (imported by my_utils for its training loss only) is
 replaced by an empty stub when it is not installed.
 
@@ -33,7 +33,7 @@ sys.path.insert(0, HERE)
 
 from check_fixtures import DEFAULT_DIR, lists_from_csr, load_case, load_model  # noqa: E402
 
-DEFAULT_GIT = "/work/.mirror/apple+ml-multiple-futures-prediction/repo"
+DEFAULT_GIT = os.environ.get("MFP_UPSTREAM_GIT")
 FILES = ("__init__.py", "model_ngsim.py", "my_utils.py")
 
 
@@ -68,6 +68,8 @@ def main(argv=None):
     ap.add_argument("--dir", default=DEFAULT_DIR)
     ap.add_argument("--tol", type=float, default=1e-5)
     args = ap.parse_args(argv)
+    if args.src is None and args.git_dir is None:
+        ap.error("give --git-dir BARE_GIT_DIR (or MFP_UPSTREAM_GIT) or --src CHECKOUT")
     torch.set_num_threads(1)
     mfpNet = import_upstream(args.git_dir, args.src)
     worst = 0.0

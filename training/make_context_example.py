@@ -1,6 +1,6 @@
 """Draw the example picture of docs/context.md: agent-centred context crops of a highway scene.
 
-    PYTHONPATH=<mfp package> /work/venv/bin/python training/make_context_example.py [--out docs/context-crops.png]
+    PYTHONPATH=<mfp package> python training/make_context_example.py [--out docs/context-crops.png]
 
 Uses `mfp.rasterize` (the same drawing as `mfp-cli rasterize`) on a synthetic 3-lane road along +y
 (the NGSIM orientation) and lays the crops side by side with labels.

@@ -1,6 +1,6 @@
 """Generate the parity fixtures of crates/mfp-core/tests/fixtures/ (see docs/model-format.md).
 
-    /work/venv/bin/python training/make_fixtures.py [--out DIR]
+    python training/make_fixtures.py [--out DIR]
 
 Every case is seeded: a random-weight model (default PyTorch init, then rescaled so that the
 outputs are not degenerate) and a random but plausible scene. Models are written in f32; all
