@@ -219,13 +219,7 @@ impl Ros2 {
         let ch = match self.out_channel {
             Some(ch) => ch,
             None => {
-                let text = schema::concatenated(PREDICTED_OBJECTS);
-                let ch = out.add_channel(
-                    PREDICTED_OBJECTS_TOPIC,
-                    (PREDICTED_OBJECTS, "ros2msg", text.as_bytes()),
-                    "cdr",
-                    &qos_metadata(),
-                )?;
+                let ch = add_ros2_channel(out, PREDICTED_OBJECTS_TOPIC, PREDICTED_OBJECTS)?;
                 self.out_channel = Some(ch);
                 ch
             }
@@ -366,6 +360,18 @@ fn qos_metadata() -> BTreeMap<String, String> {
     BTreeMap::from([("offered_qos_profiles".to_string(), QOS_PROFILES.to_string())])
 }
 
+/// A CDR channel of message type `msg` on `topic`, with its full ros2msg schema text and the QoS
+/// metadata rosbag2 writes.
+fn add_ros2_channel(out: &mut AtomicMcap, topic: &str, msg: &str) -> CliResult<u16> {
+    let text = schema::concatenated(msg);
+    out.add_channel(
+        topic,
+        (msg, "ros2msg", text.as_bytes()),
+        "cdr",
+        &qos_metadata(),
+    )
+}
+
 /// A rosbag2-style MCAP (profile `ros2`) with one `TrackedObjects` channel.
 pub struct TrackedObjectsBag {
     out: AtomicMcap,
@@ -375,13 +381,7 @@ pub struct TrackedObjectsBag {
 impl TrackedObjectsBag {
     pub fn create(dest: &Path, topic: &str) -> CliResult<Self> {
         let mut out = AtomicMcap::create_with_profile(dest, "ros2")?;
-        let text = schema::concatenated(TRACKED_OBJECTS);
-        let channel = out.add_channel(
-            topic,
-            (TRACKED_OBJECTS, "ros2msg", text.as_bytes()),
-            "cdr",
-            &qos_metadata(),
-        )?;
+        let channel = add_ros2_channel(&mut out, topic, TRACKED_OBJECTS)?;
         Ok(TrackedObjectsBag { out, channel })
     }
 
