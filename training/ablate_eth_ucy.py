@@ -38,6 +38,13 @@ VARIANTS = [
     ("prior fit 3", "+select ML, velocity fitted on the last 3 points", ["--prior-fit-steps", "3", "--wta", "0"]),
     ("+WTA prior 2", "+select ML, WTA on the most likely mode, weight 2", ["--wta", "2", "--wta-mode", "prior"]),
     ("+WTA prior 5 (shipped)", "+select ML, WTA on the most likely mode, weight 5", ["--wta", "5", "--wta-mode", "prior"]),
+    ("+WTA prior 10", "+select ML, WTA on the most likely mode, weight 10", ["--wta", "10", "--wta-mode", "prior"]),
+    ("+WTA prior 20", "+select ML, WTA on the most likely mode, weight 20", ["--wta", "20", "--wta-mode", "prior"]),
+    ("+WTA prior 50", "+select ML, WTA on the most likely mode, weight 50", ["--wta", "50", "--wta-mode", "prior"]),
+    ("wider", "WTA 5, encoder 64 / decoder 96 / attention 96 (≈3.5× the parameters)",
+     ["--encoder-size", "64", "--decoder-size", "96", "--nbr-atten-size", "96"]),
+    ("K = 3", "WTA 5, three modes instead of five", ["--modes", "3"]),
+    ("lr 3e-3", "WTA 5, peak learning rate 3e-3 instead of 1e-3", ["--lr", "3e-3"]),
 ]
 
 
