@@ -11,6 +11,8 @@ pub mod mcap_check;
 pub mod mcap_in;
 pub mod mcap_out;
 pub mod output;
+pub mod plan;
+pub mod plan_plot;
 pub mod plot;
 pub mod raster;
 pub mod replay;

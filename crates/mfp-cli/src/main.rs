@@ -228,6 +228,35 @@ enum Command {
         #[arg(long, value_name = "PX", default_value_t = 1.0)]
         lane_width: f64,
     },
+    /// Score candidate ego plans by hypothetical rollouts (the others react to each plan) and
+    /// print them ranked by risk, then log-likelihood.
+    Plan {
+        #[arg(long, value_name = "MODEL")]
+        model: String,
+        #[arg(long, value_name = "SCENE.json")]
+        scene: String,
+        /// PLANS.json: `{"ego": ID, "plans": [{"name": "go", "path": [[x, y], ...]}, ...]}`.
+        #[arg(long, value_name = "PLANS.json")]
+        plans: String,
+        /// Safety radius around the ego (model units, centre to centre).
+        #[arg(long, value_name = "R", default_value_t = mfp_core::planning::DEFAULT_RADIUS)]
+        radius: f64,
+        /// Monte-Carlo draws for the expected minimum distance.
+        #[arg(long, value_name = "N", default_value_t = mfp_core::planning::DEFAULT_DISTANCE_SAMPLES)]
+        samples: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Write every plan's figures and the others' reactions as JSON.
+        #[arg(long, value_name = "PLAN.json")]
+        out: Option<String>,
+        /// Draw the plans and the reactions, one panel per plan.
+        #[arg(long, value_name = "PLANS.png")]
+        png: Option<String>,
+        #[arg(long, default_value_t = 1500)]
+        width: u32,
+        #[arg(long, default_value_t = 560)]
+        height: u32,
+    },
     /// Print a model's config, parameter count and hash.
     Info {
         #[arg(long, value_name = "MODEL")]
@@ -576,6 +605,38 @@ fn run(cli: Cli) -> CliResult<()> {
             heading_up,
             lane_width,
         }),
+        Command::Plan {
+            model,
+            scene,
+            plans,
+            radius,
+            samples,
+            seed,
+            out,
+            png,
+            width,
+            height,
+        } => {
+            let model = load_model(&model)?;
+            let table = mfp_cli::plan::run(
+                &model,
+                &mfp_cli::plan::PlanArgs {
+                    scene: &scene,
+                    plans: &plans,
+                    options: mfp_core::planning::PlanOptions {
+                        radius,
+                        distance_samples: samples,
+                        seed,
+                    },
+                    out: out.as_deref(),
+                    png: png.as_deref(),
+                    size: (width, height),
+                },
+            )?;
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stdout(), "{table}");
+            Ok(())
+        }
         Command::Info { model } => {
             let model = load_model(&model)?;
             output::emit(&output::info(&model), None, true)
@@ -622,7 +683,7 @@ fn main() -> ExitCode {
                     return ExitCode::SUCCESS;
                 }
                 ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
-                    eprintln!("mfp-cli: error: no command given: replay, convert, plot, import, predict, loglik, rasterize or info (see mfp-cli --help)");
+                    eprintln!("mfp-cli: error: no command given: replay, convert, plot, import, predict, loglik, plan, rasterize or info (see mfp-cli --help)");
                     return ExitCode::from(2);
                 }
                 _ => {}

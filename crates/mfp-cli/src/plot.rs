@@ -30,7 +30,7 @@ pub const MAX_SIDE: u32 = 8192;
 
 /// Register a system sans-serif font for labels, if one is installed. Once per process: plotters
 /// keeps the font bytes for good (`&'static`), so each registration leaks one font file.
-fn font() -> bool {
+pub(crate) fn font() -> bool {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     *REGISTERED.get_or_init(|| {
         const CANDIDATES: [&str; 4] = [
@@ -78,7 +78,7 @@ fn drawable(
 }
 
 /// Box `(x0, x1, y0, y1)`.
-type Clip = (f64, f64, f64, f64);
+pub(crate) type Clip = (f64, f64, f64, f64);
 
 /// The part of segment `p`–`q` inside the box (Liang–Barsky), if any; `None` for a non-finite end.
 fn clip_segment(p: (f64, f64), q: (f64, f64), b: Clip) -> Option<((f64, f64), (f64, f64))> {
@@ -157,11 +157,11 @@ fn clip_polyline(points: &[(f64, f64)], b: Clip) -> Vec<Vec<(f64, f64)>> {
     runs
 }
 
-type Chart<'a, 'b> =
+pub(crate) type Chart<'a, 'b> =
     ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draw a polyline, clipped to `b`.
-fn polyline(
+pub(crate) fn polyline(
     chart: &mut Chart<'_, '_>,
     points: &[(f64, f64)],
     b: Clip,
@@ -175,7 +175,7 @@ fn polyline(
 
 /// Write the image as a PNG beside `out` under a temporary name, then rename it into place: a
 /// failure leaves nothing behind (and never a half-written `out`).
-fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()> {
+pub(crate) fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()> {
     let dest = Path::new(out);
     let tmp = crate::mcap_out::temp_beside(dest, "plot.png");
     let write = || -> Result<(), Box<dyn std::error::Error>> {

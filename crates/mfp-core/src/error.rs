@@ -33,6 +33,9 @@ pub enum MfpError {
     Neighbor { agent: usize, reason: String },
     #[error("invalid argument `{argument}`: {reason}")]
     Argument { argument: String, reason: String },
+    /// A candidate plan of [`crate::Model::score_plans`] that cannot be scored.
+    #[error("plan {plan}: {reason}")]
+    Plan { plan: usize, reason: String },
     #[error("{path}: {error}")]
     InFile { path: String, error: Box<MfpError> },
     #[error("io error on {path}: {message}")]
@@ -51,6 +54,12 @@ impl MfpError {
     pub(crate) fn argument(argument: &str, reason: impl Into<String>) -> Self {
         MfpError::Argument {
             argument: argument.to_string(),
+            reason: reason.into(),
+        }
+    }
+    pub(crate) fn plan(plan: usize, reason: impl Into<String>) -> Self {
+        MfpError::Plan {
+            plan,
             reason: reason.into(),
         }
     }
