@@ -21,6 +21,7 @@ Needs only numpy and the `mcap` reader package.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 
@@ -78,10 +79,19 @@ def distances(v0, accel):
 
 
 def main():
-    tracks, types, first = read_tracks(LOG)
-    now = first + round(T_NOW * 1e9)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--time", type=float, default=T_NOW, help="seconds since the log's start")
+    ap.add_argument("--ego", default=EGO, help="the ego's id in the log")
+    ap.add_argument("--out-dir", default=HERE)
+    args = ap.parse_args()
+    write(args.time, args.ego, args.out_dir, read_tracks(LOG))
+
+
+def write(t_now, ego_id, out_dir, log):
+    tracks, types, first = log
+    now = first + round(t_now * 1e9)
     grid = [now + round(k * DT * 1e9) for k in range(-(HIST - 1), FUT + 1)]
-    ego = np.array([tracks[EGO][t] for t in grid])
+    ego = np.array([tracks[ego_id][t] for t in grid])
     agents = []
     for i, tr in sorted(tracks.items()):
         if types[i] != "vehicle" or not all(t in tr for t in grid[:HIST]):
@@ -90,8 +100,8 @@ def main():
         if np.linalg.norm(hist[-1] - ego[HIST - 1]) > RADIUS:
             continue
         agents.append({"id": i, "history": hist.round(3).tolist()})
-    agents.sort(key=lambda a: a["id"] != EGO)  # the ego first
-    with open(os.path.join(HERE, "scene.json"), "w") as f:
+    agents.sort(key=lambda a: a["id"] != ego_id)  # the ego first
+    with open(os.path.join(out_dir, "scene.json"), "w") as f:
         json.dump({"agents": agents}, f)
 
     p0 = ego[HIST - 1]
@@ -108,10 +118,10 @@ def main():
         {"name": "go", "path": go.round(3).tolist()},
         {"name": "keep lane", "path": keep.round(3).tolist()},
     ]
-    with open(os.path.join(HERE, "plans.json"), "w") as f:
-        json.dump({"ego": EGO, "plans": plans}, f)
-    print(f"{len(agents)} vehicles in the scene, ego {EGO} at {p0.round(1).tolist()}, "
-          f"{speed:.1f} m/s; wrote scene.json and plans.json in {os.path.relpath(HERE)}")
+    with open(os.path.join(out_dir, "plans.json"), "w") as f:
+        json.dump({"ego": ego_id, "plans": plans}, f)
+    print(f"{len(agents)} vehicles in the scene, ego {ego_id} at {p0.round(1).tolist()}, "
+          f"{speed:.1f} m/s; wrote scene.json and plans.json in {os.path.relpath(out_dir)}")
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@
 // Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
 #![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
-use mfp_core::planning::{PlanOptions, PlanScore};
-use mfp_core::{MfpError, Model, Path2};
+use mfp_core::planning::{ranking, PlanOptions, PlanScore};
+use mfp_core::{MfpError, Model, Path2, Prediction, Rollout};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -120,6 +120,8 @@ struct PlanOut<'a> {
     riskiest_agent: Option<&'a Value>,
     expected_min_distance: Option<f64>,
     expected_min_distance_se: Option<f64>,
+    /// Largest shift of any other agent's mode mean from its prediction without the plan.
+    reaction: f64,
     agents: Vec<AgentRisk<'a>>,
     /// The hypothetical rollout: the ego fixed to the plan, the others' reactions.
     prediction: PredictionDoc<'a>,
@@ -134,20 +136,6 @@ struct PlanDoc<'a> {
     units: &'a str,
     /// Best first.
     plans: Vec<PlanOut<'a>>,
-}
-
-/// Indices of `scores` best first: lower risk, then higher log-likelihood, then input order.
-pub fn ranking(scores: &[PlanScore]) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..scores.len()).collect();
-    order.sort_by(|&a, &b| match (scores.get(a), scores.get(b)) {
-        (Some(x), Some(y)) => x
-            .p_within
-            .total_cmp(&y.p_within)
-            .then(y.log_likelihood.total_cmp(&x.log_likelihood))
-            .then(a.cmp(&b)),
-        _ => a.cmp(&b),
-    });
-    order
 }
 
 /// Score the plans; returns the table to print.
@@ -178,6 +166,13 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
             other => ctx.core(other),
         })?;
     let order = ranking(&scores);
+    let free = model
+        .predict(&sf.scene, Rollout::Interactive)
+        .map_err(|e| ctx.core(e))?;
+    let reactions: Vec<f64> = scores
+        .iter()
+        .map(|s| reaction(&s.prediction, &free, pf.ego))
+        .collect();
     let units = model.config().units.as_str();
     let name_of = |i: usize| pf.plans.get(i).map_or("?", |p| p.name.as_str());
     let id_of = |n: usize| sf.ids.get(n).map(|id| &id.value);
@@ -197,6 +192,7 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
                     riskiest_agent: s.riskiest_agent.and_then(id_of),
                     expected_min_distance: s.expected_min_distance,
                     expected_min_distance_se: s.expected_min_distance_se,
+                    reaction: reactions.get(i).copied().unwrap_or(f64::NAN),
                     agents: s
                         .p_within_agent
                         .iter()
@@ -240,6 +236,7 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
             &scores,
             &order,
             &args.options,
+            &reactions,
         )?;
     }
     Ok(table(
@@ -248,17 +245,34 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
         &pf.plans,
         &scores,
         &order,
+        &reactions,
         &args.options,
         units,
     ))
 }
 
+/// How far the others' predictions move because of the plan: the largest distance between an
+/// agent's mode mean under the plan and without it (the plain interactive rollout).
+fn reaction(with_plan: &Prediction, free: &Prediction, ego: usize) -> f64 {
+    let mut most = 0.0f64;
+    for j in (0..free.n_agents()).filter(|&j| j != ego) {
+        for k in 0..free.modes() {
+            for t in 0..free.fut_steps() {
+                most = most.max((with_plan.mean(j, k, t) - free.mean(j, k, t)).norm());
+            }
+        }
+    }
+    most
+}
+
+#[allow(clippy::too_many_arguments)]
 fn table(
     sf: &SceneFile,
     ego: usize,
     plans: &[NamedPlan],
     scores: &[PlanScore],
     order: &[usize],
+    reactions: &[f64],
     options: &PlanOptions,
     units: &str,
 ) -> String {
@@ -277,7 +291,7 @@ fn table(
         .unwrap_or(4)
         .max(4);
     s.push_str(&format!(
-        "{:>4}  {:<width$}  {:>12}  {:>17}  {:>14}  {:>14}  {:>16}\n",
+        "{:>4}  {:<width$}  {:>12}  {:>17}  {:>14}  {:>14}  {:>14}  {:>12}\n",
         "rank",
         "plan",
         format!("P(< {r} {units})"),
@@ -285,6 +299,7 @@ fn table(
         "closest agent",
         format!("E[min dist] {units}"),
         "log-lik (nats)",
+        format!("reaction {units}"),
     ));
     for (rank, &i) in order.iter().enumerate() {
         let (Some(p), Some(x)) = (plans.get(i), scores.get(i)) else {
@@ -299,7 +314,7 @@ fn table(
             _ => "-".to_string(),
         };
         s.push_str(&format!(
-            "{:>4}  {:<width$}  {:>12.4}  {:>17}  {:>14}  {:>14}  {:>16.1}\n",
+            "{:>4}  {:<width$}  {:>12.4}  {:>17}  {:>14}  {:>14}  {:>14.1}  {:>12.1e}\n",
             rank + 1,
             p.name,
             x.p_within,
@@ -307,12 +322,14 @@ fn table(
             closest,
             dist,
             x.log_likelihood,
+            reactions.get(i).copied().unwrap_or(f64::NAN),
         ));
     }
     s.push_str(
         "ranked by P (some other agent within the radius at some step; the model's joint: a mode \
          per agent, independent steps), then log-lik (the plan as the ego's own future); bounds \
-         hold for any joint with the same per-step marginals",
+         hold for any joint with the same per-step marginals; reaction: the largest shift of \
+         another agent's predicted mode mean caused by the plan",
     );
     s
 }

@@ -14,7 +14,9 @@ use crate::viz::{ellipse, PALETTE};
 
 /// Agents farther than this from the ego's history and plans (model units) are drawn but do
 /// not widen the view.
-const VIEW_RADIUS: f64 = 40.0;
+const VIEW_RADIUS: f64 = 25.0;
+/// Agents whose history spans less than this (model units) are drawn as parked: a grey dot.
+const PARKED: f64 = 0.5;
 
 fn rgb(c: [f64; 3]) -> RGBColor {
     RGBColor(
@@ -35,6 +37,7 @@ pub fn draw(
     scores: &[PlanScore],
     order: &[usize],
     options: &PlanOptions,
+    reactions: &[f64],
 ) -> CliResult<()> {
     if !(MIN_SIDE..=MAX_SIDE).contains(&width) || !(MIN_SIDE..=MAX_SIDE).contains(&height) {
         return Err(CliError(format!(
@@ -128,13 +131,15 @@ pub fn draw(
                 builder
                     .caption(
                         format!(
-                            "#{} {name}: P(<{} m) {:.3} · E[min d] {dist} m · log-lik {:.0}",
+                            "#{} {name}: P(<{} m) {:.3} · E[min d] {dist} m · log-lik {:.0} · \
+                             reaction {:.0e} m",
                             rank_of(i),
                             options.radius,
                             s.p_within,
-                            s.log_likelihood
+                            s.log_likelihood,
+                            reactions.get(i).copied().unwrap_or(f64::NAN),
                         ),
-                        ("sans-serif", 16),
+                        ("sans-serif", 15),
                     )
                     .x_label_area_size(28)
                     .y_label_area_size(36);
@@ -146,12 +151,32 @@ pub fn draw(
                 mesh.x_labels(0).y_labels(0);
             }
             mesh.draw()?;
+            // Colours go to moving agents in scene order, the same in every panel.
+            let mut moving = 0usize;
             for j in (0..n_a).filter(|&j| j != ego) {
                 let Some(a) = sf.scene.agents.get(j) else {
                     continue;
                 };
                 let now = xy(a.position());
-                let c = rgb(PALETTE.get(j % PALETTE.len()).copied().unwrap_or([0.5; 3]));
+                let span = a.history.first().map_or(0.0, |p| (a.position() - p).norm());
+                if span < PARKED {
+                    chart.draw_series(std::iter::once(Circle::new(
+                        now,
+                        4,
+                        RGBColor(160, 160, 160).filled(),
+                    )))?;
+                    continue;
+                }
+                // The palette without its red (the ego's colour).
+                let c = rgb(PALETTE
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != 3)
+                    .map(|(_, c)| *c)
+                    .cycle()
+                    .nth(moving)
+                    .unwrap_or([0.5; 3]));
+                moving += 1;
                 for k in 0..k_n {
                     let p = pred.mode_prob(j, k).clamp(0.0, 1.0);
                     let mut path = vec![now];
@@ -235,11 +260,9 @@ pub fn draw(
             }
         }
         if has_font {
-            let note =
-                "red: the ego's plan (a dot per second; circle: safety radius at the closest \
-                        approach of the riskiest agent's likeliest mode, ringed) · colour: the \
-                        others' predicted modes under that plan (alpha = probability, 2σ \
-                        ellipses at half and full horizon) · grey: histories";
+            let note = "red: the ego's plan, a dot a second; circle: the safety radius where the \
+                        riskiest agent's likeliest mode (ringed) comes closest · colour: the others' \
+                        modes under the plan (alpha = probability) · grey dots: parked";
             foot.draw(&Text::new(note, (12, 6), ("sans-serif", 14)))?;
         }
         root.present()?;

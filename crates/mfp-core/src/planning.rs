@@ -194,6 +194,20 @@ impl Model {
     }
 }
 
+/// Indices of `scores` best first: lower `p_within`, then higher log-likelihood, then input
+/// order. Risk first because a plan that looks normal is no excuse for a collision.
+pub fn ranking(scores: &[PlanScore]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (x, y) = (&scores[a], &scores[b]);
+        x.p_within
+            .total_cmp(&y.p_within)
+            .then(y.log_likelihood.total_cmp(&x.log_likelihood))
+            .then(a.cmp(&b))
+    });
+    order
+}
+
 /// The figures of one plan from its hypothetical rollout.
 fn score(
     i: usize,

@@ -26,6 +26,7 @@ use rayon::prelude::*;
 use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction, Prior};
 
 mod input;
+mod planning;
 
 use input::{
     build_scene, input_error, parse_context, parse_futures, parse_given, parse_headings,
@@ -726,6 +727,58 @@ impl PyModel {
         computed.check_finite(model)?;
         computed.into_py(py, kind)
     }
+
+    // --- planning (issue 16; the body is in planning.rs) ---
+    /// Score candidate plans of agent `ego` by hypothetical rollouts (paper Sec. 3.2): per plan
+    /// the ego follows it and everyone else reacts (one interactive rollout per plan, all plans
+    /// in parallel, GIL released).
+    ///
+    /// histories, neighbors, headings, context: the scene, as in `predict`.
+    /// ego: index of the planning agent. plans: array-like [P, fut_steps, 2] (world frame).
+    /// radius: safety radius (model units, centre to centre). samples, seed: Monte-Carlo draws
+    ///     for the expected minimum distance.
+    ///
+    /// Returns a list (input order) of dicts: `plan`, `rank` (1 = best: lowest `p_within`,
+    /// then highest `log_likelihood`), `log_likelihood` (nats: the plan as the ego's own
+    /// future), `p_within` (P(some other agent within `radius` at some step) under the model's
+    /// joint: a mode per agent, independent steps), `p_within_lower` / `p_within_upper`
+    /// (bounds for any joint with the same per-step marginals), `p_within_agent` [N],
+    /// `riskiest_agent`, `expected_min_distance` and its `_se`, `mode_posterior` [K] (the
+    /// ego's), `prediction` (a Prediction: the others' reactions, the ego fixed). Raises
+    /// ValueError naming the argument or the plan at fault.
+    #[pyo3(signature = (histories, ego, plans, neighbors=None, headings=None, radius=mfp_core::planning::DEFAULT_RADIUS, samples=mfp_core::planning::DEFAULT_DISTANCE_SAMPLES, seed=0, context=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn score_plans<'py>(
+        &self,
+        py: Python<'py>,
+        histories: &Bound<'py, PyAny>,
+        ego: i64,
+        plans: &Bound<'py, PyAny>,
+        neighbors: Option<&Bound<'py, PyAny>>,
+        headings: Option<&Bound<'py, PyAny>>,
+        radius: f64,
+        samples: usize,
+        seed: u64,
+        context: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let options = mfp_core::planning::PlanOptions {
+            radius,
+            distance_samples: samples,
+            seed,
+        };
+        planning::score_plans(
+            &self.inner,
+            py,
+            histories,
+            ego,
+            plans,
+            neighbors,
+            headings,
+            context,
+            options,
+        )
+    }
+    // --- end planning ---
 
     /// Predict many scenes in parallel (rayon, GIL released); returns a list of Prediction.
     ///

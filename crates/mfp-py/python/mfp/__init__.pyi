@@ -109,6 +109,24 @@ class Model:
         self, scenes: Sequence[Scene], rollout: Rollout = "interactive"
     ) -> List[Prediction]:
         """Predict many scenes in parallel (rayon, GIL released)."""
+    # --- planning (issue 16) ---
+    def score_plans(
+        self,
+        histories: ArrayLike,
+        ego: int,
+        plans: ArrayLike,
+        neighbors: Neighbors = None,
+        headings: Optional[ArrayLike] = None,
+        radius: float = 3.0,
+        samples: int = 2000,
+        seed: int = 0,
+        context: Optional[ArrayLike] = None,
+    ) -> List[Dict[str, Any]]:
+        """Score candidate plans [P, fut_steps, 2] of agent `ego` by hypothetical rollouts: per
+        plan (input order) a dict with rank, log_likelihood, p_within (+ _lower/_upper bounds),
+        p_within_agent [N], riskiest_agent, expected_min_distance (+ _se), mode_posterior [K]
+        and prediction (the others' reactions)."""
+    # --- end planning ---
     def log_likelihood(
         self,
         histories: ArrayLike,
