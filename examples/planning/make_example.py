@@ -5,7 +5,7 @@
         --scene examples/planning/scene.json --plans examples/planning/plans.json \
         --png docs/plan-intersection.png
 
-The scene is `samples/urban_sample.mcap` at t = 6.2 s: vehicle `veh63` pulls away from the kerb
+The scene is `samples/urban_sample.mcap` at t = 6.6 s: vehicle `veh63` pulls away from the kerb
 into an intersection while `veh187` comes round the corner towards its path. Every vehicle with
 a full 3 s history (16 positions at 0.2 s, the default vehicle model's grid) within 60 m of the
 ego is in the scene. The three candidate plans of the ego (25 steps of 0.2 s) share its real
@@ -31,7 +31,7 @@ from mcap.reader import make_reader
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.join(HERE, "..", "..")
 LOG = os.path.join(ROOT, "samples", "urban_sample.mcap")
-T_NOW = 6.2            # seconds since the log's first message
+T_NOW = 6.6            # seconds since the log's first message
 EGO = "veh63"
 DT, HIST, FUT = 0.2, 16, 25
 RADIUS = 60.0

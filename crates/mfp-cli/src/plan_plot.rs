@@ -8,7 +8,7 @@ use mfp_core::planning::{PlanOptions, PlanScore};
 use plotters::prelude::*;
 
 use crate::error::{CliError, CliResult};
-use crate::plot::{font, polyline, write_png, Clip, MAX_COORD, MAX_SIDE, MIN_SIDE};
+use crate::plot::{font, polyline, Clip, MAX_COORD, MAX_SIDE, MIN_SIDE};
 use crate::scene_json::SceneFile;
 use crate::viz::{ellipse, PALETTE};
 
@@ -187,7 +187,7 @@ pub fn draw(
                         for t in [t_n / 2, t_n].into_iter().filter(|&t| t >= 1) {
                             let (m, cv) = (pred.mean(j, k, t - 1), pred.cov(j, k, t - 1));
                             let mut e: Vec<(f64, f64)> =
-                                ellipse(m.x, m.y, [cv[(0, 0)], cv[(0, 1)], cv[(1, 1)]], 32)
+                                ellipse(m.x, m.y, [cv.m11, cv.m12, cv.m22], 32)
                                     .into_iter()
                                     .map(|q| (q[0], q[1]))
                                     .collect();
@@ -270,4 +270,22 @@ pub fn draw(
     };
     paint(&mut pixels).map_err(|e| CliError(format!("{out}: cannot draw: {e}")))?;
     write_png(out, (width, height), &pixels)
+}
+
+/// The image as a PNG, compressed hard (mostly flat colour: ~10x smaller than the default
+/// settings), written atomically.
+fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()> {
+    let mut bytes = Vec::new();
+    let encode = |bytes: &mut Vec<u8>| -> Result<(), png::EncodingError> {
+        let mut enc = png::Encoder::new(bytes, width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Best);
+        enc.set_filter(png::FilterType::Paeth);
+        let mut w = enc.write_header()?;
+        w.write_image_data(rgb)?;
+        w.finish()
+    };
+    encode(&mut bytes).map_err(|e| CliError(format!("{out}: cannot encode the PNG: {e}")))?;
+    crate::import::write_atomic(out, &bytes)
 }

@@ -175,7 +175,7 @@ pub(crate) fn polyline(
 
 /// Write the image as a PNG beside `out` under a temporary name, then rename it into place: a
 /// failure leaves nothing behind (and never a half-written `out`).
-pub(crate) fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()> {
+fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()> {
     let dest = Path::new(out);
     let tmp = crate::mcap_out::temp_beside(dest, "plot.png");
     let write = || -> Result<(), Box<dyn std::error::Error>> {

@@ -179,7 +179,7 @@ impl Model {
                     return Err(MfpError::plan(i, format!("position {t} is not finite")));
                 }
                 let d = (p[0] - origin.x).hypot(p[1] - origin.y);
-                if !(d <= MAX_LOCAL_OFFSET) {
+                if d.is_nan() || d > MAX_LOCAL_OFFSET {
                     return Err(MfpError::plan(
                         i,
                         format!(
