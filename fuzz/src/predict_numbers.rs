@@ -1,4 +1,4 @@
-//! `predict`, `log_likelihood` and hypothetical rollouts on arbitrary numbers (NaN, ±inf, huge,
+//! `predict`, `log_likelihood`, hypothetical rollouts and plan scoring on arbitrary numbers (NaN, ±inf, huge,
 //! subnormal, raw bit patterns), arbitrary neighbour lists and plans, under tiny models with
 //! every point-of-view / sigma / kernel variant: `Ok` or `Err`, never a panic; an `Ok` holds
 //! finite mode probabilities.
@@ -153,6 +153,25 @@ pub fn run(data: &[u8]) {
                 .map(|_| (b.byte() as usize % (n + 1), b.path(FUT)))
                 .collect();
             let _ = model.conditional_log_likelihood(&scene, &given, &futures);
+            // Planning: the given paths as candidate plans of one agent, any radius.
+            let ego = b.byte() as usize % (n + 1);
+            let plans: Vec<Vec<[f64; 2]>> = given.iter().map(|(_, p)| p.clone()).collect();
+            let options = mfp_core::PlanOptions {
+                radius: b.num(),
+                distance_samples: 1 + b.byte() as usize % 8,
+                seed: 0,
+            };
+            if let Ok(scores) = model.score_plans(&scene, ego, &plans, &options) {
+                for s in &scores {
+                    assert!(
+                        (0.0..=1.0).contains(&s.p_within) && s.log_likelihood.is_finite(),
+                        "plan {}: p_within {} log-likelihood {}",
+                        s.plan,
+                        s.p_within,
+                        s.log_likelihood
+                    );
+                }
+            }
             model.predict(&scene, Rollout::Hypothetical(&given))
         }
         _ => {

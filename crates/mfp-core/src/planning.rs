@@ -39,7 +39,7 @@ pub const MAX_DISTANCE_SAMPLES: usize = 1 << 20;
 /// How plans are scored.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanOptions {
-    /// Safety radius around the ego's planned position (model units), > 0.
+    /// Safety radius around the ego's planned position (model units), in (0, 1e5].
     pub radius: f64,
     /// Monte-Carlo draws for the expected minimum distance (1 ..= [`MAX_DISTANCE_SAMPLES`]).
     pub distance_samples: usize,
@@ -140,10 +140,13 @@ impl Model {
         plans: &[Path2],
         options: &PlanOptions,
     ) -> Result<()> {
-        if !(options.radius.is_finite() && options.radius > 0.0) {
+        if !(options.radius > 0.0 && options.radius <= MAX_LOCAL_OFFSET) {
             return Err(MfpError::argument(
                 "radius",
-                format!("{} is not a positive finite distance", options.radius),
+                format!(
+                    "{} is not a positive distance up to {MAX_LOCAL_OFFSET:e}",
+                    options.radius
+                ),
             ));
         }
         if !(1..=MAX_DISTANCE_SAMPLES).contains(&options.distance_samples) {

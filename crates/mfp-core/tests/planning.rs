@@ -295,7 +295,7 @@ fn bad_plans_are_named_and_never_panic() {
     };
     let plans = [ok.clone()];
     assert_eq!(arg(model.score_plans(&scene, 2, &plans, &o)), "ego");
-    for radius in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+    for radius in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e300] {
         let o = PlanOptions { radius, ..o };
         assert_eq!(arg(model.score_plans(&scene, 0, &plans, &o)), "radius");
     }
