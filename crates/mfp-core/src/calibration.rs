@@ -15,11 +15,16 @@
 //! L lies within a few standard errors of q. Draws are seeded afresh for every call, so a level
 //! depends only on the mixture, the point, S and the seed (not on call order or threads).
 
+#[cfg(feature = "sampling")]
 use nalgebra::Vector2;
+#[cfg(feature = "sampling")]
 use rand::{Rng, SeedableRng};
+#[cfg(feature = "sampling")]
 use rand_chacha::ChaCha8Rng;
 
+#[cfg(feature = "sampling")]
 use crate::gaussian::{log_sum_exp, LocalGaussian};
+#[cfg(feature = "sampling")]
 use crate::prediction::Prediction;
 
 /// Default number of Monte-Carlo draws per level (standard error ≤ 0.016).
@@ -38,6 +43,7 @@ pub fn gaussian_hdr_level(d2: f64) -> f64 {
 
 /// Monte-Carlo HDR levels of 2-D Gaussian mixtures, with reusable buffers: after the first call
 /// with a given number of modes, a level allocates nothing.
+#[cfg(feature = "sampling")]
 #[derive(Debug, Clone)]
 pub struct HdrSampler {
     samples: usize,
@@ -48,6 +54,7 @@ pub struct HdrSampler {
     scratch: Vec<f64>,
 }
 
+#[cfg(feature = "sampling")]
 impl HdrSampler {
     /// `samples` draws per level (at least 1), seeded with `seed`.
     pub fn new(samples: usize, seed: u64) -> Self {
@@ -130,6 +137,7 @@ impl HdrSampler {
     }
 }
 
+#[cfg(feature = "sampling")]
 impl Default for HdrSampler {
     fn default() -> Self {
         HdrSampler::new(DEFAULT_SAMPLES, DEFAULT_SEED)

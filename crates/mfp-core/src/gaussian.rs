@@ -3,7 +3,9 @@
 //! accurate as |ρ| → 1 or σ under/overflows. All probability math is f64.
 
 use nalgebra::{Matrix2, Vector2};
+#[cfg(feature = "sampling")]
 use rand::Rng;
+#[cfg(feature = "sampling")]
 use rand_distr::StandardNormal;
 
 use crate::config::SigmaConvention;
@@ -93,6 +95,7 @@ impl LocalGaussian {
     }
 
     /// A draw in the local frame.
+    #[cfg(feature = "sampling")]
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Vector2<f64> {
         let z1: f64 = rng.sample(StandardNormal);
         let z2: f64 = rng.sample(StandardNormal);

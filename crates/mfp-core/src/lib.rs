@@ -48,7 +48,9 @@ pub mod scene;
 pub mod weights;
 pub mod workspace;
 
-pub use calibration::{gaussian_hdr_level, HdrSampler};
+pub use calibration::gaussian_hdr_level;
+#[cfg(feature = "sampling")]
+pub use calibration::HdrSampler;
 pub use config::{ModelConfig, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention};
 pub use context::ContextImage;
 pub use error::{MfpError, Result};

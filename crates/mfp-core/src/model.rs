@@ -1,11 +1,16 @@
 //! `Model`: a loaded MFP network and the operations users call on it.
 
+#[cfg(feature = "fs")]
 use std::path::Path;
 
 use nalgebra::Vector2;
+#[cfg(feature = "random-model")]
 use rand::SeedableRng;
+#[cfg(feature = "random-model")]
 use rand_chacha::ChaCha8Rng;
+#[cfg(feature = "random-model")]
 use rand_distr::{Distribution, Uniform};
+#[cfg(feature = "sha256")]
 use sha2::{Digest, Sha256};
 
 use crate::attention::{attention_weights, history_feature, EdgeGeometry};
@@ -19,7 +24,9 @@ use crate::prediction::{Likelihood, Prediction};
 use crate::prior::{base, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
-use crate::weights::{read_config, serialize_model, tensor_layout, ModelParams, TensorStore};
+#[cfg(feature = "random-model")]
+use crate::weights::{serialize_model, tensor_layout};
+use crate::weights::{read_config, ModelParams, TensorStore};
 use crate::workspace::{zeroed, Workspace};
 
 /// Largest distance (model units) between points one agent's point of view must hold in f32:
@@ -81,6 +88,7 @@ pub struct Encoding {
 pub struct Model {
     config: ModelConfig,
     params: ModelParams,
+    #[cfg(feature = "sha256")]
     hash: String,
 }
 
@@ -90,15 +98,16 @@ impl Model {
         let config = read_config(bytes)?;
         let store = TensorStore::new(bytes)?;
         let params = ModelParams::from_store(&config, &store)?;
-        let hash = hex(&Sha256::digest(bytes));
         Ok(Model {
             config,
             params,
-            hash,
+            #[cfg(feature = "sha256")]
+            hash: hex(&Sha256::digest(bytes)),
         })
     }
 
     /// Load a model file; errors name the file.
+    #[cfg(feature = "fs")]
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|e| MfpError::Io {
@@ -113,6 +122,7 @@ impl Model {
 
     /// A model with seeded random weights (uniform in ±1/√fan_in, PyTorch's default scale) and
     /// a small `y_mean`, for tests, examples and benchmarks.
+    #[cfg(feature = "random-model")]
     pub fn random(config: &ModelConfig, seed: u64) -> Result<Self> {
         Model::from_bytes(&random_model_bytes(config, seed)?)
     }
@@ -124,6 +134,7 @@ impl Model {
         &self.config.name
     }
     /// SHA-256 of the model file, hex.
+    #[cfg(feature = "sha256")]
     pub fn hash(&self) -> &str {
         &self.hash
     }
@@ -550,11 +561,13 @@ fn reset_plans(plans: &mut Vec<Option<Vec<Vector2<f64>>>>, rows: usize) {
     plans.resize(rows, None);
 }
 
+#[cfg(feature = "sha256")]
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Bytes of a model file with seeded random weights for `config`.
+#[cfg(feature = "random-model")]
 pub fn random_model_bytes(config: &ModelConfig, seed: u64) -> Result<Vec<u8>> {
     config.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -3,7 +3,9 @@
 //! computations over it (f64, log-space).
 
 use nalgebra::{Matrix2, Vector2};
+#[cfg(feature = "sampling")]
 use rand::{Rng, SeedableRng};
+#[cfg(feature = "sampling")]
 use rand_chacha::ChaCha8Rng;
 
 use crate::gaussian::{log_sum_exp, LocalGaussian};
@@ -147,6 +149,7 @@ impl Prediction {
 
     /// `num` joint samples `[num][N][T]` (world frame): per draw and agent a mode from its
     /// mode probabilities, then independent Gaussian noise at every step. Deterministic in `seed`.
+    #[cfg(feature = "sampling")]
     pub fn sample(&self, num: usize, seed: u64) -> Vec<Vector2<f64>> {
         let (n_a, k_n, t_n) = (self.n_agents, self.modes, self.fut_steps);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -1,6 +1,7 @@
 //! Reusable buffers, so that a steady-state prediction (same number of agents and edges as a
 //! previous call) allocates nothing, and the thread policy that runs the rollout tasks.
 
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
 use crate::attention::EdgeGeometry;
@@ -9,13 +10,15 @@ use crate::nn::mlp::MlpScratch;
 use crate::pov::Frame;
 use crate::scene::Neighbors;
 
-/// How rollout tasks are run.
+/// How rollout tasks are run (only `Sequential` without the `parallel` feature).
 pub enum Threads {
     /// On the calling thread only: no pool, for hard real-time callers that own their threads.
     Sequential,
     /// On rayon's global pool.
+    #[cfg(feature = "parallel")]
     Global,
     /// On a pool owned by this workspace.
+    #[cfg(feature = "parallel")]
     Pool(rayon::ThreadPool),
 }
 
@@ -23,7 +26,9 @@ impl Threads {
     fn count(&self) -> usize {
         match self {
             Threads::Sequential => 1,
+            #[cfg(feature = "parallel")]
             Threads::Global => rayon::current_num_threads(),
+            #[cfg(feature = "parallel")]
             Threads::Pool(p) => p.current_num_threads(),
         }
     }
@@ -32,6 +37,7 @@ impl Threads {
     /// queues one job on rayon's injector, whose storage grows in blocks of 63 jobs).
     pub(crate) fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
         match self {
+            #[cfg(feature = "parallel")]
             Threads::Pool(p) => p.install(f),
             _ => f(),
         }
@@ -42,6 +48,7 @@ impl Threads {
     pub(crate) fn for_each<T: Send, F: Fn(&mut T) + Sync + Send>(&self, tasks: &mut [T], f: F) {
         match self {
             Threads::Sequential => tasks.iter_mut().for_each(f),
+            #[cfg(feature = "parallel")]
             _ => tasks.par_iter_mut().for_each(f),
         }
     }
@@ -142,15 +149,20 @@ impl Default for Workspace {
 
 impl Workspace {
     /// `threads`: 0 = rayon's global pool, 1 = the calling thread only, n = an own pool of n.
+    /// Without the `parallel` feature every count means the calling thread.
     pub fn with_threads(threads: usize) -> Self {
         let threads = match threads {
-            0 => Threads::Global,
             1 => Threads::Sequential,
+            #[cfg(feature = "parallel")]
+            0 => Threads::Global,
+            #[cfg(feature = "parallel")]
             n => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
                 .map(Threads::Pool)
                 .unwrap_or(Threads::Global),
+            #[cfg(not(feature = "parallel"))]
+            _ => Threads::Sequential,
         };
         Workspace {
             threads,

@@ -2,8 +2,9 @@
 //!
 //! The hot-path kernels of `mfp-core` — a packed-weight matrix product and the GRU gate math —
 //! in a crate of their own because they are the only code of the workspace that needs `unsafe`:
-//! runtime-dispatched SIMD (AVX-512 and AVX2+FMA `#[target_feature]` functions, unaligned vector
-//! loads and stores). Every other crate is `#![forbid(unsafe_code)]`, which cannot be lifted for
+//! runtime-dispatched SIMD on x86-64 (AVX-512 and AVX2+FMA `#[target_feature]` functions) and
+//! NEON on aarch64 (part of that architecture's baseline, so used without detection), with
+//! unaligned vector loads and stores. Every other crate is `#![forbid(unsafe_code)]`, which cannot be lifted for
 //! one module. Here every `unsafe` block states its argument in a `// SAFETY:` comment (enforced
 //! by `clippy::undocumented_unsafe_blocks`). `mfp-core` re-exports this crate as
 //! `mfp_core::nn::kernels`.
@@ -11,7 +12,8 @@
 //! The safety arguments rest on two things only:
 //! - [`isa()`] returns [`Isa::Avx512`] only if AVX-512F, AVX2 and FMA were detected at run time,
 //!   and [`Isa::Avx2Fma`] only if AVX2 and FMA were; every call into a `#[target_feature]`
-//!   function is dispatched on it.
+//!   function is dispatched on it. [`Isa::Neon`] needs no such argument: NEON is enabled for
+//!   every aarch64 target, so its kernels are ordinary safe functions.
 //! - The SIMD kernels check their own bounds: once per call that every row of `x` fits
 //!   (overflow-checked), once per weight panel by slicing exactly `k × NR` floats; the raw
 //!   reads and vector loads in the tiles stay inside those, and stores go to local arrays or
@@ -45,6 +47,8 @@ pub enum Isa {
     Portable,
     Avx2Fma,
     Avx512,
+    /// aarch64 Advanced SIMD (always present there).
+    Neon,
 }
 
 /// The best instruction set this CPU offers (override with `MFP_ISA=portable|avx2|avx512`).
@@ -80,7 +84,13 @@ fn detect() -> Isa {
     }
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+/// NEON is mandatory on aarch64 (every Rust aarch64 target enables it): nothing to detect.
+#[cfg(target_arch = "aarch64")]
+fn detect() -> Isa {
+    Isa::Neon
+}
+
+#[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
 fn detect() -> Isa {
     Isa::Portable
 }
@@ -194,6 +204,11 @@ pub fn gemm(
         // SAFETY: `isa()` returns `Avx2Fma` only after detecting AVX2 and FMA at run time, the
         // only precondition of this safe `#[target_feature(enable = "avx2,fma")]` function.
         Isa::Avx2Fma => unsafe { x86::gemm_avx2(x, xs, rows, w, bias, y, ys, accumulate) },
+        #[cfg(target_arch = "aarch64")]
+        // SAFETY: the only precondition of this safe `#[target_feature(enable = "neon")]`
+        // function is NEON, which every aarch64 target enables (asserted at compile time in
+        // `neon`); it bounds-checks its own memory accesses.
+        Isa::Neon => unsafe { neon::gemm(x, xs, rows, w, bias, y, ys, accumulate) },
         _ => gemm_portable(x, xs, rows, w, bias, y, ys, accumulate),
     }
 }
@@ -257,6 +272,60 @@ fn gemm_portable(
     }
 }
 
+/// Rows `0..rows` of `x` (row stride `xs`), `k` floats each, lie inside `x`: `(rows − 1)·xs
+/// + k ≤ x.len()`, computed without overflow. Once per call, so the tiles need no checks.
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+#[inline(always)]
+fn assert_rows_fit(x: &[f32], xs: usize, rows: usize, k: usize) {
+    let end = rows
+        .checked_sub(1)
+        .map(|last| last.checked_mul(xs).and_then(|v| v.checked_add(k)));
+    // `None`: no rows, nothing is read.
+    assert!(
+        end.is_none_or(|end| end.is_some_and(|end| end <= x.len())),
+        "gemm: x too short"
+    );
+}
+
+#[cfg(target_arch = "aarch64")]
+mod neon;
+
+/// The portable kernels whatever [`isa()`] says: the reference the SIMD tiers are checked
+/// against (same tiles and summation order, unfused multiply-adds).
+pub mod reference {
+    use super::PackedMatrix;
+
+    /// [`gemm`](super::gemm) on the portable kernel.
+    #[allow(clippy::too_many_arguments)]
+    pub fn gemm(
+        x: &[f32],
+        xs: usize,
+        rows: usize,
+        w: &PackedMatrix,
+        bias: Option<&[f32]>,
+        y: &mut [f32],
+        ys: usize,
+        accumulate: bool,
+    ) {
+        super::gemm_portable(x, xs, rows, w, bias, y, ys, accumulate)
+    }
+
+    /// [`gru_gates`](super::gru_gates) on the portable gate math.
+    #[allow(clippy::too_many_arguments)]
+    pub fn gru_gates(
+        gi: &[f32],
+        gis: usize,
+        gh: &[f32],
+        ghs: usize,
+        h: &mut [f32],
+        hs: usize,
+        rows: usize,
+        hidden: usize,
+    ) {
+        super::gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden)
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     //! Explicit SIMD micro-kernels: safe `#[target_feature]` functions (calling one is `unsafe`
@@ -271,23 +340,9 @@ mod x86 {
     //!   bounds-checked slices (`write_row`).
     use std::arch::x86_64::*;
 
-    use super::{write_row, PackedMatrix, MR, NR};
+    use super::{assert_rows_fit, write_row, PackedMatrix, MR, NR};
 
     const _: () = assert!(NR == 16, "one __m512 or two __m256 per panel row");
-
-    /// Rows `0..rows` of `x` (row stride `xs`), `k` floats each, lie inside `x`: `(rows − 1)·xs
-    /// + k ≤ x.len()`, computed without overflow. Once per call, so the tiles need no checks.
-    #[inline(always)]
-    fn assert_rows_fit(x: &[f32], xs: usize, rows: usize, k: usize) {
-        let end = rows
-            .checked_sub(1)
-            .map(|last| last.checked_mul(xs).and_then(|v| v.checked_add(k)));
-        // `None`: no rows, nothing is read.
-        assert!(
-            end.is_none_or(|end| end.is_some_and(|end| end <= x.len())),
-            "gemm: x too short"
-        );
-    }
 
     /// The 16 lanes of `v`.
     #[target_feature(enable = "avx512f")]
@@ -552,6 +607,11 @@ pub fn gru_gates(
         // only precondition of this safe `#[target_feature]` function (all of its accesses are
         // bounds-checked slice indexing).
         Isa::Avx2Fma => unsafe { gates_avx2(gi, gis, gh, ghs, h, hs, rows, hidden) },
+        #[cfg(target_arch = "aarch64")]
+        // SAFETY: NEON, the only precondition of this safe `#[target_feature]` function, is
+        // enabled for every aarch64 target (asserted at compile time in `neon`); its accesses
+        // are bounds-checked slices.
+        Isa::Neon => unsafe { neon::gates(gi, gis, gh, ghs, h, hs, rows, hidden) },
         _ => gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden),
     }
 }
@@ -695,8 +755,56 @@ mod tests {
                 all.push(("avx512", avx512));
             }
         }
+        #[cfg(target_arch = "aarch64")]
+        all.push(("neon", neon_gemm));
         let _ = &mut all;
         all
+    }
+
+    #[cfg(target_arch = "aarch64")]
+    #[allow(clippy::too_many_arguments)]
+    fn neon_gemm(
+        x: &[f32],
+        xs: usize,
+        rows: usize,
+        w: &PackedMatrix,
+        bias: Option<&[f32]>,
+        y: &mut [f32],
+        ys: usize,
+        accumulate: bool,
+    ) {
+        // SAFETY: NEON is enabled for every aarch64 target (asserted at compile time in `neon`).
+        unsafe { neon::gemm(x, xs, rows, w, bias, y, ys, accumulate) }
+    }
+
+    /// On aarch64 the dispatcher picks NEON unless told `MFP_ISA=portable`.
+    #[test]
+    fn dispatch_picks_the_architecture_kernels() {
+        let forced = std::env::var("MFP_ISA").is_ok_and(|v| v == "portable");
+        #[cfg(target_arch = "aarch64")]
+        assert_eq!(isa(), if forced { Isa::Portable } else { Isa::Neon });
+        #[cfg(target_arch = "x86_64")]
+        assert!(forced || isa() != Isa::Neon);
+    }
+
+    /// The NEON gate math evaluates the portable operation sequence lane-wise: bitwise equal.
+    #[cfg(target_arch = "aarch64")]
+    #[test]
+    fn neon_gates_equal_the_portable_ones_bitwise() {
+        let (rows, hidden) = (3, 23);
+        let gi: Vec<f32> = (0..rows * 3 * hidden)
+            .map(|i| (i as f32 * 0.37).sin() * 12.0)
+            .collect();
+        let gh: Vec<f32> = (0..rows * 3 * hidden)
+            .map(|i| (i as f32 * 0.13).cos() * 9.0)
+            .collect();
+        let h0: Vec<f32> = (0..rows * hidden).map(|i| (i as f32 * 0.7).sin()).collect();
+        let (mut a, mut b) = (h0.clone(), h0);
+        // SAFETY: NEON is enabled for every aarch64 target (asserted at compile time in `neon`).
+        unsafe { neon::gates(&gi, 3 * hidden, &gh, 3 * hidden, &mut a, hidden, rows, hidden) };
+        gates_generic(&gi, 3 * hidden, &gh, 3 * hidden, &mut b, hidden, rows, hidden);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a), bits(&b));
     }
 
     #[test]
