@@ -99,7 +99,10 @@ fn main() {
             let mut ws = Workspace::with_threads(1);
             let mut out = Prediction::default();
             let r = model.predict_into(&mut ws, &scene, Rollout::Interactive, &mut out);
-            (r.map(|_| out.mean(0, 0, model.fut_steps() - 1)), ws.heap_bytes())
+            (
+                r.map(|_| out.mean(0, 0, model.fut_steps() - 1)),
+                ws.heap_bytes(),
+            )
         });
         match ws {
             (Ok(m), ws_bytes) => println!(

@@ -24,9 +24,9 @@ use crate::prediction::{Likelihood, Prediction};
 use crate::prior::{base, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
+use crate::weights::{read_config, ModelParams, TensorStore};
 #[cfg(feature = "random-model")]
 use crate::weights::{serialize_model, tensor_layout};
-use crate::weights::{read_config, ModelParams, TensorStore};
 use crate::workspace::{zeroed, Workspace};
 
 /// Largest distance (model units) between points one agent's point of view must hold in f32:

@@ -175,41 +175,45 @@ fn kernel_checks(run: &mut Runner) {
     });
     // Inputs over the whole range of the gate math (saturation, the Taylor branch of tanh).
     for (rows, hidden, amp) in [(5, 19, 3.0f32), (3, 64, 40.0), (2, 7, 0.05)] {
-        run.check(&format!("kernels: gru_gates {rows}x{hidden} ±{amp}"), || {
-            let gi: Vec<f32> = (0..rows * 3 * hidden)
-                .map(|i| (i as f32 * 0.31).sin() * amp)
-                .collect();
-            let gh: Vec<f32> = (0..rows * 3 * hidden)
-                .map(|i| (i as f32 * 0.17).cos() * amp)
-                .collect();
-            let h0: Vec<f32> = (0..rows * hidden)
-                .map(|i| (i as f32 * 0.05).sin())
-                .collect();
-            let (mut h, mut h_ref) = (h0.clone(), h0.clone());
-            let s = 3 * hidden;
-            kernels::gru_gates(&gi, s, &gh, s, &mut h, hidden, rows, hidden);
-            reference::gru_gates(&gi, s, &gh, s, &mut h_ref, hidden, rows, hidden);
-            let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
-            let exact: Vec<f64> = (0..rows * hidden)
-                .map(|i| {
-                    let (r, j) = (i / hidden, i % hidden);
-                    let g = |a: &[f32], gate: usize| a[r * s + gate * hidden + j] as f64;
-                    let rg = sig(g(&gi, 0) + g(&gh, 0));
-                    let zg = sig(g(&gi, 1) + g(&gh, 1));
-                    let ng = (g(&gi, 2) + rg * g(&gh, 2)).tanh();
-                    (1.0 - zg) * ng + zg * h0[i] as f64
-                })
-                .collect();
-            // The vector gate math runs the portable operation sequence: equal to the bit.
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            if bits(&h) != bits(&h_ref) {
-                return Err(format!(
-                    "not bitwise equal to the portable gates ({})",
-                    close("", &to64(&h), &to64(&h_ref), 0.0).unwrap_or_else(|e| e)
-                ));
-            }
-            close("vs exact", &to64(&h), &exact, 1e-5).map(|d| format!("bitwise = portable, {d}"))
-        });
+        run.check(
+            &format!("kernels: gru_gates {rows}x{hidden} ±{amp}"),
+            || {
+                let gi: Vec<f32> = (0..rows * 3 * hidden)
+                    .map(|i| (i as f32 * 0.31).sin() * amp)
+                    .collect();
+                let gh: Vec<f32> = (0..rows * 3 * hidden)
+                    .map(|i| (i as f32 * 0.17).cos() * amp)
+                    .collect();
+                let h0: Vec<f32> = (0..rows * hidden)
+                    .map(|i| (i as f32 * 0.05).sin())
+                    .collect();
+                let (mut h, mut h_ref) = (h0.clone(), h0.clone());
+                let s = 3 * hidden;
+                kernels::gru_gates(&gi, s, &gh, s, &mut h, hidden, rows, hidden);
+                reference::gru_gates(&gi, s, &gh, s, &mut h_ref, hidden, rows, hidden);
+                let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
+                let exact: Vec<f64> = (0..rows * hidden)
+                    .map(|i| {
+                        let (r, j) = (i / hidden, i % hidden);
+                        let g = |a: &[f32], gate: usize| a[r * s + gate * hidden + j] as f64;
+                        let rg = sig(g(&gi, 0) + g(&gh, 0));
+                        let zg = sig(g(&gi, 1) + g(&gh, 1));
+                        let ng = (g(&gi, 2) + rg * g(&gh, 2)).tanh();
+                        (1.0 - zg) * ng + zg * h0[i] as f64
+                    })
+                    .collect();
+                // The vector gate math runs the portable operation sequence: equal to the bit.
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                if bits(&h) != bits(&h_ref) {
+                    return Err(format!(
+                        "not bitwise equal to the portable gates ({})",
+                        close("", &to64(&h), &to64(&h_ref), 0.0).unwrap_or_else(|e| e)
+                    ));
+                }
+                close("vs exact", &to64(&h), &exact, 1e-5)
+                    .map(|d| format!("bitwise = portable, {d}"))
+            },
+        );
     }
 }
 
@@ -256,7 +260,12 @@ fn gaussian2d(raw: &[f32]) -> Vec<f64> {
 fn encoding_check(case: &Case, model: &Model) -> Outcome {
     let enc = model.encode(&case.scene()).map_err(|e| e.to_string())?;
     let mut parts = vec![
-        close("raw_enc", &to64(&enc.raw_enc), &case.f64s("raw_enc"), ENC_TOL),
+        close(
+            "raw_enc",
+            &to64(&enc.raw_enc),
+            &case.f64s("raw_enc"),
+            ENC_TOL,
+        ),
         close(
             "hist_enc",
             &to64(&enc.hist_enc),
@@ -467,37 +476,40 @@ fn property_checks(run: &mut Runner) {
             .then(|| format!("max deviation {worst:.2e}"))
             .ok_or_else(|| format!("deviation {worst:.3e} ≥ 1e-6"))
     });
-    run.check("properties: rotation under the rotating point of view", || {
-        let model = Model::random(&small_config(2, PointOfView::Rotate), 2).unwrap();
-        let base = walking([1.0, -2.0], 3, 6);
-        let rot = Rotation2::new(0.9);
-        let turned = Scene::new(
-            base.agents
-                .iter()
-                .map(|a| Agent {
-                    history: a.history.iter().map(|p| rot * p).collect(),
-                    heading: None,
-                })
-                .collect(),
-        );
-        let a = predict(&model, &base, Rollout::Interactive);
-        let b = predict(&model, &turned, Rollout::Interactive);
-        let mut worst = 0.0f64;
-        for n in 0..3 {
-            for k in 0..2 {
-                worst = worst.max((a.mode_prob(n, k) - b.mode_prob(n, k)).abs() * 10.0);
-                for t in 0..8 {
-                    worst = worst.max((rot * a.mean(n, k, t) - b.mean(n, k, t)).norm());
-                    let r = rot.matrix();
-                    let ca: Matrix2<f64> = r * a.cov(n, k, t) * r.transpose();
-                    worst = worst.max((ca - b.cov(n, k, t)).norm() / (1.0 + ca.norm()));
+    run.check(
+        "properties: rotation under the rotating point of view",
+        || {
+            let model = Model::random(&small_config(2, PointOfView::Rotate), 2).unwrap();
+            let base = walking([1.0, -2.0], 3, 6);
+            let rot = Rotation2::new(0.9);
+            let turned = Scene::new(
+                base.agents
+                    .iter()
+                    .map(|a| Agent {
+                        history: a.history.iter().map(|p| rot * p).collect(),
+                        heading: None,
+                    })
+                    .collect(),
+            );
+            let a = predict(&model, &base, Rollout::Interactive);
+            let b = predict(&model, &turned, Rollout::Interactive);
+            let mut worst = 0.0f64;
+            for n in 0..3 {
+                for k in 0..2 {
+                    worst = worst.max((a.mode_prob(n, k) - b.mode_prob(n, k)).abs() * 10.0);
+                    for t in 0..8 {
+                        worst = worst.max((rot * a.mean(n, k, t) - b.mean(n, k, t)).norm());
+                        let r = rot.matrix();
+                        let ca: Matrix2<f64> = r * a.cov(n, k, t) * r.transpose();
+                        worst = worst.max((ca - b.cov(n, k, t)).norm() / (1.0 + ca.norm()));
+                    }
                 }
             }
-        }
-        (worst < 1e-4)
-            .then(|| format!("max deviation {worst:.2e}"))
-            .ok_or_else(|| format!("deviation {worst:.3e} ≥ 1e-4"))
-    });
+            (worst < 1e-4)
+                .then(|| format!("max deviation {worst:.2e}"))
+                .ok_or_else(|| format!("deviation {worst:.3e} ≥ 1e-4"))
+        },
+    );
     run.check("properties: mode probabilities sum to one", || {
         let mut worst = 0.0f64;
         for modes in [1, 3, 5] {
@@ -512,33 +524,36 @@ fn property_checks(run: &mut Runner) {
             .then(|| format!("max |Σπ − 1| {worst:.1e}"))
             .ok_or_else(|| format!("|Σπ − 1| = {worst:e}"))
     });
-    run.check("properties: deterministic, workspace reuse changes no bit", || {
-        let model = Model::random(&small_config(3, PointOfView::Rotate), 7).unwrap();
-        let s = walking([2.0, 1.0], 9, 6);
-        let mut ws = Workspace::with_threads(1);
-        let mut first = Prediction::default();
-        model
-            .predict_into(&mut ws, &s, Rollout::Interactive, &mut first)
-            .unwrap();
-        // A different scene in between, then the same one again in the reused buffers.
-        let mut other = Prediction::default();
-        model
-            .predict_into(
-                &mut ws,
-                &walking([0.0, 0.0], 3, 6),
-                Rollout::Independent,
-                &mut other,
-            )
-            .unwrap();
-        let mut again = Prediction::default();
-        model
-            .predict_into(&mut ws, &s, Rollout::Interactive, &mut again)
-            .unwrap();
-        let fresh = predict(&model, &s, Rollout::Interactive);
-        (first.raw() == again.raw() && first.raw() == fresh.raw())
-            .then(|| "bitwise".to_string())
-            .ok_or_else(|| "repeated predictions differ".into())
-    });
+    run.check(
+        "properties: deterministic, workspace reuse changes no bit",
+        || {
+            let model = Model::random(&small_config(3, PointOfView::Rotate), 7).unwrap();
+            let s = walking([2.0, 1.0], 9, 6);
+            let mut ws = Workspace::with_threads(1);
+            let mut first = Prediction::default();
+            model
+                .predict_into(&mut ws, &s, Rollout::Interactive, &mut first)
+                .unwrap();
+            // A different scene in between, then the same one again in the reused buffers.
+            let mut other = Prediction::default();
+            model
+                .predict_into(
+                    &mut ws,
+                    &walking([0.0, 0.0], 3, 6),
+                    Rollout::Independent,
+                    &mut other,
+                )
+                .unwrap();
+            let mut again = Prediction::default();
+            model
+                .predict_into(&mut ws, &s, Rollout::Interactive, &mut again)
+                .unwrap();
+            let fresh = predict(&model, &s, Rollout::Interactive);
+            (first.raw() == again.raw() && first.raw() == fresh.raw())
+                .then(|| "bitwise".to_string())
+                .ok_or_else(|| "repeated predictions differ".into())
+        },
+    );
 }
 
 // ------------------------------------------------------------------- x86 / aarch64 agreement
@@ -648,7 +663,12 @@ fn write_expected() {
         .collect();
     let views: Vec<(String, TensorView<'_>)> = bytes
         .iter()
-        .map(|(n, s, b)| (n.clone(), TensorView::new(Dtype::F32, s.clone(), b).unwrap()))
+        .map(|(n, s, b)| {
+            (
+                n.clone(),
+                TensorView::new(Dtype::F32, s.clone(), b).unwrap(),
+            )
+        })
         .collect();
     let meta = std::collections::HashMap::from([(
         "mfp.arch".to_string(),
@@ -669,13 +689,14 @@ fn write_expected() {
 fn arch_checks(run: &mut Runner) {
     let expected = std::fs::read(expected_path());
     let models = shipped_models();
-    run.check("x86 agreement: expected means and models present", || {
-        match (&expected, models.len()) {
+    run.check(
+        "x86 agreement: expected means and models present",
+        || match (&expected, models.len()) {
             (Err(e), _) => Err(format!("{}: {e}", expected_path().display())),
             (_, 0) => Err(format!("no models in {}", weights_dir().display())),
             (Ok(_), n) => Ok(format!("{n} shipped models")),
-        }
-    });
+        },
+    );
     let Ok(bytes) = expected else { return };
     let st = match safetensors::SafeTensors::deserialize(&bytes) {
         Ok(st) => st,
@@ -709,7 +730,9 @@ fn arch_checks(run: &mut Runner) {
                     worst = worst.max(max_abs_diff(&m, &want).0);
                 }
             }
-            Ok(format!("max |Δ mean| {worst:.2e} m over 3 scenes × 2 rollouts"))
+            Ok(format!(
+                "max |Δ mean| {worst:.2e} m over 3 scenes × 2 rollouts"
+            ))
         });
     }
 }

@@ -801,8 +801,28 @@ mod tests {
         let h0: Vec<f32> = (0..rows * hidden).map(|i| (i as f32 * 0.7).sin()).collect();
         let (mut a, mut b) = (h0.clone(), h0);
         // SAFETY: NEON is enabled for every aarch64 target (asserted at compile time in `neon`).
-        unsafe { neon::gates(&gi, 3 * hidden, &gh, 3 * hidden, &mut a, hidden, rows, hidden) };
-        gates_generic(&gi, 3 * hidden, &gh, 3 * hidden, &mut b, hidden, rows, hidden);
+        unsafe {
+            neon::gates(
+                &gi,
+                3 * hidden,
+                &gh,
+                3 * hidden,
+                &mut a,
+                hidden,
+                rows,
+                hidden,
+            )
+        };
+        gates_generic(
+            &gi,
+            3 * hidden,
+            &gh,
+            3 * hidden,
+            &mut b,
+            hidden,
+            rows,
+            hidden,
+        );
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&a), bits(&b));
     }
