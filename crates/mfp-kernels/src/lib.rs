@@ -4,16 +4,17 @@
 //! in a crate of their own because they are the only code of the workspace that needs `unsafe`:
 //! runtime-dispatched SIMD on x86-64 (AVX-512 and AVX2+FMA `#[target_feature]` functions) and
 //! NEON on aarch64 (part of that architecture's baseline, so used without detection), with
-//! unaligned vector loads and stores. Every other crate is `#![forbid(unsafe_code)]`, which cannot be lifted for
-//! one module. Here every `unsafe` block states its argument in a `// SAFETY:` comment (enforced
+//! unaligned vector loads and stores. Every other crate is `#![forbid(unsafe_code)]`, which
+//! cannot be lifted for one module. Here every `unsafe` block states its argument in a `// SAFETY:` comment (enforced
 //! by `clippy::undocumented_unsafe_blocks`). `mfp-core` re-exports this crate as
 //! `mfp_core::nn::kernels`.
 //!
 //! The safety arguments rest on two things only:
 //! - [`isa()`] returns [`Isa::Avx512`] only if AVX-512F, AVX2 and FMA were detected at run time,
 //!   and [`Isa::Avx2Fma`] only if AVX2 and FMA were; every call into a `#[target_feature]`
-//!   function is dispatched on it. [`Isa::Neon`] needs no such argument: NEON is enabled for
-//!   every aarch64 target, so its kernels are ordinary safe functions.
+//!   function is dispatched on it. [`Isa::Neon`] needs no detection: the only precondition of
+//!   the `#[target_feature(enable = "neon")]` kernels is NEON, which every aarch64 target
+//!   enables (asserted at compile time).
 //! - The SIMD kernels check their own bounds: once per call that every row of `x` fits
 //!   (overflow-checked), once per weight panel by slicing exactly `k × NR` floats; the raw
 //!   reads and vector loads in the tiles stay inside those, and stores go to local arrays or
@@ -25,7 +26,8 @@
 //! than the product itself and breaks the no-allocation rule. Weights are packed once at load
 //! time into panels of [`NR`] output columns; a 4-row × 16-column register tile walks the inner
 //! dimension. The same safe Rust source is compiled for a portable baseline and, through
-//! `#[target_feature]` entry points chosen at run time, for AVX2+FMA and AVX-512.
+//! `#[target_feature]` entry points chosen at run time, for AVX2+FMA and AVX-512; on aarch64
+//! the `neon` module writes the GEMM tile and the exp/tanh/sigmoid lanes out in intrinsics.
 //!
 //! Determinism: every output element is accumulated over the inner dimension in the same order
 //! whatever the number of rows or how rows are split between threads, so results are bitwise
