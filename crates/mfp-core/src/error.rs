@@ -57,6 +57,7 @@ impl MfpError {
             reason: reason.into(),
         }
     }
+    #[cfg(feature = "sampling")]
     pub(crate) fn plan(plan: usize, reason: impl Into<String>) -> Self {
         MfpError::Plan {
             plan,

@@ -40,6 +40,7 @@ pub mod gaussian;
 pub mod model;
 pub mod nn;
 pub mod online;
+#[cfg(feature = "sampling")]
 pub mod planning;
 pub mod pov;
 pub mod prediction;
@@ -58,6 +59,7 @@ pub use context::ContextImage;
 pub use error::{MfpError, Result};
 pub use model::{Encoding, Model, Path2, Rollout};
 pub use online::{AgentId, Tracker, TrackerConfig};
+#[cfg(feature = "sampling")]
 pub use planning::{PlanOptions, PlanScore};
 pub use prediction::{Likelihood, Prediction};
 pub use scene::{Agent, Neighbors, Scene};

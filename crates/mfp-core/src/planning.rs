@@ -18,6 +18,7 @@
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
 use crate::disc::disc_probability;
@@ -112,8 +113,12 @@ impl Model {
         options: &PlanOptions,
     ) -> Result<Vec<PlanScore>> {
         self.check_plans(scene, ego, plans, options)?;
-        plans
-            .par_iter()
+        // Without the `parallel` feature the plans are scored one after another, same results.
+        #[cfg(feature = "parallel")]
+        let plans_iter = plans.par_iter();
+        #[cfg(not(feature = "parallel"))]
+        let plans_iter = plans.iter();
+        plans_iter
             .enumerate()
             .map(|(i, plan)| {
                 let mut ws = Workspace::with_threads(1);
