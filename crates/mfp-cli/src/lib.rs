@@ -14,6 +14,7 @@ pub mod output;
 pub mod plot;
 pub mod raster;
 pub mod replay;
+pub mod replay_models;
 pub mod ros2;
 pub mod scene_json;
 pub mod score;

@@ -367,51 +367,21 @@ fn replay_models(args: &[String]) -> CliResult<Vec<replay::ReplayModel>> {
             }
         }
     }
-    let path_of = |class: AgentType| {
-        typed
-            .iter()
-            .find(|(c, _)| *c == class)
-            .map(|(_, p)| ModelSource::Path(p.to_string()))
-            .or_else(|| every.map(|p| ModelSource::Path(p.to_string())))
+    let typed: Vec<(AgentType, ModelSource)> = typed
+        .into_iter()
+        .map(|(c, p)| (c, ModelSource::Path(p.to_string())))
+        .collect();
+    let Some(sources) = mfp_cli::replay_models::assign(
+        every.map(|p| ModelSource::Path(p.to_string())),
+        &typed,
+        DEFAULT_MODEL.map(|b| ModelSource::Embedded("default.safetensors", b)),
+        PEDESTRIAN_MODEL.map(|b| ModelSource::Embedded("pedestrian.safetensors", b)),
+    ) else {
+        fail!(
+            "no default model is bundled in this build (weights/default.safetensors was absent when it was compiled); pass --model PATH"
+        );
     };
-    let vehicle = match path_of(AgentType::Vehicle) {
-        Some(s) => s,
-        None => match DEFAULT_MODEL {
-            Some(bytes) => ModelSource::Embedded("default.safetensors", bytes),
-            None => fail!(
-                "no default model is bundled in this build (weights/default.safetensors was absent when it was compiled); pass --model PATH"
-            ),
-        },
-    };
-    let sources = AgentType::ALL.map(|class| match (class, path_of(class)) {
-        (_, Some(s)) => s,
-        (AgentType::Pedestrian, None) => match PEDESTRIAN_MODEL {
-            Some(bytes) => ModelSource::Embedded("pedestrian.safetensors", bytes),
-            None => vehicle.clone(),
-        },
-        (_, None) => vehicle.clone(),
-    });
-    let mut out: Vec<replay::ReplayModel> = Vec::new();
-    let mut loaded: Vec<(ModelSource, usize)> = Vec::new();
-    for (class, source) in AgentType::ALL.into_iter().zip(sources) {
-        if let Some(&(_, i)) = loaded.iter().find(|(s, _)| *s == source) {
-            out[i].classes.push(class);
-            continue;
-        }
-        let model = source.load()?;
-        if let Some(i) = out.iter().position(|m| m.model.hash() == model.hash()) {
-            out[i].classes.push(class);
-            loaded.push((source, i));
-            continue;
-        }
-        loaded.push((source.clone(), out.len()));
-        out.push(replay::ReplayModel {
-            model,
-            classes: vec![class],
-            source: source.label(),
-        });
-    }
-    Ok(out)
+    mfp_cli::replay_models::load(sources, ModelSource::load, ModelSource::label)
 }
 
 /// First SIGINT, SIGTERM or SIGHUP: replay stops reading and finishes a complete output; a

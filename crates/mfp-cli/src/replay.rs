@@ -88,6 +88,27 @@ pub struct ReplayArgs<'a> {
     pub hdr_samples: usize,
 }
 
+impl<'a> ReplayArgs<'a> {
+    /// A replay of `input` with the command line's defaults for everything else (output beside
+    /// the input, every tick, interactive rollout, all cores, 1 s timeout, frame `map`).
+    pub fn new(input: &'a str, models: Vec<ReplayModel>) -> Self {
+        ReplayArgs {
+            input,
+            out: None,
+            models,
+            topic: None,
+            every: 1,
+            pad: false,
+            independent: false,
+            metrics_json: None,
+            threads: None,
+            timeout: 1.0,
+            frame_id: "map",
+            hdr_samples: mfp_core::calibration::DEFAULT_SAMPLES,
+        }
+    }
+}
+
 fn check_models(models: &[ReplayModel]) -> CliResult<()> {
     for class in AgentType::ALL {
         let n = models.iter().filter(|m| m.classes.contains(&class)).count();
@@ -664,7 +685,30 @@ fn is_agent_channel(ch: &mcap::Channel<'_>, topic: Option<&str>) -> bool {
     }
 }
 
+/// `mfp-cli replay`: [`replay`], then the summary and tables on stdout and `--metrics-json`.
 pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
+    let summary = replay(args)?;
+    if let Some(signal) = summary["interrupted"]["signal"].as_str() {
+        say!(
+            "replay: interrupted ({signal}) after {} messages, at log time {} ns; \
+             the output holds everything up to there",
+            summary["messages"],
+            summary["interrupted"]["last_log_time_ns"]
+        );
+    }
+    print_summary(&summary);
+    print_tables(&summary);
+    if let Some(p) = args.metrics_json {
+        let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+        std::fs::write(p, text + "\n").map_err(|e| CliError(format!("{p}: cannot write: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The replay itself, printing nothing (a progress bar on a terminal's stderr only): writes
+/// the output MCAP and returns the summary with the scores, the document `--metrics-json`
+/// writes. The library entry of `mfp.replay` (Python).
+pub fn replay(args: &ReplayArgs<'_>) -> CliResult<Value> {
     if args.every == 0 {
         fail!("--every must be at least 1");
     }
@@ -971,19 +1015,7 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     }
     d.sh.out.metadata("mfp.replay", meta)?;
     d.sh.out.commit()?;
-    if let Some(signal) = interrupted {
-        say!(
-            "replay: interrupted ({signal}) after {messages} messages, at log time {last_time} ns; \
-             the output holds everything up to there"
-        );
-    }
-    print_summary(&summary);
-    print_tables(&summary);
-    if let Some(p) = args.metrics_json {
-        let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
-        std::fs::write(p, text + "\n").map_err(|e| CliError(format!("{p}: cannot write: {e}")))?;
-    }
-    Ok(())
+    Ok(summary)
 }
 
 /// The scores as JSON: pooled over the classes when their models' horizons agree (else a

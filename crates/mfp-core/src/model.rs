@@ -82,6 +82,19 @@ pub struct Model {
     config: ModelConfig,
     params: ModelParams,
     hash: String,
+    file: FileBytes,
+}
+
+/// The model file a [`Model`] was parsed from, kept so that the model can travel (pickled,
+/// sent to another process) as exactly the file its [`hash`](Model::hash) names; shared by
+/// clones.
+#[derive(Clone)]
+struct FileBytes(std::sync::Arc<[u8]>);
+
+impl std::fmt::Debug for FileBytes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "FileBytes({} bytes)", self.0.len())
+    }
 }
 
 impl Model {
@@ -95,6 +108,7 @@ impl Model {
             config,
             params,
             hash,
+            file: FileBytes(bytes.into()),
         })
     }
 
@@ -126,6 +140,11 @@ impl Model {
     /// SHA-256 of the model file, hex.
     pub fn hash(&self) -> &str {
         &self.hash
+    }
+    /// The model file this model was parsed from ([`Model::from_bytes`] of it gives the same
+    /// model and hash): how a model is sent to another process.
+    pub fn to_bytes(&self) -> &[u8] {
+        &self.file.0
     }
     pub fn params(&self) -> &ModelParams {
         &self.params
@@ -178,8 +197,43 @@ impl Model {
         rollout: Rollout<'_>,
         out: &mut Prediction,
     ) -> Result<()> {
+        if scene.is_empty() {
+            return self.empty_into(rollout, out);
+        }
         self.encode_into(ws, scene)?;
         self.rollout_into(ws, rollout, out)
+    }
+
+    /// The prediction of a scene without agents: no mixtures, the model's K and T, so that a
+    /// live loop whose sensors see nobody needs no special case. Plans or futures given for
+    /// agents of an empty scene are still refused.
+    fn empty_into(&self, rollout: Rollout<'_>, out: &mut Prediction) -> Result<()> {
+        match rollout {
+            Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
+                self.check_futures("futures", f, 0, |_| Vector2::zeros())?;
+            }
+            Rollout::Hypothetical(given) => {
+                if let Some((n, _)) = given.first() {
+                    return Err(MfpError::argument(
+                        "given",
+                        format!("agent index {n} is out of range (scene has 0 agents)"),
+                    ));
+                }
+            }
+            Rollout::Independent | Rollout::Interactive => {}
+        }
+        out.n_agents = 0;
+        out.modes = self.config.modes;
+        out.fut_steps = self.config.fut_steps;
+        out.log_mode_probs.clear();
+        out.gaussians.clear();
+        out.frames.clear();
+        out.plans.clear();
+        out.raw.clear();
+        if let Some(pos) = &mut out.pos_enc {
+            pos.clear();
+        }
+        Ok(())
     }
 
     /// Roll out an existing encoding.

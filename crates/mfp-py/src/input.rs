@@ -269,9 +269,19 @@ fn paths(
 }
 
 pub fn parse_histories(obj: &Bound<'_, PyAny>, hist_steps: usize) -> PyResult<Vec<Path2>> {
+    parse_histories_of(obj, hist_steps, false)
+}
+
+/// `histories`, with `allow_empty` also `[0, hist_steps, 2]` (a scene nobody is in).
+fn parse_histories_of(
+    obj: &Bound<'_, PyAny>,
+    hist_steps: usize,
+    allow_empty: bool,
+) -> PyResult<Vec<Path2>> {
     let expected = format!("[N, {hist_steps}, 2] (N agents, hist_steps={hist_steps}, x/y)");
     let a = float_array(obj, "histories", &expected)?;
-    let (n, t) = check_rank3(&a, "histories", &expected, None, hist_steps, "hist_steps")?;
+    let rows = (allow_empty && a.ndim() == 3 && a.shape()[0] == 0).then_some(0);
+    let (n, t) = check_rank3(&a, "histories", &expected, rows, hist_steps, "hist_steps")?;
     paths(&a, "histories", n, t, |_| false)
 }
 
@@ -468,6 +478,11 @@ pub fn parse_given(
     let mut out = Vec::with_capacity(dict.len());
     for (k, v) in dict.iter() {
         let n = index(&k, "given")?;
+        if rows == 0 {
+            return Err(value_error(format!(
+                "given: agent index {n} is out of range: the scene has no agents"
+            )));
+        }
         if n < 0 || n as u64 >= rows as u64 {
             return Err(value_error(format!(
                 "given: agent index {n} is out of range for a scene of {rows} agents (expected 0..={})",
@@ -570,7 +585,8 @@ pub fn parse_context(
     let (h, w) = (c.context_height, c.context_width);
     let expected = format!("[N={rows}, 3, {h}, {w}] (uint8 or float, channels R, G, B)");
     let Some(obj) = obj else {
-        if c.use_context {
+        // A scene without agents needs no crops (and `rasterize` makes none).
+        if c.use_context && rows > 0 {
             return Err(value_error(format!(
                 "context: model {:?} uses raster context (use_context): pass context=array of shape {expected}",
                 model.name()
@@ -633,7 +649,32 @@ impl Job {
         given: Option<&Bound<'_, PyAny>>,
         kind: Kind,
     ) -> PyResult<Job> {
-        let hist = parse_histories(histories, model.hist_steps())?;
+        Self::parse_of(model, histories, neighbors, headings, given, kind, false)
+    }
+
+    /// As [`Job::parse`], for `predict`: a scene without agents is valid (its prediction is
+    /// empty), so that live loops need no special case.
+    pub fn parse_prediction(
+        model: &Model,
+        histories: &Bound<'_, PyAny>,
+        neighbors: Option<&Bound<'_, PyAny>>,
+        headings: Option<&Bound<'_, PyAny>>,
+        given: Option<&Bound<'_, PyAny>>,
+        kind: Kind,
+    ) -> PyResult<Job> {
+        Self::parse_of(model, histories, neighbors, headings, given, kind, true)
+    }
+
+    fn parse_of(
+        model: &Model,
+        histories: &Bound<'_, PyAny>,
+        neighbors: Option<&Bound<'_, PyAny>>,
+        headings: Option<&Bound<'_, PyAny>>,
+        given: Option<&Bound<'_, PyAny>>,
+        kind: Kind,
+        allow_empty: bool,
+    ) -> PyResult<Job> {
+        let hist = parse_histories_of(histories, model.hist_steps(), allow_empty)?;
         let rows = hist.len();
         let neighbors = parse_neighbors(neighbors, rows)?;
         let headings = parse_headings(headings, rows)?;

@@ -26,6 +26,8 @@ use rayon::prelude::*;
 use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction, Prior};
 
 mod input;
+// `mfp.replay`: the command line's replay (issue 16).
+mod replay;
 
 use input::{
     build_scene, input_error, parse_context, parse_futures, parse_given, parse_headings,
@@ -718,7 +720,7 @@ impl PyModel {
         let model = &*self.inner;
         let kind = parse_rollout(rollout)?;
         let sequential = parse_threads(threads)?;
-        let job = Job::parse(model, histories, neighbors, headings, given, kind)?
+        let job = Job::parse_prediction(model, histories, neighbors, headings, given, kind)?
             .with_context(model, context)?;
         let computed = py
             .detach(|| job.run(model, sequential).map(Computed::new))
@@ -860,6 +862,25 @@ impl PyModel {
         array(py, &[rows], l.trajectory)
     }
 
+    // ---- travel (issue 16): pickled as its model file, copied as itself ----
+
+    /// Pickle support: the model is rebuilt from its model file (`Model.from_bytes`), so it
+    /// travels to multiprocessing, DataLoader and Ray workers with the same hash.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let from_bytes = py.get_type::<PyModel>().getattr("from_bytes")?;
+        Ok((from_bytes, (PyBytes::new(py, self.inner.to_bytes()),)))
+    }
+    /// Models are immutable: a copy is the model itself.
+    fn __copy__(slf: Py<Self>) -> Py<Self> {
+        slf
+    }
+    fn __deepcopy__(slf: Py<Self>, _memo: &Bound<'_, PyAny>) -> Py<Self> {
+        slf
+    }
+
     fn __repr__(&self) -> String {
         let m = &self.inner;
         format!(
@@ -878,7 +899,8 @@ const SCENE_KEYS: [&str; 5] = ["histories", "neighbors", "headings", "given", "c
 
 fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<Job> {
     let Ok(dict) = scene.cast::<PyDict>() else {
-        return Job::parse(model, scene, None, None, None, kind)?.with_context(model, None);
+        return Job::parse_prediction(model, scene, None, None, None, kind)?
+            .with_context(model, None);
     };
     for key in dict.keys() {
         let k: Option<String> = key.extract().ok();
@@ -899,7 +921,7 @@ fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<
     let headings = get("headings")?;
     let given = get("given")?;
     let context = get("context")?;
-    Job::parse(
+    Job::parse_prediction(
         model,
         &histories,
         neighbors.as_ref(),
@@ -1164,6 +1186,7 @@ fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(random_model_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(has_default_model, m)?)?;
     m.add_function(wrap_pyfunction!(rasterize, m)?)?;
+    m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("CORE_VERSION", mfp_core::VERSION)?;
     Ok(())

@@ -23,7 +23,6 @@ def raises(match, fn, *args, exc=ValueError, **kwargs):
         (np.zeros((3, 5, 2)), r"histories: .*hist_steps=6 positions per agent, got shape \(3, 5, 2\)"),
         (np.zeros((3, 7, 2)), r"histories: .*hist_steps=6.*\(3, 7, 2\)"),
         (np.zeros((3, 6, 3)), r"histories: .*last axis: x, y.*\(3, 6, 3\)"),
-        (np.zeros((0, 6, 2)), r"histories: .*at least one agent, got shape \(0, 6, 2\)"),
         (np.zeros(()), r"histories: .*rank 0"),
         ("abc", r"histories: expected a float array of shape \[N, 6, 2\].*str"),
         (None, r"histories: expected a float array"),
@@ -34,6 +33,14 @@ def raises(match, fn, *args, exc=ValueError, **kwargs):
 )
 def test_bad_histories(model, bad, match):
     raises(match, model.predict, bad)
+    raises(match, model.log_likelihood, bad, np.zeros((3, 8, 2)))
+    raises(match, model.conditional_log_likelihood, bad, np.zeros((3, 8, 2)), {})
+
+
+def test_empty_histories(model):
+    # An empty scene predicts nothing (issue 16, see test_travel.py) but has no likelihood.
+    bad, match = np.zeros((0, 6, 2)), r"histories: .*at least one agent, got shape \(0, 6, 2\)"
+    assert model.predict(bad).n_agents == 0
     raises(match, model.log_likelihood, bad, np.zeros((3, 8, 2)))
     raises(match, model.conditional_log_likelihood, bad, np.zeros((3, 8, 2)), {})
 

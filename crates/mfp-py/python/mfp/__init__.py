@@ -11,6 +11,9 @@ releases the GIL.
     >>> pred = model.predict(hist)
     >>> pred.means.shape
     (3, 2, 5, 2)
+
+`mfp.replay(log)` runs the command line's replay of an MCAP log and returns its scores;
+`mfp.fleet` (optional extra, Ray) replays a whole directory of logs on a cluster.
 """
 
 from ._mfp import (
@@ -22,6 +25,7 @@ from ._mfp import (
     has_default_model,
     random_model_bytes,
     rasterize,
+    replay,
 )
 
 __all__ = [
@@ -33,4 +37,5 @@ __all__ = [
     "has_default_model",
     "random_model_bytes",
     "rasterize",
+    "replay",
 ]

@@ -172,3 +172,19 @@ def rasterize(
     R = neighbours' histories, G = own history, B = lanes or the occupancy image.
 
     At most 2**24 pixels per crop and 2**31 bytes in all; NaN and inf are refused."""
+
+def replay(
+    path: Union[str, PathLike[str]],
+    out: Optional[Union[str, PathLike[str]]] = None,
+    models: Union[None, "Model", str, PathLike[str], Mapping[str, Union["Model", str, PathLike[str]]]] = None,
+    threads: Optional[int] = 1,
+    every: int = 1,
+    topic: Optional[str] = None,
+    pad: bool = False,
+    rollout: Rollout = "interactive",
+    timeout: float = 1.0,
+    frame_id: str = "map",
+    hdr_samples: Optional[int] = None,
+    metrics_json: Optional[Union[str, PathLike[str]]] = None,
+) -> Dict[str, Any]:
+    """Replay an MCAP log as `mfp-cli replay` does; returns its `--metrics-json` document."""
