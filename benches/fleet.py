@@ -8,7 +8,8 @@ and of the in-process loop (`use_ray=False`) for comparison.
 Each configuration runs in a fresh process with a fresh `ray.init(num_cpus=N)`; one warm-up
 task first starts the workers, so the figure is the steady rate (Ray's start-up is printed
 separately). The logs are copies of one log (default: samples/highway_sample.mcap, 20 s of
-highway traffic, replayed with the bundled models).
+highway traffic, replayed with the bundled models). Ray's workers run at nice 0 here (Ray's
+default is 15; `RAY_worker_niceness` overrides).
 """
 
 import argparse
@@ -35,6 +36,9 @@ def one(cpus, logs, every):
     else:
         import ray
 
+        # Ray runs its workers at nice 15 by default: on a machine shared with other work the
+        # benchmark would measure the scheduler's priorities, not the replay.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
         fleet.run(logs[:cpus], progress=False, every=every)  # start the workers
         startup = time.perf_counter() - start

@@ -4,6 +4,7 @@ its rows with the serial loop's; it skips with the reason when Ray is not instal
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -111,6 +112,8 @@ def test_ray_gives_the_serial_loops_rows(logs, serial, small):
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'mfp-py[fleet]')")
     started = not ray.is_initialized()
     if started:
+        # Ray's workers run at nice 15 by default, which starves them on a busy CI machine.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         rows = fleet.run(logs, small, progress=False)

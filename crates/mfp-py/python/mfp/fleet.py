@@ -234,6 +234,8 @@ def run(
     replay_options: the other arguments of `mfp.replay` (every, topic, pad, rollout, ...).
     """
     paths = [os.fspath(p) for p in paths]
+    if use_ray:
+        _ray()  # fail before any work when Ray is missing
     if "threads" not in replay_options:
         replay_options["threads"] = max(1, int(num_cpus))
     bar = _Progress(len(paths), progress)
@@ -289,14 +291,14 @@ def find_logs(roots: Sequence[str]) -> List[str]:
     out = set()
     for root in roots:
         if os.path.isfile(root):
-            out.add(root)
+            out.add(os.path.normpath(root))
             continue
         if not os.path.isdir(root):
             raise FileNotFoundError(f"{root}: no such file or directory")
         for d, _, files in os.walk(root):
             for f in files:
                 if f.endswith(".mcap") and not f.endswith(".mfp.mcap"):
-                    out.add(os.path.join(d, f))
+                    out.add(os.path.normpath(os.path.join(d, f)))
     return sorted(out)
 
 
