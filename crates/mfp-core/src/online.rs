@@ -486,6 +486,10 @@ impl Tracker {
         out: &mut Prediction,
     ) -> MfpResult<SceneAt> {
         let at = self.scene_at(time_ns);
+        // Documented contract of the tracker (a model predicts an empty scene as empty).
+        if at.scene.is_empty() {
+            return Err(crate::MfpError::EmptyScene);
+        }
         model.predict_into(ws, &at.scene, rollout, out)?;
         Ok(at)
     }
