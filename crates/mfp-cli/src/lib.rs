@@ -16,6 +16,7 @@ pub mod plan_plot;
 pub mod plot;
 pub mod raster;
 pub mod replay;
+pub mod replay_models;
 pub mod ros2;
 pub mod scene_json;
 pub mod score;
