@@ -90,15 +90,18 @@ pub struct Model {
     params: ModelParams,
     #[cfg(feature = "sha256")]
     hash: String,
+    #[cfg(feature = "keep-file")]
     file: FileBytes,
 }
 
 /// The model file a [`Model`] was parsed from, kept so that the model can travel (pickled,
 /// sent to another process) as exactly the file its [`hash`](Model::hash) names; shared by
 /// clones.
+#[cfg(feature = "keep-file")]
 #[derive(Clone)]
 struct FileBytes(std::sync::Arc<[u8]>);
 
+#[cfg(feature = "keep-file")]
 impl std::fmt::Debug for FileBytes {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "FileBytes({} bytes)", self.0.len())
@@ -116,6 +119,7 @@ impl Model {
             params,
             #[cfg(feature = "sha256")]
             hash: hex(&Sha256::digest(bytes)),
+            #[cfg(feature = "keep-file")]
             file: FileBytes(bytes.into()),
         })
     }
@@ -154,6 +158,7 @@ impl Model {
     }
     /// The model file this model was parsed from ([`Model::from_bytes`] of it gives the same
     /// model and hash): how a model is sent to another process.
+    #[cfg(feature = "keep-file")]
     pub fn to_bytes(&self) -> &[u8] {
         &self.file.0
     }
