@@ -566,6 +566,7 @@ def write_readme(args, results, table, seconds, veh=None):
             f"dyn {p.get('dyn_embedding_size')}, input emb {p.get('input_embedding_size')}, dec_nbr {p.get('dec_nbr_enc_size')}\n"
             f"- training: {recipe_line(info)}\n"
             f"- parameters: {info.get('n_params', '?')}\n"
+            "- licence of the training data: ETH/UCY (research datasets; check their terms before commercial use)\n"
             f"- sha256: `{r['sha256']}`\n")
     for key, title in (("vehicles", "`vehicles.safetensors` (also `default.safetensors`, the CLI's embedded vehicle default)"),
                        ("pedestrian", "`pedestrian.safetensors` (the CLI's embedded pedestrian default)")):

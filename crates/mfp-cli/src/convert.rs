@@ -370,6 +370,15 @@ pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
 
 /// Convert and write `target`; returns (frames, rows, agents).
 pub fn run_to(a: &ConvertArgs<'_>, target: Target) -> CliResult<(usize, usize, usize)> {
+    run_at(a, target, crate::convert_time::StartTime::Default)
+}
+
+/// [`run_to`] with the log placed at `start` on the clock (`--start-time`, convert_time.rs).
+pub fn run_at(
+    a: &ConvertArgs<'_>,
+    target: Target,
+    start: crate::convert_time::StartTime,
+) -> CliResult<(usize, usize, usize)> {
     let dt = a.dt.unwrap_or(match a.format {
         Format::EthUcy => 0.4,
         Format::Ngsim | Format::Argoverse | Format::Mcap => 0.1,
@@ -390,6 +399,16 @@ pub fn run_to(a: &ConvertArgs<'_>, target: Target) -> CliResult<(usize, usize, u
     };
     if rows.is_empty() {
         fail!("{}: no trajectory rows", a.input);
+    }
+    let mut rows = rows;
+    let first = rows.iter().map(|r| r.time_ns).min().unwrap_or(0);
+    let last = rows.iter().map(|r| r.time_ns).max().unwrap_or(0);
+    // The text formats count from their first row; an MCAP input keeps its log times.
+    let relative = a.format != Format::Mcap;
+    let shift = crate::convert_time::shift(start, relative, first, last)?;
+    for r in &mut rows {
+        // In range: `shift` checked the last time, and the first one is >= 0 after it.
+        r.time_ns = u64::try_from(i128::from(r.time_ns) + shift).unwrap_or(r.time_ns);
     }
     let mut frames: BTreeMap<u64, Vec<Row>> = BTreeMap::new();
     let mut agents = std::collections::HashSet::new();

@@ -5,15 +5,19 @@
 
 pub mod agent_type;
 pub mod convert;
+pub mod convert_time;
 pub mod error;
 pub mod import;
 pub mod mcap_check;
 pub mod mcap_in;
 pub mod mcap_out;
+pub mod models;
 pub mod output;
 pub mod plot;
+pub mod plot_view;
 pub mod raster;
 pub mod replay;
+pub mod replay_output;
 pub mod ros2;
 pub mod scene_json;
 pub mod score;

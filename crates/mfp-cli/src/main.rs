@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use mfp_core::{Model, Path2, Rollout};
 
 use mfp_cli::agent_type::AgentType;
-use mfp_cli::error::{model_error, CliError, CliResult, Context};
+use mfp_cli::error::{CliError, CliResult, Context};
 use mfp_cli::scene_json::SceneFile;
 use mfp_cli::{convert, fail, import, output, plot, raster, replay};
 
@@ -54,23 +54,8 @@ enum ToArg {
     Ros2,
 }
 
-/// The model compiled into the binary (`weights/default.safetensors` at build time).
-#[cfg(mfp_default_model)]
-const DEFAULT_MODEL: Option<&[u8]> = Some(include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../weights/default.safetensors"
-)));
-#[cfg(not(mfp_default_model))]
-const DEFAULT_MODEL: Option<&[u8]> = None;
-
-/// The pedestrian model compiled into the binary (`weights/pedestrian.safetensors`).
-#[cfg(mfp_pedestrian_model)]
-const PEDESTRIAN_MODEL: Option<&[u8]> = Some(include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../weights/pedestrian.safetensors"
-)));
-#[cfg(not(mfp_pedestrian_model))]
-const PEDESTRIAN_MODEL: Option<&[u8]> = None;
+// The embedded models and `--model NAME` live in `mfp_cli::models`.
+use mfp_cli::models::{self, DEFAULT_MODEL, PEDESTRIAN_MODEL};
 
 #[derive(Subcommand)]
 enum Command {
@@ -114,6 +99,12 @@ enum Command {
         /// frame_id of the published scene.
         #[arg(long, value_name = "FRAME", default_value = "map")]
         frame_id: String,
+        /// Leave the Foxglove scene (/mfp/scene, most of the output's size) out.
+        #[arg(long)]
+        no_scene: bool,
+        /// Leave the per-step covariances out of /mfp/predictions.
+        #[arg(long)]
+        no_covariances: bool,
     },
     /// Convert a trajectory dataset into an `mfp.AgentStates` MCAP log.
     Convert {
@@ -132,6 +123,11 @@ enum Command {
         /// Output messages.
         #[arg(long, value_enum, default_value = "json")]
         to: ToArg,
+        /// Time of the first message: UTC `YYYY-MM-DDTHH:MM:SSZ` or seconds since 1970
+        /// (default: datasets start at 2020-01-01T00:00:00Z plus their own times; MCAP inputs
+        /// keep their log times).
+        #[arg(long, value_name = "TIME")]
+        start_time: Option<String>,
     },
     /// Render one tick of a replay output (agents, histories, modes, ellipses) to a PNG.
     Plot {
@@ -139,13 +135,22 @@ enum Command {
         input: String,
         #[arg(long, value_name = "FRAME.png")]
         out: String,
-        /// Seconds since the log's first message (default: the tick with the most agents).
+        /// Seconds since the log's first message (default: the tick with the most agents);
+        /// outside the log, a warning and the nearest tick.
         #[arg(long, value_name = "T")]
         time: Option<f64>,
         #[arg(long, default_value_t = 1000)]
         width: u32,
-        #[arg(long, default_value_t = 800)]
-        height: u32,
+        /// Image height (default: 800, less for a wide view such as a highway).
+        #[arg(long)]
+        height: Option<u32>,
+        /// Centre the view and the legend on this agent (its id as in the log); without
+        /// `--time`, the tick with the most agents among those predicting it.
+        #[arg(long, value_name = "ID")]
+        agent: Option<String>,
+        /// The view, in metres: X0,Y0,X1,Y1 (widened to the image's aspect).
+        #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+        bbox: Option<String>,
     },
     /// Convert a reference state_dict (safetensors) plus PARAMS.json into a model file.
     Import {
@@ -228,15 +233,22 @@ enum Command {
         #[arg(long, value_name = "PX", default_value_t = 1.0)]
         lane_width: f64,
     },
-    /// Print a model's config, parameter count and hash.
+    /// Print a model's config, parameter count, hash and model card (JSON).
     Info {
+        /// A model file or a shipped model's name (`mfp-cli models` lists them).
         #[arg(long, value_name = "MODEL")]
         model: String,
+        /// Print only the model card (markdown: data, protocol, scores, licence).
+        #[arg(long)]
+        card: bool,
     },
+    /// List the shipped models that `--model NAME` finds, with their files.
+    Models,
 }
 
-fn load_model(path: &str) -> CliResult<Model> {
-    Model::load(path).map_err(model_error)
+/// A `--model` argument: a file, or a shipped model's name (`mfp_cli::models`).
+fn load_model(arg: &str) -> CliResult<Model> {
+    models::load(arg)
 }
 
 fn predict(
@@ -322,7 +334,7 @@ enum ModelSource {
 impl ModelSource {
     fn label(&self) -> String {
         match self {
-            ModelSource::Path(p) => p.clone(),
+            ModelSource::Path(p) => models::resolve(p).map_or_else(|_| p.clone(), |r| r.label()),
             ModelSource::Embedded(name, _) => format!("embedded weights/{name}"),
         }
     }
@@ -451,6 +463,8 @@ fn run(cli: Cli) -> CliResult<()> {
             threads,
             timeout,
             frame_id,
+            no_scene,
+            no_covariances,
         } => {
             if !(timeout.is_finite() && timeout > 0.0) {
                 fail!("--timeout must be a positive number of seconds");
@@ -460,20 +474,27 @@ fn run(cli: Cli) -> CliResult<()> {
             }
             let models = replay_models(&model)?;
             stop_replay_on_signals();
-            replay::run(&replay::ReplayArgs {
-                input: &input,
-                out: out.as_deref(),
-                models,
-                topic: topic.as_deref(),
-                every,
-                pad,
-                independent: matches!(rollout, RolloutArg::Independent),
-                metrics_json: metrics_json.as_deref(),
-                threads,
-                timeout,
-                frame_id: &frame_id,
-                hdr_samples,
-            })
+            let profile = mfp_cli::replay_output::OutputProfile {
+                scene: !no_scene,
+                covariances: !no_covariances,
+            };
+            replay::run_with(
+                &replay::ReplayArgs {
+                    input: &input,
+                    out: out.as_deref(),
+                    models,
+                    topic: topic.as_deref(),
+                    every,
+                    pad,
+                    independent: matches!(rollout, RolloutArg::Independent),
+                    metrics_json: metrics_json.as_deref(),
+                    threads,
+                    timeout,
+                    frame_id: &frame_id,
+                    hdr_samples,
+                },
+                profile,
+            )
         }
         Command::Convert {
             format,
@@ -482,6 +503,7 @@ fn run(cli: Cli) -> CliResult<()> {
             dt,
             topic,
             to,
+            start_time,
         } => {
             let format = match format {
                 FormatArg::EthUcy => convert::Format::EthUcy,
@@ -500,7 +522,11 @@ fn run(cli: Cli) -> CliResult<()> {
                 dt,
                 topic: &topic,
             };
-            let (frames, rows, agents) = convert::run_to(&args, to)?;
+            let start = match start_time {
+                Some(t) => mfp_cli::convert_time::StartTime::At(mfp_cli::convert_time::parse(&t)?),
+                None => mfp_cli::convert_time::StartTime::Default,
+            };
+            let (frames, rows, agents) = convert::run_at(&args, to, start)?;
             {
                 use std::io::Write as _;
                 let _ = writeln!(
@@ -516,8 +542,23 @@ fn run(cli: Cli) -> CliResult<()> {
             time,
             width,
             height,
+            agent,
+            bbox,
         } => {
-            let line = plot::run(&input, &out, time, width, height)?;
+            let opts = plot::PlotOptions {
+                time,
+                width,
+                height,
+                agent,
+                bbox: bbox
+                    .as_deref()
+                    .map(mfp_cli::plot_view::parse_bbox)
+                    .transpose()?,
+            };
+            let (line, warnings) = plot::run_with(&input, &out, &opts)?;
+            for w in warnings {
+                eprintln!("mfp-cli: warning: {w}");
+            }
             {
                 use std::io::Write as _;
                 let _ = writeln!(std::io::stdout(), "{line}");
@@ -576,9 +617,36 @@ fn run(cli: Cli) -> CliResult<()> {
             heading_up,
             lane_width,
         }),
-        Command::Info { model } => {
+        Command::Info { model, card } => {
             let model = load_model(&model)?;
+            if card {
+                let Some(text) = models::card(&model) else {
+                    fail!(
+                        "model {} (sha256 {}) has no model card in weights/README.md",
+                        model.name(),
+                        model.hash()
+                    );
+                };
+                use std::io::Write as _;
+                let _ = writeln!(std::io::stdout(), "{text}");
+                return Ok(());
+            }
             output::emit(&output::info(&model), None, true)
+        }
+        Command::Models => {
+            use std::io::Write as _;
+            let mut stdout = std::io::stdout().lock();
+            let listed = mfp_core::catalog::list_models();
+            for (name, path) in &listed {
+                let _ = writeln!(stdout, "{name}\t{}", path.display());
+            }
+            for (name, _) in models::embedded() {
+                if listed.iter().any(|(n, _)| n == name) {
+                    continue;
+                }
+                let _ = writeln!(stdout, "{name}\tembedded weights/{name}.safetensors");
+            }
+            Ok(())
         }
     }
 }
@@ -622,7 +690,7 @@ fn main() -> ExitCode {
                     return ExitCode::SUCCESS;
                 }
                 ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
-                    eprintln!("mfp-cli: error: no command given: replay, convert, plot, import, predict, loglik, rasterize or info (see mfp-cli --help)");
+                    eprintln!("mfp-cli: error: no command given: replay, convert, plot, import, predict, loglik, rasterize, info or models (see mfp-cli --help)");
                     return ExitCode::from(2);
                 }
                 _ => {}

@@ -165,6 +165,8 @@ pub struct InfoDoc<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     prior_fit_steps: Option<usize>,
     config: &'a ModelConfig,
+    /// The model card from weights/README.md (found by hash; null for other models).
+    card: Option<String>,
 }
 
 pub fn info(model: &Model) -> InfoDoc<'_> {
@@ -176,6 +178,7 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
         prior_fit_steps: (model.config().prior != Prior::None)
             .then(|| model.config().prior_fit_steps()),
         config: model.config(),
+        card: mfp_core::catalog::card_for_hash(model.hash()),
     }
 }
 

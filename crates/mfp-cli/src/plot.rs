@@ -17,7 +17,7 @@ use crate::error::{CliError, CliResult};
 use crate::fail;
 use crate::mcap_in::McapInput;
 use crate::replay::{AGENT_SCHEMA, PRED_TOPIC};
-use crate::viz::{ellipse, PALETTE};
+use crate::viz::ellipse;
 
 /// Drawn points must lie within this distance of the origin (metres, each axis). Farther, an
 /// f64 chart range loses the precision plotters needs, and at ±1e308 its width overflows to
@@ -183,6 +183,10 @@ fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()
         let mut enc = png::Encoder::new(&mut png_bytes, width, height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // Flat colours with thin lines: adaptive filtering at full compression keeps a frame
+        // around 100-200 kB instead of several times that.
+        enc.set_compression(png::Compression::Best);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         let mut w = enc.write_header()?;
         w.write_image_data(rgb)?;
         w.finish()?;
@@ -199,6 +203,18 @@ fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()
     })
 }
 
+/// What to draw: the tick (`time`), the image size (`height` `None`: chosen from the view),
+/// the agent the view and legend centre on (`agent`), and an explicit view (`bbox`).
+#[derive(Debug, Clone, Default)]
+pub struct PlotOptions {
+    pub time: Option<f64>,
+    pub width: u32,
+    pub height: Option<u32>,
+    pub agent: Option<String>,
+    pub bbox: Option<crate::plot_view::View>,
+}
+
+/// [`run_with`] at a fixed image size, whole scene, legend for the most moving agent.
 pub fn run(
     input: &str,
     out: &str,
@@ -206,7 +222,25 @@ pub fn run(
     width: u32,
     height: u32,
 ) -> CliResult<String> {
-    if !(MIN_SIDE..=MAX_SIDE).contains(&width) || !(MIN_SIDE..=MAX_SIDE).contains(&height) {
+    let opts = PlotOptions {
+        time,
+        width,
+        height: Some(height),
+        agent: None,
+        bbox: None,
+    };
+    run_with(input, out, &opts).map(|(line, _)| line)
+}
+
+/// Draw one tick; returns the summary line and warnings (e.g. `--time` outside the log).
+pub fn run_with(input: &str, out: &str, opts: &PlotOptions) -> CliResult<(String, Vec<String>)> {
+    use crate::plot_view as pv;
+    let (time, width) = (opts.time, opts.width);
+    let height_ok = opts
+        .height
+        .is_none_or(|h| (MIN_SIDE..=MAX_SIDE).contains(&h));
+    if !(MIN_SIDE..=MAX_SIDE).contains(&width) || !height_ok {
+        let height = opts.height.unwrap_or(0);
         fail!(
             "--width and --height must be {MIN_SIDE} to {MAX_SIDE} pixels (got {width} × {height})"
         );
@@ -218,11 +252,23 @@ pub fn run(
     // messages (adjacent in log-time order): they are drawn together, each agent keeping its
     // model's `dt` (`_dt`) for the window of its true future.
     let mut first_time: Option<u64> = None;
+    let mut last_time: u64 = 0;
+    let wanted = opts.agent.as_deref();
     let mut best: Option<(u64, Value)> = None;
     let mut best_key = f64::NEG_INFINITY;
     let mut group: Option<(u64, Value)> = None;
     let mut consider = |g: Option<(u64, Value)>, first_time: Option<u64>| {
         let Some((t_ns, v)) = g else { return };
+        // With `--agent`, only ticks that predict it.
+        if let Some(id) = wanted {
+            let has = v
+                .get("agents")
+                .and_then(Value::as_array)
+                .is_some_and(|a| a.iter().any(|a| pv::id_text(&a["id"]) == id));
+            if !has {
+                return;
+            }
+        }
         let n = v
             .get("agents")
             .and_then(Value::as_array)
@@ -243,6 +289,7 @@ pub fn run(
     for item in McapInput::open(input)? {
         let Ok(m) = item else { break };
         first_time = Some(first_time.map_or(m.log_time, |t| t.min(m.log_time)));
+        last_time = last_time.max(m.log_time);
         if m.channel.topic != PRED_TOPIC {
             continue;
         }
@@ -250,9 +297,15 @@ pub fn run(
             continue;
         };
         let msg_dt = v.get("dt").cloned().unwrap_or(Value::Null);
+        let msg_model = v
+            .get("model")
+            .and_then(|m| m.get("name"))
+            .cloned()
+            .unwrap_or(Value::Null);
         if let Some(agents) = v.get_mut("agents").and_then(Value::as_array_mut) {
             for a in agents.iter_mut().filter(|a| a.is_object()) {
                 a["_dt"] = msg_dt.clone();
+                a["_model"] = msg_model.clone();
             }
         }
         match &mut group {
@@ -271,8 +324,18 @@ pub fn run(
     }
     consider(group.take(), first_time);
     let Some((tick_time, pred)) = best else {
+        if let Some(id) = wanted {
+            fail!("{input}: agent {id} is never predicted (no {PRED_TOPIC} message holds it)");
+        }
         fail!("{input}: no {PRED_TOPIC} messages (is this a `mfp-cli replay` output?)");
     };
+    let mut warnings = Vec::new();
+    let t0 = first_time.unwrap_or(0);
+    let drawn_s = tick_time.saturating_sub(t0) as f64 * 1e-9;
+    if let Some(t) = time {
+        let end_s = last_time.saturating_sub(t0) as f64 * 1e-9;
+        warnings.extend(pv::time_warning(t, end_s, drawn_s));
+    }
     let positive = |d: Option<f64>| d.filter(|d| d.is_finite() && *d > 0.0);
     let dt = positive(pred.get("dt").and_then(Value::as_f64)).unwrap_or(0.1);
     let agents = pred
@@ -335,53 +398,104 @@ pub fn run(
             }
         }
     }
-    // Bounds over everything drawn.
-    let mut xs = Vec::new();
-    let mut ys = Vec::new();
+    // Points per agent (everything drawn), checked drawable.
+    let mut per_agent: Vec<Vec<(f64, f64)>> = Vec::with_capacity(agents.len());
     for (a, tr) in agents.iter().zip(&truth) {
         let id = &a["id"];
+        let mut pts = Vec::new();
         for p in a["history"].as_array().into_iter().flatten().filter_map(pt) {
-            let p = drawable(input, tick_time, id, "history", p)?;
-            xs.push(p.0);
-            ys.push(p.1);
+            pts.push(drawable(input, tick_time, id, "history", p)?);
         }
         for (k, m) in a["modes"].as_array().into_iter().flatten().enumerate() {
             for p in m["mean"].as_array().into_iter().flatten().filter_map(pt) {
-                let p = drawable(input, tick_time, id, &format!("mode {k} mean"), p)?;
-                xs.push(p.0);
-                ys.push(p.1);
+                pts.push(drawable(
+                    input,
+                    tick_time,
+                    id,
+                    &format!("mode {k} mean"),
+                    p,
+                )?);
             }
         }
         for &p in tr {
-            let p = drawable(input, tick_time, id, "true future", p)?;
-            xs.push(p.0);
-            ys.push(p.1);
+            pts.push(drawable(input, tick_time, id, "true future", p)?);
         }
+        per_agent.push(pts);
     }
-    if xs.is_empty() {
+    let all: Vec<(f64, f64)> = per_agent.iter().flatten().copied().collect();
+    let Some(all_box) = pv::bounds(&all) else {
         fail!("{input}: the chosen tick has no agents");
-    }
-    let (mut x0, mut x1) = xs
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-    let (mut y0, mut y1) = ys
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-    // Equal scale on both axes, with a margin.
-    let aspect = width as f64 / height as f64;
-    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let mut w = (x1 - x0).max(1.0) * 1.15;
-    let mut h = (y1 - y0).max(1.0) * 1.15;
-    if w / h > aspect {
-        h = w / aspect;
+    };
+    // The legend's agent: `--agent`, else the one whose most likely mode travels farthest.
+    let focus = match wanted {
+        Some(id) => agents.iter().position(|a| pv::id_text(&a["id"]) == id),
+        None => agents
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (i, likely_travel(a)))
+            .fold(None, |best: Option<(usize, f64)>, (i, d)| match best {
+                Some((_, bd)) if bd >= d => best,
+                _ => Some((i, d)),
+            })
+            .map(|(i, _)| i),
+    };
+    let focus_box = focus
+        .and_then(|i| per_agent.get(i))
+        .and_then(|p| pv::bounds(p));
+    let mut note = String::new();
+    // A long thin strip (a highway) is drawn whole with its short axis stretched, unless the
+    // user asked for an agent or a box (equal scale then).
+    let strip =
+        opts.bbox.is_none() && wanted.is_none() && pv::is_strip(all_box, width as f64 / 800.0);
+    let raw = match (opts.bbox, wanted, focus_box) {
+        (Some(b), _, _) => b,
+        (None, Some(_), Some(fb)) => fb,
+        _ => all_box,
+    };
+    let height = opts.height.unwrap_or_else(|| pv::auto_height(width, raw));
+    // The plotting area inside the margins, label areas and caption (see `draw`).
+    let has_font = font();
+    let (pw, ph) = if has_font {
+        (
+            width as f64 - 24.0 - 40.0,
+            height as f64 - 24.0 - 30.0 - 30.0,
+        )
     } else {
-        w = h * aspect;
-    }
-    (x0, x1, y0, y1) = (cx - w / 2.0, cx + w / 2.0, cy - h / 2.0, cy + h / 2.0);
+        (width as f64 - 24.0, height as f64 - 24.0)
+    };
+    let aspect = (pw.max(1.0)) / (ph.max(1.0));
+    let min_side = if opts.bbox.is_some() { 0.0 } else { 10.0 };
+    let (x0, x1, y0, y1) = if strip {
+        let v = pv::grow(raw, min_side);
+        let (sx, sy) = (pw / (v.1 - v.0), ph / (v.3 - v.2));
+        let (axis, factor) = if sy > sx {
+            ("y", sy / sx)
+        } else {
+            ("x", sx / sy)
+        };
+        note = format!(" · {axis} stretched ×{factor:.0} (--agent ID or --bbox for equal scale)");
+        v
+    } else {
+        pv::fit(raw, aspect, min_side)
+    };
+    let (w, h) = (x1 - x0, y1 - y0);
     // Lines are clipped to the view widened by its own size on each side.
     let clip: Clip = (x0 - w, x1 + w, y0 - h, y1 + h);
 
-    let has_font = font();
+    // Every model that predicted the drawn agents, in order of appearance.
+    let mut names: Vec<&str> = Vec::new();
+    for a in &agents {
+        if let Some(n) = a.get("_model").and_then(Value::as_str) {
+            if !names.contains(&n) {
+                names.push(n);
+            }
+        }
+    }
+    let model_names = if names.is_empty() {
+        "model".to_string()
+    } else {
+        names.join(" + ")
+    };
     // Drawn into memory, written once complete (`write_png`): plotters' file backend writes
     // whatever it holds when dropped, so a failed drawing would leave a partial PNG at `out`.
     let mut pixels = vec![0u8; width as usize * height as usize * 3];
@@ -395,11 +509,7 @@ pub fn run(
             builder
                 .caption(
                     format!(
-                        "{} · t = {t:.1} s · {} agents · grey: history · green: what happened · colour: modes, 2σ",
-                        pred.get("model")
-                            .and_then(|m| m.get("name"))
-                            .and_then(Value::as_str)
-                            .unwrap_or("model"),
+                        "{model_names} · t = {t:.1} s · {} agents{note}",
                         agents.len()
                     ),
                     ("sans-serif", 17),
@@ -422,7 +532,9 @@ pub fn run(
             .filter(|&&t| t >= 1)
             .map(|t| t - 1)
             .collect();
-        for (a, tr) in agents.iter().zip(&truth) {
+        let mut dots: Vec<(i32, i32)> = Vec::new();
+        let mut labels: Vec<(usize, (i32, i32))> = Vec::new();
+        for (i, (a, tr)) in agents.iter().zip(&truth).enumerate() {
             let hist: Vec<(f64, f64)> = a["history"]
                 .as_array()
                 .into_iter()
@@ -436,15 +548,16 @@ pub fn run(
                 .flatten()
                 .filter_map(Value::as_f64)
                 .collect();
+            // Ellipses: every likely mode of the legend's agent, the most likely one of the
+            // others (at the horizon only), so that crowds stay readable.
+            let likely =
+                (0..probs.len()).fold(0, |b, k| if probs.get(k) > probs.get(b) { k } else { b });
             for (k, m) in a["modes"].as_array().into_iter().flatten().enumerate() {
                 let p = probs.get(k).copied().unwrap_or(0.0).clamp(0.0, 1.0);
-                let c = PALETTE.get(k % PALETTE.len()).copied().unwrap_or([0.5; 3]);
-                let rgb = RGBColor(
-                    (c[0] * 255.0) as u8,
-                    (c[1] * 255.0) as u8,
-                    (c[2] * 255.0) as u8,
-                );
-                let alpha = 0.15 + 0.85 * p;
+                let rgb = mode_colour(k);
+                // Opacity and width by probability, never so pale that colours blur together.
+                let alpha = 0.35 + 0.65 * p;
+                let stroke = 1 + (3.0 * p).round() as u32;
                 let mean: Vec<(f64, f64)> = m["mean"]
                     .as_array()
                     .into_iter()
@@ -453,10 +566,12 @@ pub fn run(
                     .collect();
                 let mut path = vec![now];
                 path.extend(&mean);
-                polyline(&mut chart, &path, clip, rgb.mix(alpha).stroke_width(2))?;
-                if p >= 0.2 {
+                polyline(&mut chart, &path, clip, rgb.mix(alpha).stroke_width(stroke))?;
+                let is_focus = focus == Some(i);
+                if (is_focus && p >= 0.2) || (!is_focus && k == likely) {
                     let covs = m["cov"].as_array().cloned().unwrap_or_default();
-                    for &t in &steps {
+                    let last = steps.last().copied();
+                    for &t in steps.iter().filter(|&&t| is_focus || Some(t) == last) {
                         let (Some(&(mx, my)), Some(cv)) = (mean.get(t), covs.get(t)) else {
                             continue;
                         };
@@ -488,7 +603,7 @@ pub fn run(
                 chart.draw_series(
                     path.iter()
                         .skip(1)
-                        .map(|&p| Circle::new(p, 3, green.stroke_width(1))),
+                        .map(|&p| Circle::new(p, 2, green.stroke_width(1))),
                 )?;
             }
             polyline(
@@ -502,22 +617,214 @@ pub fn run(
                     .map(|&p| Circle::new(p, 2, RGBColor(90, 90, 90).filled())),
             )?;
             chart.draw_series(std::iter::once(Circle::new(now, 5, BLACK.filled())))?;
-            if has_font {
-                let label = a["id"].to_string().trim_matches('"').to_string();
-                chart.draw_series(std::iter::once(Text::new(label, now, ("sans-serif", 13))))?;
+            if focus == Some(i) {
+                chart.draw_series(std::iter::once(Circle::new(now, 9, BLACK.stroke_width(2))))?;
             }
+            let px = chart.backend_coord(&now);
+            dots.push(px);
+            labels.push((i, px));
+        }
+        let (xr, yr) = chart.plotting_area().get_pixel_range();
+        let area = (xr.start, yr.start, xr.end, yr.end);
+        if has_font {
+            // Labels beside their dots, the legend's agent first; none over a dot or a label.
+            let style = TextStyle::from(("sans-serif", 13).into_font()).color(&BLACK);
+            let mut placed: Vec<pv::PixelBox> = Vec::new();
+            let legend = legend_lines(focus.and_then(|f| agents.get(f)), fut_steps, dt);
+            let (lw, lh) = legend_size(&root, &legend)?;
+            // The corner over the fewest drawn points (dots, histories, modes, true futures).
+            let drawn: Vec<(i32, i32)> = per_agent
+                .iter()
+                .flatten()
+                .map(|p| chart.backend_coord(p))
+                .collect();
+            let legend_box = pv::legend_corner(area, (lw, lh), &drawn);
+            placed.push(legend_box);
+            labels.sort_by_key(|&(i, _)| focus != Some(i));
+            for (i, px) in labels {
+                let inside = px.0 >= area.0 && px.0 < area.2 && px.1 >= area.1 && px.1 < area.3;
+                let Some(a) = agents.get(i).filter(|_| inside) else {
+                    continue;
+                };
+                let label = pv::id_text(&a["id"]);
+                let (tw, th) = root.estimate_text_size(&label, &style)?;
+                let size = (tw as i32, th as i32);
+                if let Some(at) = pv::place_label(px, size, &dots, &mut placed, area) {
+                    root.draw(&Text::new(label, at, style.clone()))?;
+                }
+            }
+            draw_legend(&root, &legend, legend_box)?;
         }
         root.present()?;
         Ok(())
     };
     draw(&mut pixels).map_err(|e| CliError(format!("{out}: cannot draw: {e}")))?;
     write_png(out, (width, height), &pixels)?;
-    Ok(format!(
-        "{out}: {} agents at t = {:.3} s (tick time {} ns)",
+    let line = format!(
+        "{out}: {} agents at t = {drawn_s:.3} s (tick time {tick_time} ns), view x {x0:.1}..{x1:.1} m, y {y0:.1}..{y1:.1} m",
         agents.len(),
-        (tick_time.saturating_sub(first_time.unwrap_or(0))) as f64 * 1e-9,
-        tick_time
-    ))
+    );
+    Ok((line, warnings))
+}
+
+/// The plot's colour of mode `k`.
+fn mode_colour(k: usize) -> RGBColor {
+    let colours = crate::plot_view::MODE_COLOURS;
+    let (r, g, b) = colours
+        .get(k % colours.len())
+        .copied()
+        .unwrap_or((90, 90, 90));
+    RGBColor(r, g, b)
+}
+
+/// How far an agent's most likely mode travels from its current position (m).
+fn likely_travel(a: &Value) -> f64 {
+    let probs: Vec<f64> = a["mode_probs"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(Value::as_f64)
+        .collect();
+    let Some(k) = (0..probs.len()).max_by(|&i, &j| {
+        let (pi, pj) = (probs.get(i).copied(), probs.get(j).copied());
+        pi.partial_cmp(&pj).unwrap_or(std::cmp::Ordering::Equal)
+    }) else {
+        return 0.0;
+    };
+    let now = a["history"].as_array().and_then(|h| h.last()).and_then(pt);
+    let end = a["modes"]
+        .get(k)
+        .and_then(|m| m["mean"].as_array()?.last().and_then(pt));
+    match (now, end) {
+        (Some(n), Some(e)) => {
+            let d = ((e.0 - n.0).powi(2) + (e.1 - n.1).powi(2)).sqrt();
+            if d.is_finite() {
+                d
+            } else {
+                0.0
+            }
+        }
+        _ => 0.0,
+    }
+}
+
+/// One legend line: a sample (a mode's colour, grey history, green truth, black dot, or none)
+/// and its text.
+enum Sample {
+    Mode(usize, f64),
+    History,
+    Truth,
+    Now,
+    Text,
+}
+
+fn legend_lines(focus: Option<&Value>, fut_steps: usize, dt: f64) -> Vec<(Sample, String)> {
+    let mut lines = Vec::new();
+    if let Some(a) = focus {
+        lines.push((
+            Sample::Text,
+            format!(
+                "agent {} (ringed): modes",
+                crate::plot_view::id_text(&a["id"])
+            ),
+        ));
+        let probs: Vec<f64> = a["mode_probs"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(Value::as_f64)
+            .collect();
+        for (k, p) in probs.iter().enumerate() {
+            lines.push((Sample::Mode(k, *p), format!("mode {}: p = {p:.2}", k + 1)));
+        }
+    }
+    lines.push((Sample::History, "history (observed ticks)".to_string()));
+    lines.push((Sample::Truth, "what happened".to_string()));
+    lines.push((Sample::Now, "now".to_string()));
+    let half = (fut_steps / 2) as f64 * dt;
+    let end = fut_steps as f64 * dt;
+    lines.push((
+        Sample::Text,
+        format!("modes: width and opacity by p; 2σ at {half:.1} s, {end:.1} s (others: likeliest, {end:.1} s)"),
+    ));
+    lines
+}
+
+const LEGEND_ROW: i32 = 17;
+const LEGEND_SAMPLE: i32 = 26;
+
+fn legend_size(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    lines: &[(Sample, String)],
+) -> Result<(i32, i32), Box<dyn std::error::Error>> {
+    let style = TextStyle::from(("sans-serif", 12).into_font());
+    let mut w = 0;
+    for (_, text) in lines {
+        w = w.max(root.estimate_text_size(text, &style)?.0 as i32);
+    }
+    Ok((w + LEGEND_SAMPLE + 20, lines.len() as i32 * LEGEND_ROW + 10))
+}
+
+fn draw_legend(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    lines: &[(Sample, String)],
+    (x0, y0, x1, y1): crate::plot_view::PixelBox,
+) -> Result<(), Box<dyn std::error::Error>> {
+    root.draw(&Rectangle::new(
+        [(x0, y0), (x1, y1)],
+        WHITE.mix(0.9).filled(),
+    ))?;
+    root.draw(&Rectangle::new(
+        [(x0, y0), (x1, y1)],
+        RGBColor(180, 180, 180),
+    ))?;
+    let style = TextStyle::from(("sans-serif", 12).into_font()).color(&BLACK);
+    for (row, (sample, text)) in lines.iter().enumerate() {
+        let y = y0 + 6 + row as i32 * LEGEND_ROW;
+        let mid = y + LEGEND_ROW / 2 - 2;
+        let (sx0, sx1) = (x0 + 8, x0 + 8 + LEGEND_SAMPLE - 6);
+        match sample {
+            Sample::Mode(k, p) => {
+                let stroke = 1 + (3.0 * p.clamp(0.0, 1.0)).round() as u32;
+                let c = mode_colour(*k).mix(0.35 + 0.65 * p.clamp(0.0, 1.0));
+                root.draw(&PathElement::new(
+                    vec![(sx0, mid), (sx1, mid)],
+                    c.stroke_width(stroke),
+                ))?;
+            }
+            Sample::History => {
+                let grey = RGBColor(90, 90, 90);
+                root.draw(&PathElement::new(
+                    vec![(sx0, mid), (sx1, mid)],
+                    grey.stroke_width(2),
+                ))?;
+                root.draw(&Circle::new((sx0 + 4, mid), 2, grey.filled()))?;
+                root.draw(&Circle::new((sx1 - 4, mid), 2, grey.filled()))?;
+            }
+            Sample::Truth => {
+                let green = RGBColor(0, 150, 60);
+                root.draw(&PathElement::new(
+                    vec![(sx0, mid), (sx1, mid)],
+                    green.stroke_width(2),
+                ))?;
+                root.draw(&Circle::new(
+                    ((sx0 + sx1) / 2, mid),
+                    3,
+                    green.stroke_width(1),
+                ))?;
+            }
+            Sample::Now => {
+                root.draw(&Circle::new(((sx0 + sx1) / 2, mid), 5, BLACK.filled()))?;
+            }
+            Sample::Text => {}
+        }
+        let tx = match sample {
+            Sample::Text => x0 + 8,
+            _ => x0 + 8 + LEGEND_SAMPLE,
+        };
+        root.draw(&Text::new(text.clone(), (tx, y), style.clone()))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter};
 
 use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
-use mfp_core::{ContextImage, Model, NeighborPolicy};
+use mfp_core::{ContextImage, NeighborPolicy};
 use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
@@ -100,11 +100,7 @@ fn read_lanes(file: &str) -> CliResult<Vec<Vec<[f64; 2]>>> {
 }
 
 pub fn run(a: &RasterArgs<'_>) -> CliResult<()> {
-    let model = a
-        .model
-        .map(Model::load)
-        .transpose()
-        .map_err(crate::error::model_error)?;
+    let model = a.model.map(crate::models::load).transpose()?;
     let v = read_json(a.scene)?;
     let hist_steps = match &model {
         Some(m) => m.hist_steps(),

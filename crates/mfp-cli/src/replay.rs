@@ -200,11 +200,13 @@ pub fn print_table(title: &str, m: &Value) {
     }
     let k = m["modes"].as_u64().unwrap_or(0);
     say!(
-        "scoring: {title}: {} predictions of {} agents with a fully observed future ({} without)",
+        "scoring: {title}: {} predictions of {} agents with a fully observed future",
         m["scored"],
         m["agents_scored"],
-        m["not_observed"]
     );
+    if let Some(n) = m["not_observed"].as_u64().filter(|&n| n > 0) {
+        say!("  ({n} more not scored: the agent was not observed through their whole future)");
+    }
     say!("  {:<22}{:>9}{:>9}", "metric", "MFP", "CV");
     let rows = [
         ("ADE (m)", &m["mfp"]["ade"], &m["cv"]["ade"]),
@@ -302,7 +304,11 @@ struct Shared<'a> {
     args: &'a ReplayArgs<'a>,
     out: AtomicMcap,
     pred_ch: u16,
-    scene_ch: u16,
+    /// `None` with `--no-scene`.
+    scene_ch: Option<u16>,
+    /// What optional output is written, and the bytes written per topic (replay_output.rs).
+    profile: crate::replay_output::OutputProfile,
+    written: crate::replay_output::OutputBytes,
     /// Several models: scene entities are named per model and deleted by id.
     multi: bool,
     /// Latest `type` label per agent.
@@ -484,10 +490,14 @@ impl<'a> Slot<'a> {
                 Deletions::All
             },
         };
-        let pj = viz::predictions_json(&view);
-        let sj = viz::scene_update_json(&view);
+        let pj = viz::predictions_json_with(&view, sh.profile.covariances);
         sh.out.write(sh.pred_ch, time, pj.as_bytes())?;
-        sh.out.write(sh.scene_ch, time, sj.as_bytes())?;
+        sh.written.predictions += pj.len() as u64;
+        if let Some(scene_ch) = sh.scene_ch {
+            let sj = viz::scene_update_json(&view);
+            sh.out.write(scene_ch, time, sj.as_bytes())?;
+            sh.written.scene += sj.len() as u64;
+        }
         sh.ros2.write_tick(&mut sh.out, &view)?;
         if sh.multi {
             self.entities = rows
@@ -665,6 +675,15 @@ fn is_agent_channel(ch: &mcap::Channel<'_>, topic: Option<&str>) -> bool {
 }
 
 pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
+    run_with(args, crate::replay_output::OutputProfile::default())
+}
+
+/// [`run`] writing only the optional output `profile` asks for (`--no-scene`,
+/// `--no-covariances`).
+pub fn run_with(
+    args: &ReplayArgs<'_>,
+    profile: crate::replay_output::OutputProfile,
+) -> CliResult<()> {
     if args.every == 0 {
         fail!("--every must be at least 1");
     }
@@ -695,11 +714,15 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     let total = input.message_count;
     let mut out = AtomicMcap::create(&out_path)?;
     let pred_ch = out.add_json_channel(PRED_TOPIC, "mfp.Predictions", viz::PREDICTIONS_SCHEMA)?;
-    let scene_ch = out.add_json_channel(
-        SCENE_TOPIC,
-        "foxglove.SceneUpdate",
-        viz::SCENE_UPDATE_SCHEMA,
-    )?;
+    let scene_ch = if profile.scene {
+        Some(out.add_json_channel(
+            SCENE_TOPIC,
+            "foxglove.SceneUpdate",
+            viz::SCENE_UPDATE_SCHEMA,
+        )?)
+    } else {
+        None
+    };
     let multi = slots.len() > 1;
     let mut d = Driver {
         slots,
@@ -708,6 +731,8 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
             out,
             pred_ch,
             scene_ch,
+            profile,
+            written: Default::default(),
             multi,
             labels: HashMap::new(),
             metrics: [None, None, None],
@@ -971,6 +996,11 @@ pub fn run(args: &ReplayArgs<'_>) -> CliResult<()> {
     }
     d.sh.out.metadata("mfp.replay", meta)?;
     d.sh.out.commit()?;
+    summary["output_size"] = crate::replay_output::size_json(
+        std::fs::metadata(&out_path).ok().map(|m| m.len()),
+        &d.sh.written,
+        profile,
+    );
     if let Some(signal) = interrupted {
         say!(
             "replay: interrupted ({signal}) after {messages} messages, at log time {last_time} ns; \
@@ -1132,6 +1162,12 @@ fn print_summary(s: &Value) {
     }
     if let Some(e) = s["read_error"].as_str() {
         say!("  warning: reading stopped early: {e}; replayed what came before it");
+    }
+    if let Some(line) = crate::replay_output::size_line(&s["output_size"]) {
+        say!("  {line}");
+    }
+    if let Some(n) = s["future_past_end_of_log"].as_u64().filter(|&n| n > 0) {
+        say!("  {n} predictions not scored: their future runs past the end of the log");
     }
 }
 

@@ -94,6 +94,8 @@ struct ModelRef<'a> {
 #[derive(Serialize)]
 struct ModeOut {
     mean: Vec<[f64; 2]>,
+    /// Empty (left out) with `replay --no-covariances`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     cov: Vec<[f64; 3]>,
 }
 
@@ -121,6 +123,12 @@ struct PredictionsOut<'a> {
 
 /// The `mfp.Predictions` message of one tick.
 pub fn predictions_json(v: &TickView<'_>) -> String {
+    predictions_json_with(v, true)
+}
+
+/// [`predictions_json`], with the per-step covariances only when `covariances`.
+pub fn predictions_json_with(v: &TickView<'_>, covariances: bool) -> String {
+    let cov_steps = if covariances { v.pred.fut_steps() } else { 0 };
     let (k_n, t_n) = (v.pred.modes(), v.pred.fut_steps());
     let agents = v
         .rows
@@ -144,7 +152,9 @@ pub fn predictions_json(v: &TickView<'_>) -> String {
                             [r(m.x), r(m.y)]
                         })
                         .collect(),
-                    cov: (0..t_n).map(|t| cov3(v.pred, n, k, t).map(r)).collect(),
+                    cov: (0..cov_steps)
+                        .map(|t| cov3(v.pred, n, k, t).map(r))
+                        .collect(),
                 })
                 .collect(),
         })

@@ -571,6 +571,10 @@ fn eth_slice() -> Option<String> {
 }
 
 #[test]
+#[cfg_attr(
+    not(mfp_shared_eth_ucy),
+    ignore = "needs the ETH/UCY data in ../shared/data/eth_ucy (README: Data)"
+)]
 fn a_converted_slice_of_real_eth_ucy_data_replays_and_scores() {
     let Some(text) = eth_slice() else {
         println!("SKIPPED: ETH/UCY data not found in ../shared/data/eth_ucy");

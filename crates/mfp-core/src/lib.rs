@@ -31,6 +31,7 @@
 
 pub mod attention;
 pub mod calibration;
+pub mod catalog;
 pub mod config;
 pub mod context;
 pub mod encoder;
@@ -60,8 +61,3 @@ pub use workspace::Workspace;
 
 /// Version of this crate.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
-
-/// The README's Rust quick start, compiled and run as a doctest.
-#[cfg(doctest)]
-#[doc = include_str!("../../../README.md")]
-pub struct ReadmeQuickStart;

@@ -26,6 +26,7 @@ use rayon::prelude::*;
 use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction, Prior};
 
 mod input;
+mod named;
 
 use input::{
     build_scene, input_error, parse_context, parse_futures, parse_given, parse_headings,
@@ -645,6 +646,27 @@ impl PyModel {
         Ok(PyModel { inner })
     }
 
+    // --- issue 17: shipped models by name and their cards (logic in named.rs) ---
+    /// A shipped model by name, e.g. "eth_ucy_hotel" (`mfp.list_models()` lists them): the file
+    /// `<name>.safetensors` in $MFP_WEIGHTS, ./weights or the weights/ of the repository this
+    /// package was built from; "default" is also the model bundled in this build. Raises
+    /// ValueError for an unknown name (listing the known ones).
+    #[staticmethod]
+    fn from_name(py: Python<'_>, name: &str) -> PyResult<PyModel> {
+        match named::resolve(name)? {
+            Some(path) => PyModel::load(py, path),
+            None => PyModel::default(py),
+        }
+    }
+
+    /// The model card (markdown: data, protocol, config, training, licence, scores) of a
+    /// shipped model, found by the model's hash in weights/README.md; None for other models.
+    #[getter]
+    fn card(&self) -> Option<String> {
+        named::card(&self.inner)
+    }
+    // --- end issue 17 ---
+
     /// The model's configuration as a dict (the JSON format of docs/model-format.md).
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -690,18 +712,28 @@ impl PyModel {
     ///     or "independent".
     /// given: None or {agent_index: array [fut_steps, 2]}: those agents follow their plans and
     ///     the others react (hypothetical rollout; rollout="interactive" only).
-    /// headings: None or [N] radians (world frame), used by rotating-point-of-view models.
+    /// headings: None or [N] radians (world frame). May be omitted: models whose
+    ///     config["point_of_view"] is "translate" ignore them, and "rotate" models (every
+    ///     shipped one) then use each agent's direction of motion (its last displacement
+    ///     longer than 1e-3; +x for an agent that has not moved). Give them when a tracker
+    ///     measures them (the vehicle models were trained with tracked headings; the pedestrian
+    ///     models with headings from motion).
     /// context: None or [N, 3, H, W] raster crops (uint8 or float, raw 0..255, channels R, G, B;
     ///     H x W = the model's context_height x context_width), required by use_context models
     ///     (see `mfp.rasterize`).
     ///
     /// threads: None or 0 = rayon's pool over all cores (RAYON_NUM_THREADS sets its size),
     ///     1 = everything on the calling thread.
+    /// dt: None, or the histories' time step in seconds: ValueError unless it is the model's
+    ///     `dt` (histories at another rate look like other speeds to the network).
+    /// pad: False, or True to accept short histories (a sequence of [h, 2], 1 <= h <=
+    ///     hist_steps, lengths may differ): each is lengthened by repeating its oldest
+    ///     position, as `mfp-cli replay --pad` does.
     ///
     /// Returns a Prediction. Raises ValueError for malformed input.
-    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None, context=None))]
+    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None, context=None, dt=None, pad=false))]
     #[pyo3(
-        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None, context=None)"
+        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None, context=None, dt=None, pad=False)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn predict(
@@ -714,8 +746,16 @@ impl PyModel {
         headings: Option<&Bound<'_, PyAny>>,
         threads: Option<&Bound<'_, PyAny>>,
         context: Option<&Bound<'_, PyAny>>,
+        dt: Option<f64>,
+        pad: bool,
     ) -> PyResult<PyPrediction> {
         let model = &*self.inner;
+        // issue 17: dt= and pad= (named.rs)
+        named::check_dt(model, dt)?;
+        let padded = pad
+            .then(|| named::pad_histories(py, model, histories))
+            .transpose()?;
+        let histories = padded.as_ref().unwrap_or(histories);
         let kind = parse_rollout(rollout)?;
         let sequential = parse_threads(threads)?;
         let job = Job::parse(model, histories, neighbors, headings, given, kind)?
@@ -1155,6 +1195,13 @@ fn has_default_model() -> bool {
     cfg!(mfp_default_model)
 }
 
+/// The names `Model.from_name` accepts (shipped models found on disk, and "default" when this
+/// build bundles it), sorted.
+#[pyfunction]
+fn list_models() -> Vec<String> {
+    named::list_models()
+}
+
 /// Native part of the `mfp` package (Multiple Futures Prediction inference).
 #[pymodule]
 fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -1163,6 +1210,7 @@ fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ModelError", m.py().get_type::<ModelError>())?;
     m.add_function(wrap_pyfunction!(random_model_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(has_default_model, m)?)?;
+    m.add_function(wrap_pyfunction!(list_models, m)?)?;
     m.add_function(wrap_pyfunction!(rasterize, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("CORE_VERSION", mfp_core::VERSION)?;

@@ -20,6 +20,7 @@ from ._mfp import (
     Prediction,
     __version__,
     has_default_model,
+    list_models,
     random_model_bytes,
     rasterize,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "Prediction",
     "__version__",
     "has_default_model",
+    "list_models",
     "random_model_bytes",
     "rasterize",
 ]

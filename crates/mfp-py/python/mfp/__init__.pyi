@@ -71,6 +71,16 @@ class Model:
     @staticmethod
     def default() -> "Model":
         """The model bundled in this build; RuntimeError if there is none."""
+    @staticmethod
+    def from_name(name: str) -> "Model":
+        """A shipped model by name ("eth_ucy_hotel"; `list_models()` lists them): the file
+        <name>.safetensors in $MFP_WEIGHTS, ./weights or the weights/ of the repository this
+        package was built from ("default" also the bundled one); ValueError for an unknown
+        name, listing the known ones."""
+    @property
+    def card(self) -> Optional[str]:
+        """The model card (markdown: data, protocol, config, training, licence, scores) of a
+        shipped model, found by hash in weights/README.md; None for other models."""
     @property
     def config(self) -> Dict[str, Any]:
         """The config (docs/model-format.md) as a dict; `prior` ("none" or "constant_velocity")
@@ -96,10 +106,17 @@ class Model:
         headings: Optional[ArrayLike] = None,
         threads: Optional[int] = None,
         context: Optional[ArrayLike] = None,
+        dt: Optional[float] = None,
+        pad: bool = False,
     ) -> Prediction:
         """Predict every agent's mixture of futures; histories [N, hist_steps, 2].
 
+        headings: [N] radians, may be omitted: "translate" models ignore them, "rotate" models
+        (every shipped one) then use each agent's direction of motion (+x when it has not moved).
         threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only.
+        dt: the histories' time step (s); ValueError unless it equals the model's `dt`.
+        pad: True accepts short histories (a sequence of [h, 2], 1 <= h <= hist_steps, lengths
+        may differ), lengthened by repeating the oldest position (as `mfp-cli replay --pad`).
         context: [N, 3, context_height, context_width] crops (uint8 or float, raw 0..255),
         required by use_context models (see `rasterize`).
 
@@ -153,6 +170,9 @@ def random_model_bytes(config: Optional[Dict[str, Any]] = None, seed: int = 0) -
 
 def has_default_model() -> bool:
     """Whether Model.default() works in this build."""
+
+def list_models() -> List[str]:
+    """The names Model.from_name accepts, sorted."""
 
 def rasterize(
     histories: ArrayLike,

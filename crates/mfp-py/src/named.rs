@@ -1,0 +1,141 @@
+//! Conveniences a new user reaches for first: shipped models by name (`Model.from_name`,
+//! `mfp.list_models`), model cards (`Model.card`), and the `dt=` / `pad=` checks of
+//! `Model.predict`.
+
+use pyo3::prelude::*;
+
+use mfp_core::{catalog, Model};
+
+use crate::input::value_error;
+
+/// The name under which `Model.default()` is also reachable by `Model.from_name`.
+pub const DEFAULT_NAME: &str = "default";
+
+/// The file a shipped name stands for; `None` for `default` when only the embedded copy
+/// exists (the caller loads that); a ValueError listing the known names otherwise.
+pub fn resolve(name: &str) -> PyResult<Option<std::path::PathBuf>> {
+    let embedded: &[&str] = if cfg!(mfp_default_model) {
+        &[DEFAULT_NAME]
+    } else {
+        &[]
+    };
+    if !catalog::is_name(name) {
+        return Err(value_error(format!(
+            "name: `{name}` is not a model name (letters, digits, `_`, `-`: e.g. \
+             \"eth_ucy_hotel\"); load a file with mfp.Model.load(path)"
+        )));
+    }
+    match catalog::resolve(name, embedded) {
+        Ok(path) => Ok(Some(path)),
+        Err(_) if embedded.contains(&name) => Ok(None),
+        Err(e) => Err(value_error(format!("name: {e}"))),
+    }
+}
+
+/// Every name `Model.from_name` accepts, sorted.
+pub fn list_models() -> Vec<String> {
+    let mut names: Vec<String> = catalog::list_models().into_iter().map(|(n, _)| n).collect();
+    if cfg!(mfp_default_model) && !names.iter().any(|n| n == DEFAULT_NAME) {
+        names.push(DEFAULT_NAME.to_string());
+        names.sort();
+    }
+    names
+}
+
+/// The model card of a model, by its hash.
+pub fn card(model: &Model) -> Option<String> {
+    catalog::card_for_hash(model.hash())
+}
+
+/// `dt=`: the caller's time step must be the model's (within 1e-6 relative), else a
+/// ValueError saying both and what to do.
+pub fn check_dt(model: &Model, dt: Option<f64>) -> PyResult<()> {
+    let Some(dt) = dt else {
+        return Ok(());
+    };
+    let want = model.config().dt;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(value_error(format!(
+            "dt: expected the histories' time step in seconds (> 0), got {dt}"
+        )));
+    }
+    if (dt - want).abs() > 1e-6 * want.abs().max(dt) {
+        return Err(value_error(format!(
+            "dt: the histories are sampled every {dt} s but model {:?} expects every {want} s \
+             (model.dt): resample them onto its grid first (e.g. every {} frames of a {dt} s \
+             log when that is a whole number) — a history at the wrong rate looks like another \
+             speed to the network",
+            model.name(),
+            fmt_ratio(want / dt)
+        )));
+    }
+    Ok(())
+}
+
+fn fmt_ratio(r: f64) -> String {
+    if (r - r.round()).abs() < 1e-6 {
+        format!("{}", r.round())
+    } else {
+        format!("{r:.3}")
+    }
+}
+
+/// `pad=True`: every agent's history (an [h, 2] array-like, 1 <= h <= hist_steps; the agents
+/// may have different h) gets its oldest position repeated in front up to hist_steps, as the
+/// CLI's `replay --pad` does. Returns a float64 [N, hist_steps, 2] numpy array.
+pub fn pad_histories<'py>(
+    py: Python<'py>,
+    model: &Model,
+    histories: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let np = py.import("numpy")?;
+    let want = model.hist_steps();
+    let mut rows: Vec<Bound<'py, PyAny>> = Vec::new();
+    let iter = histories.try_iter().map_err(|_| {
+        value_error(format!(
+            "histories: expected a sequence of [h, 2] histories (pad=True), got {}",
+            type_name(histories)
+        ))
+    })?;
+    for (n, item) in iter.enumerate() {
+        let item = item?;
+        let a = np
+            .call_method1("asarray", (item, "float64"))
+            .map_err(|e| value_error(format!("histories[{n}]: not numbers: {e}")))?;
+        let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+        let h = match shape.as_slice() {
+            [h, 2] if (1..=want).contains(h) => *h,
+            [h, 2] if *h > want => {
+                return Err(value_error(format!(
+                    "histories[{n}]: {h} positions, more than the model's hist_steps = {want} \
+                     (pad=True only lengthens short histories; pass the last {want})"
+                )))
+            }
+            _ => {
+                return Err(value_error(format!(
+                    "histories[{n}]: expected shape [h, 2] with 1 <= h <= {want} (pad=True), \
+                     got shape {shape:?}"
+                )))
+            }
+        };
+        let row = if h < want {
+            let oldest = a.get_item(pyo3::types::PySlice::new(py, 0, 1, 1))?;
+            let front = np.call_method1("repeat", (oldest, want - h, 0))?;
+            np.call_method1("concatenate", ((front, a),))?
+        } else {
+            a
+        };
+        rows.push(row);
+    }
+    if rows.is_empty() {
+        return Err(value_error("histories: no agents (pad=True)"));
+    }
+    np.call_method1("stack", (rows,))
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".into())
+}
