@@ -200,7 +200,8 @@ mod tests {
         assert!(is_strip((0.0, 650.0, 0.0, 8.0), 1.25));
         assert!(!is_strip((0.0, 40.0, 0.0, 30.0), 1.25));
         assert!(!is_strip((0.0, 5.0, -20.0, 4.0), 1.25));
-        assert_eq!(auto_height(1000, (0.0, 40.0, 0.0, 30.0)), 800);
+        assert_eq!(auto_height(1000, (0.0, 40.0, 0.0, 40.0)), 800);
+        assert_eq!(auto_height(1000, (0.0, 40.0, 0.0, 30.0)), 750);
         assert_eq!(auto_height(1000, (0.0, 650.0, 0.0, 8.0)), 400);
     }
 
