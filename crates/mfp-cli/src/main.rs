@@ -67,9 +67,10 @@ enum Command {
         /// Output (default: `<input stem>.mfp.mcap` beside the input).
         #[arg(long, value_name = "OUT.mcap")]
         out: Option<String>,
-        /// Model file for every agent (`--model PATH`), or for one class (`--model
-        /// vehicle=PATH`, `pedestrian=`, `cyclist=`; repeatable). Defaults: the models compiled
-        /// into this binary, vehicle (also cyclists) and pedestrian.
+        /// Model file or shipped model name (`mfp-cli models`) for every agent (`--model
+        /// PATH`), or for one class (`--model vehicle=PATH`, `pedestrian=`, `cyclist=`;
+        /// repeatable). Defaults: the models compiled into this binary, vehicle (also cyclists)
+        /// and pedestrian.
         #[arg(long, value_name = "[TYPE=]MODEL")]
         model: Vec<String>,
         /// Monte-Carlo draws per highest-density-region level (calibration).
@@ -166,6 +167,7 @@ enum Command {
     },
     /// Predict every agent's mixture of futures (world frame).
     Predict {
+        /// A model file or a shipped model's name (`mfp-cli models` lists them).
         #[arg(long, value_name = "MODEL")]
         model: String,
         #[arg(long, value_name = "SCENE.json")]
@@ -181,6 +183,7 @@ enum Command {
     },
     /// Exact log-likelihoods of the agents' true futures.
     Loglik {
+        /// A model file or a shipped model's name (`mfp-cli models` lists them).
         #[arg(long, value_name = "MODEL")]
         model: String,
         #[arg(long, value_name = "SCENE.json")]
