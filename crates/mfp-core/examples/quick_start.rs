@@ -15,10 +15,12 @@ pub fn main() -> Result<(), mfp_core::MfpError> {
     let scene = Scene::new(vec![walk(0.0), walk(2.0)]);
 
     let pred = model.predict(&scene, Rollout::Interactive)?;
+    let m = pred.mean(0, 0, 4);
     println!(
-        "P(mode 0) = {:.3}, mean at 1 s = {}",
+        "P(mode 0) = {:.3}, mean at 1 s = ({:.2}, {:.2})",
         pred.mode_prob(0, 0),
-        pred.mean(0, 0, 4)
+        m.x,
+        m.y
     );
 
     // What would agent 1 do if agent 0 drove this plan? (paper Sec. 3.2)
