@@ -38,6 +38,11 @@ VARIANTS = [
     ("prior fit 3", "+select ML, velocity fitted on the last 3 points", ["--prior-fit-steps", "3", "--wta", "0"]),
     ("+WTA prior 2", "+select ML, WTA on the most likely mode, weight 2", ["--wta", "2", "--wta-mode", "prior"]),
     ("+WTA prior 5 (shipped)", "+select ML, WTA on the most likely mode, weight 5", ["--wta", "5", "--wta-mode", "prior"]),
+    ("+displacement inputs", "shipped recipe, encoder fed standardised displacements instead of positions",
+     ["--history-input", "displacement"]),
+    ("shipped, seed 1", "the shipped recipe with another seed (run-to-run spread)", ["--seed", "1"]),
+    ("+displacement inputs, seed 1", "displacement inputs with another seed",
+     ["--history-input", "displacement", "--seed", "1"]),
 ]
 
 

@@ -18,6 +18,9 @@
 6. Constant-velocity prior: with a zero output layer (mean rows and biases) and no y_mean, every
    mode's world mean is the constant-velocity extrapolation (np.polyfit of the world history), in
    the interactive, independent and hypothetical rollouts, far from the origin, both points of view.
+7. Displacement inputs (history_input = displacement): the naive encoder feeds the H - 1
+   standardised world displacements rotated into the point of view, (R^T (p_t - p_{t-1}) - mean) / std;
+   translating a whole scene far from the origin leaves every local output unchanged.
 """
 
 from __future__ import annotations
@@ -54,6 +57,8 @@ CONFIG_KEYS = {
 CONTEXT_CONFIG_KEYS = {"context_height", "context_width"}
 # Written only by models with a prior.
 PRIOR_CONFIG_KEYS = {"prior", "prior_fit_steps"}
+# Written only by models with displacement inputs.
+DISP_CONFIG_KEYS = {"history_input", "displacement_mean", "displacement_std"}
 
 FAILURES = []
 
@@ -113,6 +118,9 @@ class NaiveMFP:
         self.dirs = 2 if config["bidirectional"] else 1
         self.prior = config.get("prior", "none")
         self.fit = int(config.get("prior_fit_steps", 2))
+        self.hist_input = config.get("history_input", "position")
+        self.d_mean = np.array(config.get("displacement_mean", [0.0, 0.0]), dtype=np.float64)
+        self.d_std = np.array(config.get("displacement_std", [1.0, 1.0]), dtype=np.float64)
 
     def lin(self, name, x):
         return self.w[name + ".weight"] @ x + self.w[name + ".bias"]
@@ -213,8 +221,16 @@ class NaiveMFP:
         self.base = self.ym[None, :, :] + np.arange(1, T + 1)[None, :, None] * self.vel[:, None, :]
         raw = []
         for n in range(N):
-            xs = [self.leaky(self.lin("ip_emb", self.R[n].T @ (hist[n, t] - self.ref[n])))
-                  for t in range(hist.shape[1])]
+            if self.hist_input == "displacement":
+                # H - 1 steps: world displacements rotated into n's view, standardised.
+                xs = [self.leaky(self.lin("ip_emb", (self.R[n].T @ (hist[n, t] - hist[n, t - 1]) - self.d_mean)
+                                          / self.d_std))
+                      for t in range(1, hist.shape[1])]
+            elif self.hist_input == "position":
+                xs = [self.leaky(self.lin("ip_emb", self.R[n].T @ (hist[n, t] - self.ref[n])))
+                      for t in range(hist.shape[1])]
+            else:
+                raise ValueError(self.hist_input)
             _, fin = self.gru("enc_lstm", xs, c["encoder_size"], 1)
             raw.append(np.concatenate(fin))
         raw = np.array(raw)
@@ -372,6 +388,12 @@ def check_case(case_path, fdir):
     keys = CONFIG_KEYS | (CONTEXT_CONFIG_KEYS if config.get("use_context") else set())
     has_prior = config.get("prior", "none") != "none"
     keys |= PRIOR_CONFIG_KEYS if has_prior else set()
+    has_disp = config.get("history_input", "position") != "position"
+    keys |= DISP_CONFIG_KEYS if has_disp else set()
+    if has_disp:
+        check(config["history_input"] == "displacement", f"{name}: history_input")
+        check(len(config["displacement_mean"]) == 2 and len(config["displacement_std"]) == 2
+              and min(config["displacement_std"]) > 0, f"{name}: displacement statistics")
     check(set(config) == keys, f"{name}: config keys {set(config) ^ keys}")
     check(config["name"] == name, f"{name}: config name")
     check((y_mean is not None) == bool(config["remove_y_mean"]), f"{name}: y_mean presence")
@@ -612,6 +634,31 @@ def zero_output_is_constant_velocity():
     print(f"   every mode's mean is the constant-velocity path (max err {worst:.1e} m at 4e6 m)")
 
 
+def displacement_inputs_are_translation_invariant(fdir):
+    """A displacement-input model sees the same scene translated by 4e6 m identically: every
+    local output (encodings, rollout params) agrees to f64 rounding at that offset."""
+    print("displacement inputs, scene translated far from the origin")
+    worst = 0.0
+    for path in sorted(glob.glob(os.path.join(fdir, "*disp*.case.safetensors"))):
+        meta, t = load_case(path)
+        config, net, state, y_mean = load_model(os.path.join(fdir, meta["model"]))
+        net = net.double()
+        nbrs = lists_from_csr(t["nbr_index"], t["nbr_offsets"])
+        hist, fut = t["hist"].double(), t["fut"].double()
+        shift = torch.tensor([4.2e6, -3.1e6], dtype=torch.float64)
+        ym = None if y_mean is None else y_mean.double()
+        heads = t["headings"].double() if "headings" in t else None
+        with torch.no_grad():
+            a, b = net(hist, nbrs, heads, ym), net(hist + shift, nbrs, heads, ym)
+            for key in ("raw_enc", "enc", "mode_probs"):
+                worst = max(worst, close(f"{meta['model']} translated {key}", b[key], a[key], 1e-7, 0.0))
+            for kind in ("interactive", "causal"):
+                pa = a.rollout(kind, fut=fut)["params"]
+                pb = b.rollout(kind, fut=fut + shift)["params"]
+                worst = max(worst, close(f"{meta['model']} translated {kind}.params", pb, pa, 1e-7, 0.0))
+    print(f"   local outputs unchanged by a 4e6 m translation (max err {worst:.1e})")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dir", default=DEFAULT_DIR)
@@ -627,6 +674,7 @@ def main(argv=None):
     gru_sanity()
     teacher_equals_independent(fdir)
     zero_output_is_constant_velocity()
+    displacement_inputs_are_translation_invariant(fdir)
     total = sum(os.path.getsize(p) for p in glob.glob(os.path.join(fdir, "*.safetensors")))
     print(f"total fixture size {total / 1e6:.2f} MB")
     check(total < 25e6, "fixtures exceed 25 MB")

@@ -5,7 +5,8 @@
 PARAMS.json holds the reference hyper-parameter names (modes, encoder_size, ...), ``y_mean``
 (a [fut_steps][2] list, required when remove_y_mean is true) and optionally ``dt``, ``name``,
 ``neighbors`` and our extra options (rbf_kernel, rbf_scale, rbf_temperature, point_of_view, sigma,
-context_height and context_width: the crop size of a use_context model, default 660 x 60).
+context_height and context_width: the crop size of a use_context model, default 660 x 60;
+history_input with displacement_mean and displacement_std).
 """
 
 from __future__ import annotations
@@ -70,6 +71,11 @@ def make_config(params: dict, name: str) -> dict:
         # Written only with a prior, so files of prior-free models stay byte-identical.
         config["prior"] = str(p["prior"])
         config["prior_fit_steps"] = int(p["prior_fit_steps"])
+    if p["history_input"] != "position":
+        # Written only with displacement inputs, so files of position-input models stay byte-identical.
+        config["history_input"] = str(p["history_input"])
+        config["displacement_mean"] = [float(v) for v in p["displacement_mean"]]
+        config["displacement_std"] = [float(v) for v in p["displacement_std"]]
     return config
 
 

@@ -110,7 +110,9 @@ def condition_weights(net: MFPNet, hist, nbrs, headings, gen: torch.Generator, c
     placed around the scene's own edge keys so that attention weights spread over ~1e-3..1.
     """
     p = net.p
-    net.ip_emb.weight.mul_(0.08)
+    if p["history_input"] == "position":
+        # Positions are tens of metres; standardised displacements are already of order one.
+        net.ip_emb.weight.mul_(0.08)
     net.sec_key_net[0].weight[:, -2:].mul_(0.05)
     net.sec_pos_net[0].weight.mul_(0.05)
     net.op_modes.weight.mul_(6.0)
@@ -230,6 +232,25 @@ def case_specs():
              description="small sizes, K=2, bidirectional, translate point of view, constant-velocity "
                          "prior fitted by least squares to the last 4 history points, remove_y_mean "
                          "with a non-zero y_mean, partial lists (agent 1 has none)"),
+        # Standardised displacement inputs (issue 12): the encoder runs over the H - 1 displacements.
+        dict(name="small_k3_bi_rotate_disp_cv2", seed=209, sizes=SMALL_SIZES, modes=3, bi=True, n=6,
+             nbrs="radius40_drop2", given=[4], y_mean=None, heading_spread=None, headings="estimated",
+             special={1: "stationary", 3: "stopped"}, speeds=(3.0, 12.0),
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="constant_velocity",
+                        prior_fit_steps=2, history_input="displacement",
+                        displacement_mean=[1.4, 0.03], displacement_std=[0.6, 0.15]),
+             description="small sizes, K=3, bidirectional, rotate point of view with estimated "
+                         "headings, history_input displacement (mean [1.4, 0.03], std [0.6, 0.15] "
+                         "per step), constant-velocity prior (last displacement), remove_y_mean "
+                         "false; agent 1 stationary (all displacements zero), agent 3 stopped, "
+                         "partial lists (agent 2 has none)"),
+        dict(name="small_k2_uni_translate_disp", seed=210, sizes=SMALL_SIZES, modes=2, bi=False, n=5,
+             nbrs="all", given=[0, 2], y_mean=ym, heading_spread=0.6, yaw_rate_std=0.3,
+             extra=dict(history_input="displacement", displacement_mean=[0.3, -0.2],
+                        displacement_std=[1.1, 0.9]),
+             description="small sizes, K=2, unidirectional, translate point of view, history_input "
+                         "displacement (mean [0.3, -0.2], std [1.1, 0.9]), no prior, remove_y_mean "
+                         "with a non-zero y_mean, all neighbours"),
     ]
 
 

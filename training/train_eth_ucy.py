@@ -61,6 +61,7 @@ def model_params(args) -> dict:
         "neighbors": {"policy": "radius", "radius": args.radius},
         "prior": "constant_velocity" if args.prior_cv else "none",
         "prior_fit_steps": args.prior_fit_steps,
+        "history_input": args.history_input,
     }
 
 
@@ -104,6 +105,10 @@ def main(argv=None):
           f"({sum(s['hist'].shape[0] for s in train_scenes)} agents), {len(val_scenes)} val scenes "
           f"({sum(s['hist'].shape[0] for s in val_scenes)} agents); data {time.time() - t0:.1f} s", flush=True)
     params = model_params(args)
+    if args.history_input == "displacement":
+        mean, std = em.compute_displacement_stats(train_scenes, args.point_of_view == "rotate")
+        params.update(displacement_mean=mean, displacement_std=std)
+        print(f"displacement inputs: mean {mean}, std {std}", flush=True)
     net = MFPNet(params)
     y_mean = em.compute_y_mean(train_scenes, args.point_of_view == "rotate")
     n_params = sum(p.numel() for p in net.parameters())

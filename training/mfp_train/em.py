@@ -174,6 +174,32 @@ def compute_y_mean(scenes: Sequence[dict], rotate: bool) -> np.ndarray:
     return (acc / cnt).astype(np.float32)
 
 
+def compute_displacement_stats(scenes: Sequence[dict], rotate: bool, min_std: float = 1e-3):
+    """Per-component mean and std of the history displacements loc(p_t) - loc(p_{t-1}) in the
+    model's point of view (the standardisation of ``history_input = 'displacement'``), over every
+    agent and step of ``scenes`` (the training data, before augmentation). Returns two 2-lists."""
+    from .reference import estimate_headings
+    acc, acc2, cnt = np.zeros(2), np.zeros(2), 0
+    for sc in scenes:
+        h = np.asarray(sc["hist"], dtype=np.float64)
+        d = h[:, 1:] - h[:, :-1]                                       # [N, H-1, 2] world
+        if rotate:
+            given = sc.get("headings")
+            th = (np.asarray(given, dtype=np.float64) if given is not None else
+                  estimate_headings(torch.as_tensor(h, dtype=torch.float32)).double().numpy())
+            c, si = np.cos(th)[:, None], np.sin(th)[:, None]
+            d = np.stack([c * d[..., 0] + si * d[..., 1], -si * d[..., 0] + c * d[..., 1]], -1)
+        d = d.reshape(-1, 2)
+        acc += d.sum(0)
+        acc2 += (d * d).sum(0)
+        cnt += d.shape[0]
+    if cnt == 0:
+        return [0.0, 0.0], [1.0, 1.0]
+    mean = acc / cnt
+    std = np.sqrt(np.maximum(acc2 / cnt - mean * mean, 0.0))
+    return [float(v) for v in mean], [float(max(v, min_std)) for v in std]
+
+
 def make_batches(scenes: Sequence[dict], agents_per_batch: int, rng: Optional[np.random.Generator]):
     order = np.arange(len(scenes)) if rng is None else rng.permutation(len(scenes))
     out, cur, na = [], [], 0

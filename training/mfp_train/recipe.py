@@ -25,6 +25,9 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--wta-mode", choices=["posterior", "prior"], default="prior")
     ap.add_argument("--select", choices=["nll", "ml"], default="ml",
                     help="validation score for model selection: trajectory NLL, or ADE+FDE of the most likely mode")
+    ap.add_argument("--history-input", choices=["position", "displacement"], default="position",
+                    help="encoder input per history step: the point-of-view position (reference), or "
+                         "the standardised displacement (mean/std from the training data)")
     ap.add_argument("--max-minutes", type=float, default=None)
 
 

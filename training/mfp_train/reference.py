@@ -44,9 +44,13 @@ _DEFAULTS = {
     "context_width": 60,
     "prior": "none",
     "prior_fit_steps": 2,
+    "history_input": "position",
+    "displacement_mean": (0.0, 0.0),
+    "displacement_std": (1.0, 1.0),
 }
 
 PRIORS = ("none", "constant_velocity")
+HISTORY_INPUTS = ("position", "displacement")
 
 # Raster context (use_context): feature width and the channels of every convolution.
 CONTEXT_FEATURES = 64
@@ -96,7 +100,34 @@ def resolve_params(params: dict) -> dict:
     fit = int(p["prior_fit_steps"])
     if p["prior"] != "none" and not 2 <= fit <= p["hist_steps"]:
         raise ValueError(f"prior_fit_steps must be in 2..hist_steps = {p['hist_steps']}, got {fit}")
+    if p["history_input"] not in HISTORY_INPUTS:
+        raise ValueError(f"history_input must be one of {HISTORY_INPUTS}, got {p['history_input']!r}")
+    if p["history_input"] == "displacement":
+        if p["hist_steps"] < 2:
+            raise ValueError("history_input 'displacement' needs hist_steps >= 2")
+        mean = [float(v) for v in p["displacement_mean"]]
+        std = [float(v) for v in p["displacement_std"]]
+        if len(mean) != 2 or len(std) != 2 or not all(math.isfinite(v) for v in mean):
+            raise ValueError("displacement_mean and displacement_std must be two finite numbers each")
+        if not all(math.isfinite(v) and v > 0 for v in std):
+            raise ValueError(f"displacement_std must be positive, got {std}")
+        p["displacement_mean"], p["displacement_std"] = mean, std
     return p
+
+
+def history_inputs(local_hist: torch.Tensor, p: dict) -> torch.Tensor:
+    """The encoder's per-step inputs for local histories [N, H, 2] (docs/model-format.md).
+
+    ``position``: the local positions themselves, H steps (reference). ``displacement``: the H - 1
+    standardised displacements (loc(p_t) - loc(p_{t-1}) - displacement_mean) / displacement_std,
+    t = 1..H-1 (the GRU runs over H - 1 steps; nothing stands in for step 0).
+    """
+    if p["history_input"] == "position":
+        return local_hist
+    d = local_hist[:, 1:, :] - local_hist[:, :-1, :]
+    mean = torch.tensor(p["displacement_mean"], dtype=local_hist.dtype)
+    std = torch.tensor(p["displacement_std"], dtype=local_hist.dtype)
+    return (d - mean) / std
 
 
 def _mlp(sizes: Sequence[int]) -> nn.Sequential:
@@ -281,7 +312,7 @@ class MFPNet(nn.Module):
         # local = R^T (p - ref): with row vectors that is (p - ref) @ R.
         local = torch.einsum("nhi,nij->nhj", hist - ref[:, None, :], rot)
 
-        raw = self.encode_histories(local)
+        raw = self.encode_histories(history_inputs(local, self.p))
         hist_enc = self._leaky(self.dyn_emb(raw))
 
         nbr_index, nbr_offsets = neighbours_to_csr(nbrs)
@@ -512,4 +543,7 @@ def params_from_config(config: dict) -> dict:
         "name": config["name"],
         "prior": config.get("prior", "none"),
         "prior_fit_steps": config.get("prior_fit_steps", 2),
+        "history_input": config.get("history_input", "position"),
+        "displacement_mean": config.get("displacement_mean", [0.0, 0.0]),
+        "displacement_std": config.get("displacement_std", [1.0, 1.0]),
     }

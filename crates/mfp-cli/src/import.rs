@@ -7,7 +7,7 @@ use std::path::Path;
 
 use mfp_core::config::FORMAT_VERSION;
 use mfp_core::weights::{serialize_model, tensor_layout, TensorStore, Y_MEAN};
-use mfp_core::{MfpError, Model, ModelConfig, NeighborPolicy, Prior};
+use mfp_core::{HistoryInput, MfpError, Model, ModelConfig, NeighborPolicy, Prior};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 
@@ -45,6 +45,9 @@ const USED: &[&str] = &[
     "units",
     "prior",
     "prior_fit_steps",
+    "history_input",
+    "displacement_mean",
+    "displacement_std",
 ];
 
 /// Keys of the reference configs that only matter to training.
@@ -207,6 +210,31 @@ fn config_from_params(
         }
         Prior::ConstantVelocity => Some(fit.unwrap_or(mfp_core::config::DEFAULT_PRIOR_FIT_STEPS)),
     };
+    let history_input = p.typed(
+        "history_input",
+        HistoryInput::Position,
+        "\"position\" or \"displacement\"",
+    )?;
+    let stats = [
+        p.typed::<Option<[f64; 2]>>("displacement_mean", None, "[x, y]")?,
+        p.typed::<Option<[f64; 2]>>("displacement_std", None, "[x, y]")?,
+    ];
+    // Written exactly with displacement inputs, as training/export.py does.
+    let [displacement_mean, displacement_std] = match history_input {
+        HistoryInput::Position => {
+            if stats.iter().any(Option::is_some) {
+                warnings.push(format!(
+                    "{}: history_input is \"position\", displacement_mean/std ignored",
+                    p.file
+                ));
+            }
+            [None, None]
+        }
+        HistoryInput::Displacement => [
+            Some(stats[0].unwrap_or(mfp_core::config::DEFAULT_DISPLACEMENT_MEAN)),
+            Some(stats[1].unwrap_or(mfp_core::config::DEFAULT_DISPLACEMENT_STD)),
+        ],
+    };
     let config = ModelConfig {
         format_version: FORMAT_VERSION,
         name,
@@ -248,6 +276,9 @@ fn config_from_params(
         )?,
         prior,
         prior_fit_steps,
+        history_input,
+        displacement_mean,
+        displacement_std,
         ..reference
     };
     config

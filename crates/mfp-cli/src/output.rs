@@ -2,7 +2,7 @@
 
 use std::io::Write;
 
-use mfp_core::{Likelihood, Model, ModelConfig, Prediction, Prior};
+use mfp_core::{HistoryInput, Likelihood, Model, ModelConfig, Prediction, Prior};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -164,6 +164,13 @@ pub struct InfoDoc<'a> {
     /// History points of the prior's velocity fit (only with a prior).
     #[serde(skip_serializing_if = "Option::is_none")]
     prior_fit_steps: Option<usize>,
+    /// The encoder's per-step input, shown even when `position` (the config omits it then).
+    history_input: HistoryInput,
+    /// Standardisation of displacement inputs (only with them).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    displacement_mean: Option<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    displacement_std: Option<[f64; 2]>,
     config: &'a ModelConfig,
 }
 
@@ -175,6 +182,9 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
         prior: model.config().prior,
         prior_fit_steps: (model.config().prior != Prior::None)
             .then(|| model.config().prior_fit_steps()),
+        history_input: model.config().history_input,
+        displacement_mean: model.config().displacement_mean,
+        displacement_std: model.config().displacement_std,
         config: model.config(),
     }
 }

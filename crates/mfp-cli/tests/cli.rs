@@ -793,3 +793,36 @@ fn import_takes_the_prior_and_info_shows_it() {
         &["`prior`", "constant_velocity"],
     );
 }
+
+#[test]
+fn import_takes_displacement_inputs_and_info_shows_them() {
+    let fx = Fixture::new("disp");
+    let sd = fx.state_dict("sd.safetensors", &fx.tensors, Dtype::F32);
+    // Position inputs (default): info says so, the file's config does not mention them.
+    let (out, o) = fx.import(&sd, &fx.params(), &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(doc["history_input"], "position");
+    assert!(doc.get("displacement_mean").is_none() && doc["config"].get("history_input").is_none());
+    // Displacement inputs: the three fields in the file and in info.
+    let mut p = fx.params();
+    p["history_input"] = json!("displacement");
+    p["displacement_mean"] = json!([0.25, -0.5]);
+    p["displacement_std"] = json!([0.125, 2.0]);
+    let (out, o) = fx.import(&sd, &p, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(doc["history_input"], "displacement");
+    assert_eq!(
+        (&doc["displacement_mean"], &doc["displacement_std"]),
+        (&json!([0.25, -0.5]), &json!([0.125, 2.0]))
+    );
+    assert_eq!(doc["config"]["displacement_std"], json!([0.125, 2.0]));
+    let model = Model::load(&out).unwrap();
+    assert_eq!(model.config().encoder_steps(), model.config().hist_steps - 1);
+    // A non-positive std and an unknown input kind are named.
+    p["displacement_std"] = json!([0.0, 1.0]);
+    assert_fails(&fx.import(&sd, &p, &[]).1, &["displacement_std"]);
+    p["history_input"] = json!("velocity");
+    assert_fails(&fx.import(&sd, &p, &[]).1, &["`history_input`", "displacement"]);
+}

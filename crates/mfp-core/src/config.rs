@@ -69,6 +69,28 @@ impl Prior {
 /// History points of the constant-velocity fit when the config gives none (last displacement).
 pub const DEFAULT_PRIOR_FIT_STEPS: usize = 2;
 
+/// What the history encoder is fed per step (docs/model-format.md, "history_input").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HistoryInput {
+    /// Reference: the `hist_steps` positions in the agent's point of view.
+    #[default]
+    Position,
+    /// The `hist_steps − 1` displacements `loc(p_t) − loc(p_{t−1})`, standardised per
+    /// component with `displacement_mean` / `displacement_std` (from the training data).
+    Displacement,
+}
+
+impl HistoryInput {
+    fn is_position(&self) -> bool {
+        *self == HistoryInput::Position
+    }
+}
+
+/// Standardisation of displacement inputs when the config gives none (the identity).
+pub const DEFAULT_DISPLACEMENT_MEAN: [f64; 2] = [0.0, 0.0];
+pub const DEFAULT_DISPLACEMENT_STD: [f64; 2] = [1.0, 1.0];
+
 /// Which agents are each agent's neighbours when the scene gives no lists.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "policy", rename_all = "snake_case")]
@@ -192,6 +214,18 @@ pub struct ModelConfig {
     /// it then and fills it in with a prior, so a parsed config writes it exactly with a prior.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prior_fit_steps: Option<usize>,
+    /// Written only when not `position`, so configs of position-input models stay as they were.
+    #[serde(default, skip_serializing_if = "HistoryInput::is_position")]
+    pub history_input: HistoryInput,
+    /// Per-component mean of the displacement inputs (model units per step, in the point of
+    /// view); `None` means [`DEFAULT_DISPLACEMENT_MEAN`]. Like `prior_fit_steps`:
+    /// [`from_json`](Self::from_json) drops it for position inputs and fills it in otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacement_mean: Option<[f64; 2]>,
+    /// Per-component standard deviation of the displacement inputs, both positive; `None`
+    /// means [`DEFAULT_DISPLACEMENT_STD`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacement_std: Option<[f64; 2]>,
 }
 
 impl ModelConfig {
@@ -231,7 +265,35 @@ impl ModelConfig {
             neighbors: NeighborPolicy::All,
             prior: Prior::None,
             prior_fit_steps: None,
+            history_input: HistoryInput::Position,
+            displacement_mean: None,
+            displacement_std: None,
         }
+    }
+
+    /// Steps the history encoder runs over: `hist_steps` positions, or `hist_steps − 1`
+    /// displacements.
+    pub fn encoder_steps(&self) -> usize {
+        match self.history_input {
+            HistoryInput::Position => self.hist_steps,
+            HistoryInput::Displacement => self.hist_steps.saturating_sub(1),
+        }
+    }
+
+    /// `(mean, std)` of the displacement inputs' standardisation.
+    pub fn displacement_stats(&self) -> ([f64; 2], [f64; 2]) {
+        (
+            self.displacement_mean.unwrap_or(DEFAULT_DISPLACEMENT_MEAN),
+            self.displacement_std.unwrap_or(DEFAULT_DISPLACEMENT_STD),
+        )
+    }
+
+    /// This config with displacement inputs standardised by `mean` and `std`.
+    pub fn with_displacement_inputs(mut self, mean: [f64; 2], std: [f64; 2]) -> Self {
+        self.history_input = HistoryInput::Displacement;
+        self.displacement_mean = Some(mean);
+        self.displacement_std = Some(std);
+        self
     }
 
     /// History points the prior's velocity is fitted to.
@@ -254,6 +316,13 @@ impl ModelConfig {
         config.prior_fit_steps = match config.prior {
             Prior::None => None,
             Prior::ConstantVelocity => Some(config.prior_fit_steps()),
+        };
+        (config.displacement_mean, config.displacement_std) = match config.history_input {
+            HistoryInput::Position => (None, None),
+            HistoryInput::Displacement => {
+                let (m, s) = config.displacement_stats();
+                (Some(m), Some(s))
+            }
         };
         Ok(config)
     }
@@ -312,6 +381,24 @@ impl ModelConfig {
                 "prior_fit_steps = {fit} is outside 2..=hist_steps (= {})",
                 self.hist_steps
             )));
+        }
+        if self.history_input == HistoryInput::Displacement {
+            if self.hist_steps < 2 {
+                return Err(MfpError::config(
+                    "history_input `displacement` needs hist_steps >= 2",
+                ));
+            }
+            let (mean, std) = self.displacement_stats();
+            if !mean.iter().all(|v| v.is_finite()) {
+                return Err(MfpError::config(format!(
+                    "displacement_mean = {mean:?} must be finite"
+                )));
+            }
+            if !std.iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(MfpError::config(format!(
+                    "displacement_std = {std:?} must be positive and finite"
+                )));
+            }
         }
         if self.modes == 0 || self.modes > MAX_MODES {
             return Err(MfpError::config(format!(
@@ -502,6 +589,60 @@ mod tests {
         assert!(err.contains("constant_acceleration"), "{err}");
         v["prior"] = "constant_velocity".into();
         v["prior_fit_steps"] = (-1).into();
+        assert!(ModelConfig::from_json(&v.to_string()).is_err());
+    }
+
+    #[test]
+    fn displacement_fields_are_written_only_with_displacement_inputs() {
+        let old = ModelConfig::reference(2).to_json();
+        assert!(!old.contains("history_input") && !old.contains("displacement"));
+        // Position inputs: the statistics are ignored and dropped.
+        let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
+        v["history_input"] = "position".into();
+        v["displacement_std"] = serde_json::json!([2.0, 3.0]);
+        let c = ModelConfig::from_json(&v.to_string()).unwrap();
+        assert_eq!((c.encoder_steps(), c.to_json()), (16, old.clone()));
+        // Displacement inputs: both written, the identity filled in when absent.
+        v["history_input"] = "displacement".into();
+        v.as_object_mut().unwrap().remove("displacement_std");
+        let c = ModelConfig::from_json(&v.to_string()).unwrap();
+        assert_eq!(c.encoder_steps(), 15);
+        assert_eq!(c.displacement_stats(), ([0.0, 0.0], [1.0, 1.0]));
+        let json = c.to_json();
+        assert!(
+            json.contains(r#""history_input":"displacement","displacement_mean":[0.0,0.0],"displacement_std":[1.0,1.0]"#),
+            "{json}"
+        );
+        assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+        let c = ModelConfig::reference(2).with_displacement_inputs([0.25, -0.01], [0.2, 0.07]);
+        assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
+    }
+
+    #[test]
+    fn displacement_statistics_and_history_length_are_checked() {
+        for (mean, std, what) in [
+            ([0.0, f64::NAN], [1.0, 1.0], "displacement_mean"),
+            ([0.0, 0.0], [1.0, 0.0], "displacement_std"),
+            ([0.0, 0.0], [-1.0, 1.0], "displacement_std"),
+            ([0.0, 0.0], [1.0, f64::INFINITY], "displacement_std"),
+        ] {
+            let c = ModelConfig::reference(2).with_displacement_inputs(mean, std);
+            let err = c.validate().unwrap_err().to_string();
+            assert!(err.contains(what), "{err}");
+        }
+        let mut c = ModelConfig::reference(2).with_displacement_inputs([0.0; 2], [1.0; 2]);
+        c.hist_steps = 1;
+        let err = c.validate().unwrap_err().to_string();
+        assert!(err.contains("hist_steps >= 2"), "{err}");
+        let mut v: serde_json::Value =
+            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+        v["history_input"] = "velocity".into();
+        let err = ModelConfig::from_json(&v.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("velocity"), "{err}");
+        v["history_input"] = "displacement".into();
+        v["displacement_mean"] = serde_json::json!([0.0]);
         assert!(ModelConfig::from_json(&v.to_string()).is_err());
     }
 

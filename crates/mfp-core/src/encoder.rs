@@ -1,19 +1,45 @@
-//! The history encoder, shared by all agents: `leaky_relu(ip_emb(p_t))` through the encoder GRU;
+//! The history encoder, shared by all agents: `leaky_relu(ip_emb(x_t))` through the encoder GRU,
+//! `x_t` being the point-of-view position or the standardised displacement of each history step
+//! ([`history_input`]);
 //! the final hidden state of every layer, concatenated, is the raw encoding that also serves as
 //! the agent's contribution to everyone else's attention (each agent is encoded once).
 //!
 //! The GRU is unidirectional, so it runs layer by layer over the whole history: the input gates
 //! of a layer for all steps and agents are one matrix product.
 
-use crate::config::ModelConfig;
+use nalgebra::Vector2;
+
+use crate::config::{HistoryInput, ModelConfig};
 use crate::nn::activation::leaky_relu_inplace;
 use crate::weights::EncoderParams;
 use crate::workspace::{zeroed, Workspace};
 
+/// The encoder input of one history step, given the agent's local positions at this step and
+/// the one before (`None` at step 0): `Some((slot, x))` with `slot` the encoder step it fills,
+/// or `None` when the step feeds nothing (step 0 of displacement inputs, which have
+/// `hist_steps − 1` steps). Displacements are taken between f64 local points, then standardised.
+pub fn history_input(
+    cfg: &ModelConfig,
+    t: usize,
+    prev: Option<Vector2<f64>>,
+    local: Vector2<f64>,
+) -> Option<(usize, [f32; 2])> {
+    match cfg.history_input {
+        HistoryInput::Position => Some((t, [local.x as f32, local.y as f32])),
+        HistoryInput::Displacement => {
+            let d = local - prev?;
+            let (mean, std) = cfg.displacement_stats();
+            let x = [(d.x - mean[0]) / std[0], (d.y - mean[1]) / std[1]];
+            Some((t - 1, [x[0] as f32, x[1] as f32]))
+        }
+    }
+}
+
 /// Fill `ws.raw_enc` (`[N, layers·encoder_size]`) and `ws.hist_enc`
-/// (`leaky_relu(dyn_emb(raw))`, `[N, dyn]`) from the time-major local histories in `ws.local`.
+/// (`leaky_relu(dyn_emb(raw))`, `[N, dyn]`) from the time-major encoder inputs in `ws.local`
+/// (`[encoder_steps, N, 2]`).
 pub fn encode_histories(p: &EncoderParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize) {
-    let (steps, emb, hs) = (cfg.hist_steps, cfg.input_embedding_size, cfg.encoder_size);
+    let (steps, emb, hs) = (cfg.encoder_steps(), cfg.input_embedding_size, cfg.encoder_size);
     let layers = cfg.encoder_layers;
     let all = steps * rows;
     zeroed(&mut ws.emb, all * emb);

@@ -49,7 +49,9 @@ pub mod weights;
 pub mod workspace;
 
 pub use calibration::{gaussian_hdr_level, HdrSampler};
-pub use config::{ModelConfig, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention};
+pub use config::{
+    HistoryInput, ModelConfig, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention,
+};
 pub use context::ContextImage;
 pub use error::{MfpError, Result};
 pub use model::{Encoding, Model, Path2, Rollout};

@@ -11,7 +11,7 @@ use sha2::{Digest, Sha256};
 use crate::attention::{attention_weights, history_feature, EdgeGeometry};
 use crate::config::{ModelConfig, PointOfView, Prior};
 use crate::context::encode_contexts;
-use crate::encoder::encode_histories;
+use crate::encoder::{encode_histories, history_input};
 use crate::error::{MfpError, Result};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
@@ -234,9 +234,10 @@ impl Model {
                 Prior::ConstantVelocity => prior_velocity(f, &a.history, cfg.prior_fit_steps()),
             });
         }
-        // Time-major local histories, [hist_steps, N, 2].
-        zeroed(&mut ws.local, cfg.hist_steps * rows * 2);
+        // Time-major encoder inputs, [encoder_steps, N, 2]: local positions or displacements.
+        zeroed(&mut ws.local, cfg.encoder_steps() * rows * 2);
         for (n, (a, f)) in scene.agents.iter().zip(&ws.frames).enumerate() {
+            let mut prev = None;
             for (t, p) in a.history.iter().enumerate() {
                 let l = f.to_local(*p);
                 if l.norm() > MAX_LOCAL_OFFSET {
@@ -249,8 +250,11 @@ impl Model {
                         ),
                     ));
                 }
-                ws.local[(t * rows + n) * 2] = l.x as f32;
-                ws.local[(t * rows + n) * 2 + 1] = l.y as f32;
+                if let Some((s, x)) = history_input(cfg, t, prev, l) {
+                    ws.local[(s * rows + n) * 2] = x[0];
+                    ws.local[(s * rows + n) * 2 + 1] = x[1];
+                }
+                prev = Some(l);
             }
         }
         encode_histories(&self.params.encoder, cfg, ws, rows);

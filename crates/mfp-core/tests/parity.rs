@@ -4,7 +4,7 @@
 mod common;
 
 use common::{case_names, max_abs_diff, Case};
-use mfp_core::{Model, Prediction, Prior, Rollout};
+use mfp_core::{HistoryInput, Model, Prediction, Prior, Rollout};
 
 const ENC_TOL: f64 = 1e-5;
 const MEAN_TOL: f64 = 1e-4;
@@ -174,6 +174,23 @@ fn prior_cases_are_present_and_their_velocities_match() {
             &case.f64s("prior_velocity"),
             ENC_TOL,
         );
+    }
+}
+
+/// The displacement-input cases (issue 12) run through every check of this file; here their
+/// presence and the configs they must exercise (one with the prior and a rotating view).
+#[test]
+fn displacement_cases_are_present() {
+    let names = case_names();
+    for (want, prior) in [
+        ("small_k3_bi_rotate_disp_cv2", Prior::ConstantVelocity),
+        ("small_k2_uni_translate_disp", Prior::None),
+    ] {
+        assert!(names.iter().any(|n| n == want), "missing fixture {want}");
+        let c = Case::load(want).model().config().clone();
+        assert_eq!((c.history_input, c.prior), (HistoryInput::Displacement, prior));
+        assert_eq!(c.encoder_steps(), c.hist_steps - 1);
+        assert_ne!(c.displacement_stats(), ([0.0, 0.0], [1.0, 1.0]));
     }
 }
 

@@ -23,7 +23,7 @@ use pyo3::types::{PyByteArray, PyBytes, PyDict, PyList};
 use rand::RngCore;
 use rayon::prelude::*;
 
-use mfp_core::{Likelihood, MfpError, Model, ModelConfig, Prediction, Prior};
+use mfp_core::{HistoryInput, Likelihood, MfpError, Model, ModelConfig, Prediction, Prior};
 
 mod input;
 
@@ -83,8 +83,8 @@ fn frozen_array<T: Element>(
     Ok(a.unbind())
 }
 
-/// Config as a Python dict (via the JSON format of `docs/model-format.md`), with `prior` and
-/// `prior_fit_steps` always present (the file omits them without a prior; passing the dict back
+/// Config as a Python dict (via the JSON format of `docs/model-format.md`), with `prior`,
+/// `prior_fit_steps`, `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
 /// to `Model.random` still writes the same file, since a fit without a prior is dropped).
 fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py, PyAny>> {
     let d = py
@@ -96,6 +96,15 @@ fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py
     };
     d.call_method1("setdefault", ("prior", prior))?;
     d.call_method1("setdefault", ("prior_fit_steps", config.prior_fit_steps()))?;
+    // Likewise `history_input` and its standardisation (dropped again for position inputs).
+    let input = match config.history_input {
+        HistoryInput::Position => "position",
+        HistoryInput::Displacement => "displacement",
+    };
+    let (mean, std) = config.displacement_stats();
+    d.call_method1("setdefault", ("history_input", input))?;
+    d.call_method1("setdefault", ("displacement_mean", mean.to_vec()))?;
+    d.call_method1("setdefault", ("displacement_std", std.to_vec()))?;
     Ok(d)
 }
 

@@ -74,7 +74,8 @@ class Model:
     @property
     def config(self) -> Dict[str, Any]:
         """The config (docs/model-format.md) as a dict; `prior` ("none" or "constant_velocity")
-        and `prior_fit_steps` are always present, though files without a prior omit them."""
+        and `prior_fit_steps` are always present, though files without a prior omit them; so are
+        `history_input` ("position" or "displacement"), `displacement_mean` and `displacement_std`."""
     @property
     def name(self) -> str: ...
     @property
