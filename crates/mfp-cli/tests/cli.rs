@@ -819,10 +819,16 @@ fn import_takes_displacement_inputs_and_info_shows_them() {
     );
     assert_eq!(doc["config"]["displacement_std"], json!([0.125, 2.0]));
     let model = Model::load(&out).unwrap();
-    assert_eq!(model.config().encoder_steps(), model.config().hist_steps - 1);
+    assert_eq!(
+        model.config().encoder_steps(),
+        model.config().hist_steps - 1
+    );
     // A non-positive std and an unknown input kind are named.
     p["displacement_std"] = json!([0.0, 1.0]);
     assert_fails(&fx.import(&sd, &p, &[]).1, &["displacement_std"]);
     p["history_input"] = json!("velocity");
-    assert_fails(&fx.import(&sd, &p, &[]).1, &["`history_input`", "displacement"]);
+    assert_fails(
+        &fx.import(&sd, &p, &[]).1,
+        &["`history_input`", "displacement"],
+    );
 }

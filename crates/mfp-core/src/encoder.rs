@@ -39,7 +39,11 @@ pub fn history_input(
 /// (`leaky_relu(dyn_emb(raw))`, `[N, dyn]`) from the time-major encoder inputs in `ws.local`
 /// (`[encoder_steps, N, 2]`).
 pub fn encode_histories(p: &EncoderParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize) {
-    let (steps, emb, hs) = (cfg.encoder_steps(), cfg.input_embedding_size, cfg.encoder_size);
+    let (steps, emb, hs) = (
+        cfg.encoder_steps(),
+        cfg.input_embedding_size,
+        cfg.encoder_size,
+    );
     let layers = cfg.encoder_layers;
     let all = steps * rows;
     zeroed(&mut ws.emb, all * emb);

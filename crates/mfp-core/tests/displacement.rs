@@ -54,7 +54,10 @@ fn scene(origin: [f64; 2], n: usize) -> Scene {
 
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 #[test]
@@ -79,7 +82,10 @@ fn a_walk_at_the_mean_displacement_feeds_zeros_and_step_zero_feeds_nothing() {
     let d = max_diff(&enc_d.raw_enc, &enc_p.raw_enc);
     // The walk's displacements are f64 differences ~1e5 m from the origin: a few nm off the mean.
     assert!(d < 1e-6, "raw_enc differs by {d:e}");
-    assert!(enc_p.raw_enc.iter().any(|&x| x.abs() > 1e-3), "a trivial encoding");
+    assert!(
+        enc_p.raw_enc.iter().any(|&x| x.abs() > 1e-3),
+        "a trivial encoding"
+    );
     // With the oldest position moved, the displacement model's encoding changes (it is read).
     let mut moved = walk.clone();
     moved[0][0] -= 0.3;
@@ -136,7 +142,10 @@ fn translating_the_scene_translates_the_prediction() {
             let model = Model::random(&c, 21).unwrap();
             let (a, b) = (scene([0.0, 0.0], 4), scene(shift, 4));
             let plan: Vec<[f64; 2]> = (1..=T).map(|t| [0.5 * t as f64, 0.1]).collect();
-            let moved: Vec<[f64; 2]> = plan.iter().map(|p| [p[0] + shift[0], p[1] + shift[1]]).collect();
+            let moved: Vec<[f64; 2]> = plan
+                .iter()
+                .map(|p| [p[0] + shift[0], p[1] + shift[1]])
+                .collect();
             let (ga, gb) = (vec![(2, plan)], vec![(2, moved)]);
             for (ra, rb) in [
                 (Rollout::Interactive, Rollout::Interactive),
@@ -152,7 +161,9 @@ fn translating_the_scene_translates_the_prediction() {
                 let d = max_diff(pa.raw(), pb.raw());
                 assert!(d < 1e-5, "{what}: raw outputs differ by {d:e}");
                 for (x, y) in means(&pa).iter().zip(means(&pb)) {
-                    let e = (x[0] + shift[0] - y[0]).abs().max((x[1] + shift[1] - y[1]).abs());
+                    let e = (x[0] + shift[0] - y[0])
+                        .abs()
+                        .max((x[1] + shift[1] - y[1]).abs());
                     assert!(e < 1e-4, "{what}: mean {x:?} + shift vs {y:?}");
                 }
             }

@@ -188,7 +188,10 @@ fn displacement_cases_are_present() {
     ] {
         assert!(names.iter().any(|n| n == want), "missing fixture {want}");
         let c = Case::load(want).model().config().clone();
-        assert_eq!((c.history_input, c.prior), (HistoryInput::Displacement, prior));
+        assert_eq!(
+            (c.history_input, c.prior),
+            (HistoryInput::Displacement, prior)
+        );
         assert_eq!(c.encoder_steps(), c.hist_steps - 1);
         assert_ne!(c.displacement_stats(), ([0.0, 0.0], [1.0, 1.0]));
     }
