@@ -40,9 +40,6 @@ VARIANTS = [
     ("+WTA prior 5 (shipped)", "+select ML, WTA on the most likely mode, weight 5", ["--wta", "5", "--wta-mode", "prior"]),
     ("+displacement inputs", "shipped recipe, encoder fed standardised displacements instead of positions",
      ["--history-input", "displacement"]),
-    ("shipped, seed 1", "the shipped recipe with another seed (run-to-run spread)", ["--seed", "1"]),
-    ("+displacement inputs, seed 1", "displacement inputs with another seed",
-     ["--history-input", "displacement", "--seed", "1"]),
 ]
 
 
