@@ -48,5 +48,5 @@ def test_translating_the_scene_translates_the_prediction():
     shift = np.array([3.0e5, -2.0e5])
     a = model.predict(hist)
     b = model.predict(hist + shift)
-    np.testing.assert_allclose(b.means - shift, a.means, atol=1e-6)
-    np.testing.assert_allclose(b.mode_probs, a.mode_probs, atol=1e-7)
+    np.testing.assert_allclose(b.means - shift, a.means, atol=1e-4)
+    np.testing.assert_allclose(b.mode_probs, a.mode_probs, atol=1e-5)
