@@ -126,6 +126,9 @@ def main(argv=None):
                     help="estimate headings from the history instead of using the tracked ones")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
+    if args.history_input != "position":
+        # The metre rescaling of the exported model would have to rescale the statistics too.
+        ap.error("--history-input displacement is only supported by train_eth_ucy.py")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise, args.headings)
