@@ -45,6 +45,8 @@ VARIANTS = [
      ["--encoder-size", "64", "--decoder-size", "96", "--nbr-atten-size", "96"]),
     ("K = 3", "WTA 5, three modes instead of five", ["--modes", "3"]),
     ("lr 3e-3", "WTA 5, peak learning rate 3e-3 instead of 1e-3", ["--lr", "3e-3"]),
+    ("+displacement inputs", "shipped recipe, encoder fed standardised displacements instead of positions",
+     ["--history-input", "displacement"]),
 ]
 
 
