@@ -661,13 +661,21 @@ impl PyModel {
     // --- issue 17: shipped models by name and their cards (logic in named.rs) ---
     /// A shipped model by name, e.g. "eth_ucy_hotel" (`mfp.list_models()` lists them): the file
     /// `<name>.safetensors` in $MFP_WEIGHTS, ./weights or the weights/ of the repository this
-    /// package was built from; "default" is also the model bundled in this build. Raises
+    /// package was built from, else the copy compiled into this build (every shipped model is:
+    /// a wheel installed without the repository has them all). Raises
     /// ValueError for an unknown name (listing the known ones).
     #[staticmethod]
     fn from_name(py: Python<'_>, name: &str) -> PyResult<PyModel> {
         match named::resolve(name)? {
-            Some(path) => PyModel::load(py, path),
-            None => PyModel::default(py),
+            named::Found::File(path) => PyModel::load(py, path),
+            named::Found::Bytes(bytes) => {
+                let model = Model::from_bytes(bytes)
+                    .map_err(|e| model_error(&format!("shipped model {name:?}"), e))?;
+                Ok(PyModel {
+                    inner: Arc::new(model),
+                })
+            }
+            named::Found::Default => PyModel::default(py),
         }
     }
 
@@ -1279,11 +1287,18 @@ fn has_default_model() -> bool {
     cfg!(mfp_default_model)
 }
 
-/// The names `Model.from_name` accepts (shipped models found on disk, and "default" when this
-/// build bundles it), sorted.
+/// The names `Model.from_name` accepts (shipped models found on disk or compiled into this
+/// build), sorted.
 #[pyfunction]
 fn list_models() -> Vec<String> {
     named::list_models()
+}
+
+/// The model file compiled into this build under a shipped name, else None (for tests: a
+/// wheel without the repository serves `Model.from_name` from these).
+#[pyfunction]
+fn _embedded_model<'py>(py: Python<'py>, name: &str) -> Option<Bound<'py, PyBytes>> {
+    named::embedded_bytes(name).map(|b| PyBytes::new(py, b))
 }
 
 /// Native part of the `mfp` package (Multiple Futures Prediction inference).
@@ -1295,6 +1310,7 @@ fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(random_model_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(has_default_model, m)?)?;
     m.add_function(wrap_pyfunction!(list_models, m)?)?;
+    m.add_function(wrap_pyfunction!(_embedded_model, m)?)?;
     m.add_function(wrap_pyfunction!(rasterize, m)?)?;
     m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -11,34 +11,74 @@ use crate::input::value_error;
 /// The name under which `Model.default()` is also reachable by `Model.from_name`.
 pub const DEFAULT_NAME: &str = "default";
 
-/// The file a shipped name stands for; `None` for `default` when only the embedded copy
-/// exists (the caller loads that); a ValueError listing the known names otherwise.
-pub fn resolve(name: &str) -> PyResult<Option<std::path::PathBuf>> {
-    let embedded: &[&str] = if cfg!(mfp_default_model) {
-        &[DEFAULT_NAME]
-    } else {
-        &[]
-    };
+include!(concat!(env!("OUT_DIR"), "/shipped.rs"));
+
+/// Where a shipped name's model comes from.
+pub enum Found {
+    /// A file on disk (`$MFP_WEIGHTS`, `./weights`, the repository's `weights/`): a copy there
+    /// overrides the one compiled in.
+    File(std::path::PathBuf),
+    /// Compiled into this build (a wheel installed without the repository still has it).
+    Bytes(&'static [u8]),
+    /// `default`, compiled in: `Model.default()`.
+    Default,
+}
+
+/// The names this build embeds, with their files (`default` is served by `Model.default()`).
+fn embedded() -> Vec<(&'static str, Option<&'static [u8]>)> {
+    let mut out: Vec<(&'static str, Option<&'static [u8]>)> = Vec::new();
+    if cfg!(mfp_default_model) {
+        out.push((DEFAULT_NAME, None));
+    }
+    #[cfg(mfp_pedestrian_model)]
+    out.push(("pedestrian", Some(crate::replay::PEDESTRIAN_MODEL_BYTES)));
+    out.extend(SHIPPED.iter().map(|(n, b)| (*n, Some(*b))));
+    out
+}
+
+/// The model a shipped name stands for: a file on disk first, else the copy compiled in; a
+/// ValueError listing the known names otherwise.
+pub fn resolve(name: &str) -> PyResult<Found> {
+    let embedded = embedded();
+    let names: Vec<&str> = embedded.iter().map(|(n, _)| *n).collect();
     if !catalog::is_name(name) {
         return Err(value_error(format!(
             "name: `{name}` is not a model name (letters, digits, `_`, `-`: e.g. \
              \"eth_ucy_hotel\"); load a file with mfp.Model.load(path)"
         )));
     }
-    match catalog::resolve(name, embedded) {
-        Ok(path) => Ok(Some(path)),
-        Err(_) if embedded.contains(&name) => Ok(None),
-        Err(e) => Err(value_error(format!("name: {e}"))),
+    match catalog::resolve(name, &names) {
+        Ok(path) => Ok(Found::File(path)),
+        Err(e) => match embedded.iter().find(|(n, _)| *n == name) {
+            Some((_, Some(bytes))) => Ok(Found::Bytes(bytes)),
+            Some((_, None)) => Ok(Found::Default),
+            None => Err(value_error(format!("name: {e}"))),
+        },
     }
+}
+
+/// The file compiled in under `name`, if any (`default` included): what `from_name` falls
+/// back to without the repository; tests compare it with `weights/`.
+pub fn embedded_bytes(name: &str) -> Option<&'static [u8]> {
+    #[cfg(mfp_default_model)]
+    if name == DEFAULT_NAME {
+        return Some(crate::DEFAULT_MODEL_BYTES);
+    }
+    embedded()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .and_then(|(_, b)| b)
 }
 
 /// Every name `Model.from_name` accepts, sorted.
 pub fn list_models() -> Vec<String> {
     let mut names: Vec<String> = catalog::list_models().into_iter().map(|(n, _)| n).collect();
-    if cfg!(mfp_default_model) && !names.iter().any(|n| n == DEFAULT_NAME) {
-        names.push(DEFAULT_NAME.to_string());
-        names.sort();
+    for (n, _) in embedded() {
+        if !names.iter().any(|k| k == n) {
+            names.push(n.to_string());
+        }
     }
+    names.sort();
     names
 }
 

@@ -23,7 +23,7 @@ use crate::input::value_error;
 use crate::PyModel;
 
 #[cfg(mfp_pedestrian_model)]
-static PEDESTRIAN_MODEL_BYTES: &[u8] = include_bytes!(concat!(
+pub(crate) static PEDESTRIAN_MODEL_BYTES: &[u8] = include_bytes!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../weights/pedestrian.safetensors"
 ));

@@ -22,6 +22,16 @@ def test_list_models_names_the_shipped_files():
     assert {"default", "pedestrian", "eth_ucy_hotel"} <= set(names)
 
 
+def test_every_shipped_file_is_compiled_in():
+    # A wheel installed without this repository serves Model.from_name from these copies.
+    files = sorted(WEIGHTS.glob("*.safetensors"))
+    assert files, "no weights/*.safetensors"
+    for f in files:
+        assert mfp._mfp._embedded_model(f.stem) == f.read_bytes(), f.name
+        assert mfp.Model.from_bytes(mfp._mfp._embedded_model(f.stem)).hash == mfp.Model.load(f).hash
+    assert mfp._mfp._embedded_model("no_such_model") is None
+
+
 def test_from_name_is_the_file_and_has_its_card():
     by_name = mfp.Model.from_name("eth_ucy_hotel")
     by_path = mfp.Model.load(WEIGHTS / "eth_ucy_hotel.safetensors")
