@@ -22,7 +22,7 @@ mod common;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use common::{case_names, max_abs_diff, Case};
+use common::{case_names, gaussian2d, max_abs_diff, rows, world, Case};
 use mfp_core::nn::kernels::{self, reference, Isa, PackedMatrix};
 use mfp_core::{Agent, Model, ModelConfig, PointOfView, Prediction, Rollout, Scene, Workspace};
 use nalgebra::{Matrix2, Rotation2, Vector2};
@@ -218,44 +218,6 @@ fn kernel_checks(run: &mut Runner) {
 }
 
 // ----------------------------------------------------------------------------------- parity
-
-/// World means `[N, K, T, 2]`, covariances `[N, K, T, 2, 2]` restricted to `agents`.
-fn world(pred: &Prediction, agents: &[usize]) -> (Vec<f64>, Vec<f64>) {
-    let (mut m, mut c) = (vec![], vec![]);
-    for &n in agents {
-        for k in 0..pred.modes() {
-            for t in 0..pred.fut_steps() {
-                let mu = pred.mean(n, k, t);
-                m.extend([mu.x, mu.y]);
-                let s = pred.cov(n, k, t);
-                c.extend([s[(0, 0)], s[(0, 1)], s[(1, 0)], s[(1, 1)]]);
-            }
-        }
-    }
-    (m, c)
-}
-
-fn rows(v: &[f64], n_agents: usize, agents: &[usize]) -> Vec<f64> {
-    let w = v.len() / n_agents;
-    agents
-        .iter()
-        .flat_map(|&n| v[n * w..(n + 1) * w].to_vec())
-        .collect()
-}
-
-fn gaussian2d(raw: &[f32]) -> Vec<f64> {
-    raw.chunks_exact(5)
-        .flat_map(|r| {
-            [
-                r[0] as f64,
-                r[1] as f64,
-                (r[2] as f64).exp(),
-                (r[3] as f64).exp(),
-                (r[4] as f64).tanh(),
-            ]
-        })
-        .collect()
-}
 
 fn encoding_check(case: &Case, model: &Model) -> Outcome {
     let enc = model.encode(&case.scene()).map_err(|e| e.to_string())?;

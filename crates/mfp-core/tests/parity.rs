@@ -3,8 +3,8 @@
 
 mod common;
 
-use common::{case_names, max_abs_diff, Case};
-use mfp_core::{HistoryInput, Model, Prediction, Prior, Rollout};
+use common::{case_names, gaussian2d, max_abs_diff, rows, world, Case};
+use mfp_core::{HistoryInput, Model, Prior, Rollout};
 
 const ENC_TOL: f64 = 1e-5;
 const MEAN_TOL: f64 = 1e-4;
@@ -24,46 +24,6 @@ fn check(case: &Case, what: &str, ours: &[f64], theirs: &[f64], tol: f64) -> f64
     );
     println!("{:<28} {what:<28} max|diff| {d:.2e}", case.name);
     d
-}
-
-/// World means `[N, K, T, 2]`, covariances `[N, K, T, 2, 2]` restricted to `agents`.
-fn world(pred: &Prediction, agents: &[usize]) -> (Vec<f64>, Vec<f64>) {
-    let (mut m, mut c) = (vec![], vec![]);
-    for &n in agents {
-        for k in 0..pred.modes() {
-            for t in 0..pred.fut_steps() {
-                let mu = pred.mean(n, k, t);
-                m.extend([mu.x, mu.y]);
-                let s = pred.cov(n, k, t);
-                c.extend([s[(0, 0)], s[(0, 1)], s[(1, 0)], s[(1, 1)]]);
-            }
-        }
-    }
-    (m, c)
-}
-
-/// A fixture tensor shaped `[N, …]` restricted to rows `agents`.
-fn rows(v: &[f64], n_agents: usize, agents: &[usize]) -> Vec<f64> {
-    let w = v.len() / n_agents;
-    agents
-        .iter()
-        .flat_map(|&n| v[n * w..(n + 1) * w].to_vec())
-        .collect()
-}
-
-/// Gaussian2d of our raw outputs: (mu_x, mu_y, exp, exp, tanh), `[K, T, N, 5]`.
-fn gaussian2d(raw: &[f32]) -> Vec<f64> {
-    raw.chunks_exact(5)
-        .flat_map(|r| {
-            [
-                r[0] as f64,
-                r[1] as f64,
-                (r[2] as f64).exp(),
-                (r[3] as f64).exp(),
-                (r[4] as f64).tanh(),
-            ]
-        })
-        .collect()
 }
 
 fn check_rollout(case: &Case, model: &Model, r: &str) {

@@ -196,3 +196,44 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> (f64, usize) {
             |(m, i), (j, d)| if d > m || d.is_nan() { (d, j) } else { (m, i) },
         )
 }
+
+/// World means `[N, K, T, 2]`, covariances `[N, K, T, 2, 2]` of a prediction, restricted to
+/// `agents` (the fixtures' layout).
+pub fn world(pred: &mfp_core::Prediction, agents: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let (mut m, mut c) = (vec![], vec![]);
+    for &n in agents {
+        for k in 0..pred.modes() {
+            for t in 0..pred.fut_steps() {
+                let mu = pred.mean(n, k, t);
+                m.extend([mu.x, mu.y]);
+                let s = pred.cov(n, k, t);
+                c.extend([s[(0, 0)], s[(0, 1)], s[(1, 0)], s[(1, 1)]]);
+            }
+        }
+    }
+    (m, c)
+}
+
+/// A fixture tensor shaped `[N, …]` restricted to rows `agents`.
+pub fn rows(v: &[f64], n_agents: usize, agents: &[usize]) -> Vec<f64> {
+    let w = v.len() / n_agents;
+    agents
+        .iter()
+        .flat_map(|&n| v[n * w..(n + 1) * w].to_vec())
+        .collect()
+}
+
+/// Gaussian2d of our raw outputs: (mu_x, mu_y, exp, exp, tanh), `[K, T, N, 5]`.
+pub fn gaussian2d(raw: &[f32]) -> Vec<f64> {
+    raw.chunks_exact(5)
+        .flat_map(|r| {
+            [
+                r[0] as f64,
+                r[1] as f64,
+                (r[2] as f64).exp(),
+                (r[3] as f64).exp(),
+                (r[4] as f64).tanh(),
+            ]
+        })
+        .collect()
+}
