@@ -22,9 +22,12 @@ mod common;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use common::{case_names, gaussian2d, max_abs_diff, rows, world, Case};
+use common::{
+    case_names, gaussian2d, given_futures, max_abs_diff, rollout_named, rows, small_config,
+    walking, world, Case,
+};
 use mfp_core::nn::kernels::{self, reference, Isa, PackedMatrix};
-use mfp_core::{Agent, Model, ModelConfig, PointOfView, Prediction, Rollout, Scene, Workspace};
+use mfp_core::{Agent, Model, PointOfView, Prediction, Rollout, Scene, Workspace};
 use nalgebra::{Matrix2, Rotation2, Vector2};
 
 const ENC_TOL: f64 = 1e-5;
@@ -275,19 +278,9 @@ fn encoding_check(case: &Case, model: &Model) -> Outcome {
 fn rollout_check(case: &Case, model: &Model, r: &str) -> Outcome {
     let scene = case.scene();
     let fut = case.futures();
-    let given: Vec<(usize, Vec<[f64; 2]>)> = case
-        .given()
-        .into_iter()
-        .map(|g| (g, fut[g].clone()))
-        .collect();
-    let rollout = match r {
-        "independent" => Rollout::Independent,
-        "interactive" => Rollout::Interactive,
-        "teacher" => Rollout::Teacher(&fut),
-        "classmates" => Rollout::Classmates(&fut),
-        "causal" => Rollout::Causal(&fut),
-        "hypothetical" => Rollout::Hypothetical(&given),
-        _ => return Err(format!("unknown rollout {r}")),
+    let given = given_futures(case, &fut);
+    let Some(rollout) = rollout_named(r, &fut, &given) else {
+        return Err(format!("unknown rollout {r}"));
     };
     let pred = predict(model, &scene, rollout);
     let n = case.n_agents();
@@ -381,41 +374,6 @@ fn parity_checks(run: &mut Runner) {
 }
 
 // ------------------------------------------------------------------------------- properties
-
-fn small_config(modes: usize, pov: PointOfView) -> ModelConfig {
-    let mut c = ModelConfig::reference(modes);
-    c.hist_steps = 6;
-    c.fut_steps = 8;
-    c.encoder_size = 16;
-    c.decoder_size = 24;
-    c.input_embedding_size = 8;
-    c.dyn_embedding_size = 8;
-    c.nbr_atten_embedding_size = 12;
-    c.dec_nbr_enc_size = 4;
-    c.point_of_view = pov;
-    c
-}
-
-/// Agents walking on gently curving paths around `origin`.
-fn walking(origin: [f64; 2], n: usize, steps: usize) -> Scene {
-    let agents = (0..n)
-        .map(|a| {
-            let (a, speed) = (a as f64, 1.0 + 0.3 * a as f64);
-            let pts: Vec<[f64; 2]> = (0..steps)
-                .map(|t| {
-                    let t = t as f64 * 0.4;
-                    let th = 0.7 * a + 0.1 * t;
-                    [
-                        origin[0] + 3.0 * a + speed * t * th.cos(),
-                        origin[1] - 2.0 * a + speed * t * th.sin(),
-                    ]
-                })
-                .collect();
-            Agent::new(&pts)
-        })
-        .collect();
-    Scene::new(agents)
-}
 
 fn property_checks(run: &mut Runner) {
     run.check("properties: translation at UTM scale", || {

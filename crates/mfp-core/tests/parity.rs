@@ -3,7 +3,9 @@
 
 mod common;
 
-use common::{case_names, gaussian2d, max_abs_diff, rows, world, Case};
+use common::{
+    case_names, gaussian2d, given_futures, max_abs_diff, rollout_named, rows, world, Case,
+};
 use mfp_core::{HistoryInput, Model, Prior, Rollout};
 
 const ENC_TOL: f64 = 1e-5;
@@ -29,20 +31,8 @@ fn check(case: &Case, what: &str, ours: &[f64], theirs: &[f64], tol: f64) -> f64
 fn check_rollout(case: &Case, model: &Model, r: &str) {
     let scene = case.scene();
     let fut = case.futures();
-    let given: Vec<(usize, Vec<[f64; 2]>)> = case
-        .given()
-        .into_iter()
-        .map(|g| (g, fut[g].clone()))
-        .collect();
-    let rollout = match r {
-        "independent" => Rollout::Independent,
-        "interactive" => Rollout::Interactive,
-        "teacher" => Rollout::Teacher(&fut),
-        "classmates" => Rollout::Classmates(&fut),
-        "causal" => Rollout::Causal(&fut),
-        "hypothetical" => Rollout::Hypothetical(&given),
-        _ => unreachable!(),
-    };
+    let given = given_futures(case, &fut);
+    let rollout = rollout_named(r, &fut, &given).expect("a rollout name of the fixtures");
     let pred = model.predict(&scene, rollout).expect("predict");
     let n = case.n_agents();
     check(

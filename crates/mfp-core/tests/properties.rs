@@ -2,43 +2,11 @@
 //! view, normalisation, the mixture identity of the trajectory likelihood, and agreement of the
 //! sampler with the exact density.
 
-use mfp_core::{Agent, Model, ModelConfig, PointOfView, Rollout, Scene};
+mod common;
+
+use common::{small_config, walking as scene};
+use mfp_core::{Agent, Model, PointOfView, Rollout, Scene};
 use nalgebra::{Matrix2, Rotation2, Vector2};
-
-fn small_config(modes: usize, pov: PointOfView) -> ModelConfig {
-    let mut c = ModelConfig::reference(modes);
-    c.hist_steps = 6;
-    c.fut_steps = 8;
-    c.encoder_size = 16;
-    c.decoder_size = 24;
-    c.input_embedding_size = 8;
-    c.dyn_embedding_size = 8;
-    c.nbr_atten_embedding_size = 12;
-    c.dec_nbr_enc_size = 4;
-    c.point_of_view = pov;
-    c
-}
-
-/// Agents walking on gently curving paths around `origin`.
-fn scene(origin: [f64; 2], n: usize, steps: usize) -> Scene {
-    let agents = (0..n)
-        .map(|a| {
-            let (a, speed) = (a as f64, 1.0 + 0.3 * a as f64);
-            let pts: Vec<[f64; 2]> = (0..steps)
-                .map(|t| {
-                    let t = t as f64 * 0.4;
-                    let th = 0.7 * a + 0.1 * t;
-                    [
-                        origin[0] + 3.0 * a + speed * t * th.cos(),
-                        origin[1] - 2.0 * a + speed * t * th.sin(),
-                    ]
-                })
-                .collect();
-            Agent::new(&pts)
-        })
-        .collect();
-    Scene::new(agents)
-}
 
 fn futures(pred: &mfp_core::Prediction, k: usize, shift: f64) -> Vec<Vec<[f64; 2]>> {
     (0..pred.n_agents())

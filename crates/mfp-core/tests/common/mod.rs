@@ -237,3 +237,65 @@ pub fn gaussian2d(raw: &[f32]) -> Vec<f64> {
         })
         .collect()
 }
+
+/// The given futures `(agent, path)` of the case's hypothetical rollout, from `fut`.
+pub fn given_futures(case: &Case, fut: &[Vec<[f64; 2]>]) -> Vec<(usize, Vec<[f64; 2]>)> {
+    case.given()
+        .into_iter()
+        .map(|g| (g, fut[g].clone()))
+        .collect()
+}
+
+/// The rollout a fixture names (`"independent"`, …, `"hypothetical"`), fed `fut` / `given`.
+pub fn rollout_named<'a>(
+    name: &str,
+    fut: &'a [Vec<[f64; 2]>],
+    given: &'a [(usize, Vec<[f64; 2]>)],
+) -> Option<mfp_core::Rollout<'a>> {
+    use mfp_core::Rollout;
+    Some(match name {
+        "independent" => Rollout::Independent,
+        "interactive" => Rollout::Interactive,
+        "teacher" => Rollout::Teacher(fut),
+        "classmates" => Rollout::Classmates(fut),
+        "causal" => Rollout::Causal(fut),
+        "hypothetical" => Rollout::Hypothetical(given),
+        _ => return None,
+    })
+}
+
+/// A small seeded-model architecture for property checks.
+pub fn small_config(modes: usize, pov: mfp_core::PointOfView) -> mfp_core::ModelConfig {
+    let mut c = mfp_core::ModelConfig::reference(modes);
+    c.hist_steps = 6;
+    c.fut_steps = 8;
+    c.encoder_size = 16;
+    c.decoder_size = 24;
+    c.input_embedding_size = 8;
+    c.dyn_embedding_size = 8;
+    c.nbr_atten_embedding_size = 12;
+    c.dec_nbr_enc_size = 4;
+    c.point_of_view = pov;
+    c
+}
+
+/// Agents walking on gently curving paths around `origin`.
+pub fn walking(origin: [f64; 2], n: usize, steps: usize) -> Scene {
+    let agents = (0..n)
+        .map(|a| {
+            let (a, speed) = (a as f64, 1.0 + 0.3 * a as f64);
+            let pts: Vec<[f64; 2]> = (0..steps)
+                .map(|t| {
+                    let t = t as f64 * 0.4;
+                    let th = 0.7 * a + 0.1 * t;
+                    [
+                        origin[0] + 3.0 * a + speed * t * th.cos(),
+                        origin[1] - 2.0 * a + speed * t * th.sin(),
+                    ]
+                })
+                .collect();
+            Agent::new(&pts)
+        })
+        .collect();
+    Scene::new(agents)
+}
