@@ -47,6 +47,8 @@ VARIANTS = [
     ("lr 3e-3", "WTA 5, peak learning rate 3e-3 instead of 1e-3", ["--lr", "3e-3"]),
     ("+displacement inputs", "shipped recipe, encoder fed standardised displacements instead of positions",
      ["--history-input", "displacement"]),
+    ("longer", "shipped recipe on all training windows for 12 epochs (the shipped models: 6; ≈ 48× this table's budget)",
+     ["--max-train-scenes", "0", "--int-epochs", "12"]),
 ]
 
 
