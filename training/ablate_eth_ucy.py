@@ -49,6 +49,10 @@ VARIANTS = [
      ["--history-input", "displacement"]),
     ("longer", "shipped recipe on all training windows for 12 epochs (the shipped models: 6; ≈ 48× this table's budget)",
      ["--max-train-scenes", "0", "--int-epochs", "12"]),
+    ("+time reversal", "shipped recipe, every training window added once more played backwards (`--reverse-aug`)",
+     ["--reverse-aug"]),
+    ("+scale 1.25", "shipped recipe, each training scene scaled by a factor log-uniform in [0.8, 1.25] (`--scale-aug 1.25`)",
+     ["--scale-aug", "1.25"]),
 ]
 
 

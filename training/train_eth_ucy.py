@@ -100,7 +100,11 @@ def main(argv=None):
     if args.max_train_scenes:
         # A seeded random subset across all training scenes (the first ones are all one file).
         pick = np.random.default_rng(args.seed).permutation(len(train_scenes))[: args.max_train_scenes]
+        tr = [tr[i] for i in sorted(pick)]
         train_scenes = [train_scenes[i] for i in sorted(pick)]
+    if args.reverse_aug:
+        # Walking is close to time-reversible: each window played backwards is one more scene.
+        train_scenes += to_scenes([w[:, ::-1].copy() for w in tr], args.radius)
     print(f"split {args.split}: {len(train_scenes)} train scenes "
           f"({sum(s['hist'].shape[0] for s in train_scenes)} agents), {len(val_scenes)} val scenes "
           f"({sum(s['hist'].shape[0] for s in val_scenes)} agents); data {time.time() - t0:.1f} s", flush=True)

@@ -125,10 +125,12 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
     return loss, traj_nll.detach(), ll.detach()
 
 
-def augment(sc: dict, rng: np.random.Generator, rotate: bool, mirror: bool) -> dict:
+def augment(sc: dict, rng: np.random.Generator, rotate: bool, mirror: bool, scale: float = 1.0) -> dict:
     """A copy of a scene rotated by a uniform random angle about its centre and/or mirrored
-    (y -> -y) with probability 1/2. Neighbour lists are unchanged (distances are preserved)."""
-    if not (rotate or mirror):
+    (y -> -y) with probability 1/2, and/or scaled about its centre by a factor drawn
+    log-uniformly from [1/scale, scale] (speeds scale with it). Neighbour lists are unchanged
+    (rotation and mirroring preserve distances; scaling keeps who is a neighbour)."""
+    if not (rotate or mirror or scale > 1.0):
         return sc
     h, f = sc["hist"], sc["fut"]
     c = h[:, -1].mean(0)
@@ -138,6 +140,8 @@ def augment(sc: dict, rng: np.random.Generator, rotate: bool, mirror: bool) -> d
     if rotate:
         a = rng.uniform(-math.pi, math.pi)
         m = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ m
+    if scale > 1.0:
+        m = math.exp(rng.uniform(-math.log(scale), math.log(scale))) * m
     out = dict(sc)
     out["hist"] = (h - c) @ m.T + c
     out["fut"] = (f - c) @ m.T + c
@@ -244,6 +248,7 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
           min_lr: float = 5e-5, milestone_frac: float = 0.75, clip: float = 10.0,
           classmates_frac: float = 0.0, log=print, max_minutes: Optional[float] = None,
           schedule: str = "step", rotate_aug: bool = False, mirror_aug: bool = False,
+          scale_aug: float = 1.0,
           wta: float = 0.0, wta_mode: str = "posterior", select: str = "nll",
           zero_init: bool = False):
     """EM training: `pre_epochs` with independent rollouts, then `int_epochs` interactive.
@@ -251,7 +256,7 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
     Adam with gradient-norm clip; ``schedule = "step"``: lr x0.1 at `milestone_frac` of all
     updates, ``"cosine"``: cosine decay from lr to min_lr over all updates. In interactive epochs a
     fraction `classmates_frac` of the batches uses classmates forcing. ``rotate_aug`` /
-    ``mirror_aug`` transform every training scene anew each epoch (:func:`augment`); ``wta`` see
+    ``mirror_aug`` / ``scale_aug`` transform every training scene anew each epoch (:func:`augment`); ``wta`` see
     :func:`em_loss`; ``zero_init`` starts from zero mean outputs (:func:`zero_mean_outputs`).
     Keeps the state with the best validation score of the final (interactive) rollout kind:
     ``select = "nll"`` (trajectory NLL) or ``"ml"`` (ADE + FDE of the most likely mode).
@@ -279,7 +284,7 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
                 cur_lr = max(lr * (0.1 if it >= milestone else 1.0), min_lr)
             for g in opt.param_groups:
                 g["lr"] = cur_lr
-            b = Batch([augment(sc, rng, rotate_aug, mirror_aug) for sc in group])
+            b = Batch([augment(sc, rng, rotate_aug, mirror_aug, scale_aug) for sc in group])
             s = encode(net, b, ym)
             kind = phase
             if phase == "interactive" and classmates_frac > 0 and rng.random() < classmates_frac:

@@ -20,6 +20,10 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--no-mirror-aug", dest="mirror_aug", action="store_false")
     ap.add_argument("--rotate-aug", action="store_true",
                     help="random rotations (a no-op for the rotate point of view)")
+    ap.add_argument("--scale-aug", type=float, default=1.0,
+                    help="scale each training scene about its centre by a factor log-uniform in [1/S, S] (1: off)")
+    ap.add_argument("--reverse-aug", action="store_true",
+                    help="add every training window once more, time-reversed (pedestrian trainer)")
     ap.add_argument("--wta", type=float, default=5.0,
                     help="weight of the winner-takes-all distance term (0: none)")
     ap.add_argument("--wta-mode", choices=["posterior", "prior"], default="prior")
@@ -33,5 +37,6 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
 
 def recipe_kwargs(args) -> dict:
     return dict(schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
+                scale_aug=args.scale_aug,
                 wta=args.wta, wta_mode=args.wta_mode, select=args.select,
                 zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes)
