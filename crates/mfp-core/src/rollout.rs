@@ -19,7 +19,7 @@ use crate::attention::{position_feature, PositionInputs};
 use crate::config::{ModelConfig, Prior};
 use crate::prior::base;
 use crate::weights::ModelParams;
-use crate::workspace::{zeroed, FeedBuffers, Task, Workspace};
+use crate::workspace::{zeroed, FeedBuffers, Task, Threads, Workspace};
 
 struct Shared<'a> {
     p: &'a ModelParams,
@@ -182,10 +182,59 @@ fn step_task(t: &mut Task, step: usize, s: &Shared<'_>, prev: &[[f32; 2]]) {
     t.pos_hist[step * rows * pe..(step + 1) * rows * pe].copy_from_slice(&t.pos);
 }
 
+/// A task holding all `rows` agents of its mode runs the whole interactive horizon: its
+/// agents interact only with each other (modes are independent rollouts), so it needs nobody
+/// else's means and its decoder's weights stay in this core's cache for all steps.
+fn whole_mode_task(t: &mut Task, s: &Shared<'_>, rows: usize) {
+    start_stepwise(t, s);
+    let mut own = std::mem::take(&mut t.own_prev);
+    own.clear();
+    own.resize(rows, [0.0; 2]);
+    for step in 0..s.cfg.fut_steps {
+        step_task(t, step, s, &own);
+        for (i, o) in own.iter_mut().enumerate() {
+            // The task holds all rows: row i is agent i.
+            *o = s.fed_back(i, step, &t.raw[(step * rows + i) * 5..]);
+        }
+    }
+    t.own_prev = own;
+}
+
+/// Row blocks of the split modes need everyone's previous means of their mode: the blocks of
+/// all split modes advance together, one synchronisation of the pool per step.
+fn row_block_tasks(
+    threads: &Threads,
+    tasks: &mut [Task],
+    s: &Shared<'_>,
+    prev: &mut [[f32; 2]],
+    rows: usize,
+) {
+    threads.for_each(tasks, |t| start_stepwise(t, s));
+    for step in 0..s.cfg.fut_steps {
+        let prev_read: &[[f32; 2]] = prev;
+        threads.for_each(tasks, |t| {
+            let k = t.mode;
+            step_task(t, step, s, &prev_read[k * rows..(k + 1) * rows])
+        });
+        for t in tasks.iter() {
+            for i in 0..t.rows {
+                let n = t.row0 + i;
+                prev[t.mode * rows + n] = s.fed_back(n, step, &t.raw[(step * t.rows + i) * 5..]);
+            }
+        }
+    }
+}
+
 /// Run the rollout for the `rows` agents whose encodings are in `ws.enc`; `stepwise` selects
 /// the interactive family (with `ws.feeds`), otherwise independent.
+///
+/// Execution order of the interactive family with several threads: first the whole-mode tasks
+/// in parallel (each on one thread for the whole horizon), then the modes left over when the
+/// modes do not divide evenly among the threads, split into row blocks that synchronise per
+/// step. Every row's arithmetic is the same in either kind of task (row blocks are multiples of
+/// 4 rows), so the order changes no bit.
 pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, stepwise: bool) {
-    ws.plan_tasks(cfg.modes, rows);
+    let whole = ws.plan_tasks(cfg.modes, rows, stepwise);
     let Workspace {
         threads,
         tasks,
@@ -218,44 +267,16 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
             }),
         },
     };
-    let threads: &crate::workspace::Threads = threads;
+    let threads: &Threads = threads;
     threads.install(|| {
         if !stepwise {
             threads.for_each(tasks, |t| independent_task(t, &s));
-        } else if tasks.len() == cfg.modes {
-            // One task per mode: modes never interact, so each task runs its whole horizon and
-            // the pool is synchronised once, not once per step.
-            threads.for_each(tasks, |t| {
-                start_stepwise(t, &s);
-                let mut own = std::mem::take(&mut t.own_prev);
-                own.clear();
-                own.resize(rows, [0.0; 2]);
-                for step in 0..cfg.fut_steps {
-                    step_task(t, step, &s, &own);
-                    for (i, o) in own.iter_mut().enumerate() {
-                        // The task holds all rows: row i is agent i.
-                        *o = s.fed_back(i, step, &t.raw[(step * rows + i) * 5..]);
-                    }
-                }
-                t.own_prev = own;
-            });
-        } else {
-            // Row blocks of one mode need everyone's previous means: a barrier per step.
-            threads.for_each(tasks, |t| start_stepwise(t, &s));
-            for step in 0..cfg.fut_steps {
-                let prev_read: &[[f32; 2]] = prev;
-                threads.for_each(tasks, |t| {
-                    let k = t.mode;
-                    step_task(t, step, &s, &prev_read[k * rows..(k + 1) * rows])
-                });
-                for t in tasks.iter() {
-                    for i in 0..t.rows {
-                        let n = t.row0 + i;
-                        prev[t.mode * rows + n] =
-                            s.fed_back(n, step, &t.raw[(step * t.rows + i) * 5..]);
-                    }
-                }
-            }
+            return;
+        }
+        let (whole_tasks, block_tasks) = tasks.split_at_mut(whole);
+        threads.for_each(whole_tasks, |t| whole_mode_task(t, &s, rows));
+        if !block_tasks.is_empty() {
+            row_block_tasks(threads, block_tasks, &s, prev, rows);
         }
     });
 }

@@ -34,12 +34,17 @@ impl Threads {
     }
 
     /// Run `f` inside the pool (entered once per prediction: every entry from outside a pool
-    /// queues one job on rayon's injector, whose storage grows in blocks of 63 jobs).
+    /// queues one job on rayon's injector, whose storage grows in blocks of 63 jobs). The
+    /// global pool is entered the same way (a scope runs its body on a pool thread), so the
+    /// per-step synchronisations inside `f` stay among pool threads instead of each one
+    /// queuing a job from outside and parking the caller.
     pub(crate) fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
         match self {
             #[cfg(feature = "parallel")]
             Threads::Pool(p) => p.install(f),
-            _ => f(),
+            #[cfg(feature = "parallel")]
+            Threads::Global => rayon::scope(|_| f()),
+            Threads::Sequential => f(),
         }
     }
 
@@ -263,21 +268,33 @@ impl Workspace {
             + self.feeds.q.capacity() * 16
     }
 
-    /// Split `rows` agents of `modes` modes into tasks: one per mode, and with several threads
-    /// and enough agents also blocks of rows (multiples of 4, the kernel's row tile).
-    pub(crate) fn plan_tasks(&mut self, modes: usize, rows: usize) {
+    /// Split `rows` agents of `modes` modes into tasks and return how many of them, at the
+    /// front, hold a whole mode. With one thread every task is a whole mode. With several
+    /// threads and enough agents (≥ 8) the independent rollout splits every mode into row blocks
+    /// (one per thread, multiples of 4, the kernel's row tile); the interactive family keeps
+    /// `modes − modes % threads` whole modes (see [`crate::rollout`]: modes never interact, so a
+    /// whole mode runs its horizon without synchronising and keeps its decoder in its core's
+    /// cache) and splits only the remaining modes into row blocks.
+    pub(crate) fn plan_tasks(&mut self, modes: usize, rows: usize, stepwise: bool) -> usize {
         let threads = self.threads.count();
         let blocks = if threads > 1 && rows >= 8 {
             threads.min(rows / 4)
         } else {
             1
         };
+        let whole = if blocks == 1 {
+            modes
+        } else if stepwise {
+            modes - modes % threads
+        } else {
+            0
+        };
         let per = rows.div_ceil(blocks).div_ceil(4) * 4;
         let mut n = 0;
         for k in 0..modes {
             let mut r0 = 0;
             while r0 < rows {
-                let len = per.min(rows - r0);
+                let len = if k < whole { rows } else { per.min(rows - r0) };
                 if self.tasks.len() <= n {
                     self.tasks.push(Task::default());
                 }
@@ -288,6 +305,7 @@ impl Workspace {
             }
         }
         self.tasks.truncate(n);
+        whole
     }
 }
 
@@ -295,4 +313,48 @@ impl Workspace {
 pub(crate) fn zeroed(v: &mut Vec<f32>, n: usize) {
     v.clear();
     v.resize(n, 0.0);
+}
+
+#[cfg(all(test, feature = "parallel"))]
+mod tests {
+    use super::*;
+
+    fn plan(threads: usize, modes: usize, rows: usize, stepwise: bool) -> (usize, Vec<[usize; 3]>) {
+        let mut ws = Workspace::with_threads(threads);
+        let whole = ws.plan_tasks(modes, rows, stepwise);
+        let tasks = ws.tasks.iter().map(|t| [t.mode, t.row0, t.rows]).collect();
+        (whole, tasks)
+    }
+
+    #[test]
+    fn interactive_plans_keep_whole_modes_and_split_only_the_leftover() {
+        // K = 3 on 2 threads: modes 0 and 1 whole, mode 2 in two blocks of 8.
+        let (whole, tasks) = plan(2, 3, 16, true);
+        assert_eq!(whole, 2);
+        assert_eq!(tasks, [[0, 0, 16], [1, 0, 16], [2, 0, 8], [2, 8, 8]]);
+        // 13 rows: blocks of 8 and 5 (multiples of 4 but the last).
+        let (_, tasks) = plan(2, 3, 13, true);
+        assert_eq!(&tasks[2..], [[2, 0, 8], [2, 8, 5]]);
+        // K = 4 on 2 threads: all whole, no per-step synchronisation.
+        let (whole, tasks) = plan(2, 4, 16, true);
+        assert_eq!(whole, 4);
+        assert!(tasks.iter().all(|t| t[2] == 16));
+        // K = 2 on 3 threads: no whole mode, every mode in row blocks.
+        let (whole, tasks) = plan(3, 2, 24, true);
+        assert_eq!(whole, 0);
+        assert_eq!(tasks.len(), 6);
+        // Too few agents to split: whole modes.
+        assert_eq!(plan(2, 3, 5, true).0, 3);
+    }
+
+    #[test]
+    fn independent_plans_split_every_mode() {
+        let (whole, tasks) = plan(2, 3, 16, false);
+        assert_eq!(whole, 0);
+        assert_eq!(tasks.len(), 6);
+        assert_eq!(
+            plan(1, 3, 16, false),
+            (3, vec![[0, 0, 16], [1, 0, 16], [2, 0, 16]])
+        );
+    }
 }
