@@ -35,45 +35,130 @@ pub fn history_input(
     }
 }
 
+/// Scratch and outputs of the history encoder for one block of agents (rows `row0..row0 +
+/// rows`); with several threads the agents are encoded in row blocks, one per thread.
+#[derive(Default)]
+pub(crate) struct HistoryBlock {
+    pub row0: usize,
+    pub rows: usize,
+    /// The block's encoder inputs, `[encoder_steps, rows, 2]`.
+    local: Vec<f32>,
+    emb: Vec<f32>,
+    gi: Vec<f32>,
+    gh: Vec<f32>,
+    h: Vec<f32>,
+    seq_a: Vec<f32>,
+    seq_b: Vec<f32>,
+    /// `[rows, layers·encoder_size]`.
+    raw_enc: Vec<f32>,
+    /// `[rows, dyn]`.
+    hist_enc: Vec<f32>,
+}
+
+impl HistoryBlock {
+    pub fn heap_bytes(&self) -> usize {
+        [
+            &self.local,
+            &self.emb,
+            &self.gi,
+            &self.gh,
+            &self.h,
+            &self.seq_a,
+            &self.seq_b,
+            &self.raw_enc,
+            &self.hist_enc,
+        ]
+        .iter()
+        .map(|v| v.capacity() * 4)
+        .sum()
+    }
+}
+
 /// Fill `ws.raw_enc` (`[N, layers·encoder_size]`) and `ws.hist_enc`
 /// (`leaky_relu(dyn_emb(raw))`, `[N, dyn]`) from the time-major encoder inputs in `ws.local`
-/// (`[encoder_steps, N, 2]`).
+/// (`[encoder_steps, N, 2]`). Agents are independent here, so row blocks (multiples of 4 rows,
+/// the kernel's row tile, so every row's arithmetic is that of the whole-scene call) run on the
+/// workspace's threads.
 pub fn encode_histories(p: &EncoderParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize) {
+    let per = ws.row_block(rows);
+    let mut n = 0;
+    for r0 in (0..rows).step_by(per) {
+        if ws.history.len() <= n {
+            ws.history.push(HistoryBlock::default());
+        }
+        (ws.history[n].row0, ws.history[n].rows) = (r0, per.min(rows - r0));
+        n += 1;
+    }
+    ws.history.truncate(n);
+    let Workspace {
+        threads,
+        history,
+        local,
+        ..
+    } = ws;
+    let local: &[f32] = local;
+    let threads: &crate::workspace::Threads = threads;
+    threads.install(|| threads.for_each(history, |b| encode_block(p, cfg, local, rows, b)));
+    let (lh, dy) = (
+        cfg.encoder_layers * cfg.encoder_size,
+        cfg.dyn_embedding_size,
+    );
+    zeroed(&mut ws.raw_enc, rows * lh);
+    zeroed(&mut ws.hist_enc, rows * dy);
+    for b in &ws.history {
+        ws.raw_enc[b.row0 * lh..(b.row0 + b.rows) * lh].copy_from_slice(&b.raw_enc);
+        ws.hist_enc[b.row0 * dy..(b.row0 + b.rows) * dy].copy_from_slice(&b.hist_enc);
+    }
+}
+
+/// The encoder for block `b` of the `all_rows` agents whose inputs are in `local`.
+fn encode_block(
+    p: &EncoderParams,
+    cfg: &ModelConfig,
+    local: &[f32],
+    all_rows: usize,
+    b: &mut HistoryBlock,
+) {
     let (steps, emb, hs) = (
         cfg.encoder_steps(),
         cfg.input_embedding_size,
         cfg.encoder_size,
     );
-    let layers = cfg.encoder_layers;
+    let (layers, rows) = (cfg.encoder_layers, b.rows);
     let all = steps * rows;
-    zeroed(&mut ws.emb, all * emb);
-    p.ip_emb.forward(&ws.local[..all * 2], all, &mut ws.emb);
-    leaky_relu_inplace(&mut ws.emb, cfg.leaky_relu_slope);
-    zeroed(&mut ws.enc_gi, all * 3 * hs);
-    zeroed(&mut ws.enc_gh, rows * 3 * hs);
-    zeroed(&mut ws.enc_h, rows * hs);
-    zeroed(&mut ws.enc_seq_a, all * hs);
-    zeroed(&mut ws.enc_seq_b, all * hs);
-    zeroed(&mut ws.raw_enc, rows * layers * hs);
+    b.local.clear();
+    for t in 0..steps {
+        let o = (t * all_rows + b.row0) * 2;
+        b.local.extend_from_slice(&local[o..o + rows * 2]);
+    }
+    zeroed(&mut b.emb, all * emb);
+    p.ip_emb.forward(&b.local, all, &mut b.emb);
+    leaky_relu_inplace(&mut b.emb, cfg.leaky_relu_slope);
+    zeroed(&mut b.gi, all * 3 * hs);
+    zeroed(&mut b.gh, rows * 3 * hs);
+    zeroed(&mut b.h, rows * hs);
+    zeroed(&mut b.seq_a, all * hs);
+    zeroed(&mut b.seq_b, all * hs);
+    zeroed(&mut b.raw_enc, rows * layers * hs);
     for l in 0..layers {
         if l == 0 {
-            p.gru.input_gates(0, &ws.emb, emb, all, &mut ws.enc_gi);
+            p.gru.input_gates(0, &b.emb, emb, all, &mut b.gi);
         } else {
-            p.gru.input_gates(l, &ws.enc_seq_a, hs, all, &mut ws.enc_gi);
+            p.gru.input_gates(l, &b.seq_a, hs, all, &mut b.gi);
         }
-        ws.enc_h.fill(0.0);
+        b.h.fill(0.0);
         for t in 0..steps {
-            let gi = &ws.enc_gi[t * rows * 3 * hs..];
-            p.gru.recur(l, 0, gi, &mut ws.enc_h, &mut ws.enc_gh, rows);
-            ws.enc_seq_b[t * rows * hs..(t + 1) * rows * hs].copy_from_slice(&ws.enc_h);
+            let gi = &b.gi[t * rows * 3 * hs..];
+            p.gru.recur(l, 0, gi, &mut b.h, &mut b.gh, rows);
+            b.seq_b[t * rows * hs..(t + 1) * rows * hs].copy_from_slice(&b.h);
         }
         for r in 0..rows {
-            ws.raw_enc[(r * layers + l) * hs..(r * layers + l + 1) * hs]
-                .copy_from_slice(&ws.enc_h[r * hs..(r + 1) * hs]);
+            b.raw_enc[(r * layers + l) * hs..(r * layers + l + 1) * hs]
+                .copy_from_slice(&b.h[r * hs..(r + 1) * hs]);
         }
-        std::mem::swap(&mut ws.enc_seq_a, &mut ws.enc_seq_b);
+        std::mem::swap(&mut b.seq_a, &mut b.seq_b);
     }
-    zeroed(&mut ws.hist_enc, rows * cfg.dyn_embedding_size);
-    p.dyn_emb.forward(&ws.raw_enc, rows, &mut ws.hist_enc);
-    leaky_relu_inplace(&mut ws.hist_enc, cfg.leaky_relu_slope);
+    zeroed(&mut b.hist_enc, rows * cfg.dyn_embedding_size);
+    p.dyn_emb.forward(&b.raw_enc, rows, &mut b.hist_enc);
+    leaky_relu_inplace(&mut b.hist_enc, cfg.leaky_relu_slope);
 }

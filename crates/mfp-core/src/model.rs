@@ -216,8 +216,12 @@ impl Model {
         if scene.is_empty() {
             return self.empty_into(rollout, out);
         }
-        self.encode_into(ws, scene)?;
-        self.rollout_into(ws, rollout, out)
+        // One pool entry per prediction: the encoder's and the rollout's parallel parts then
+        // run as nested (in-pool) calls.
+        ws.threads.entry().install(|| {
+            self.encode_into(ws, scene)?;
+            self.rollout_into(ws, rollout, out)
+        })
     }
 
     /// The prediction of a scene without agents: no mixtures, the model's K and T, so that a

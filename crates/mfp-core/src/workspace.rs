@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use crate::attention::EdgeGeometry;
 use crate::context::ContextTask;
+use crate::encoder::HistoryBlock;
 use crate::nn::mlp::MlpScratch;
 use crate::pov::Frame;
 use crate::scene::Neighbors;
@@ -17,9 +18,9 @@ pub enum Threads {
     /// On rayon's global pool.
     #[cfg(feature = "parallel")]
     Global,
-    /// On a pool owned by this workspace.
+    /// On a pool owned by this workspace (shared by its [`entry`](Threads::entry) handles).
     #[cfg(feature = "parallel")]
-    Pool(rayon::ThreadPool),
+    Pool(std::sync::Arc<rayon::ThreadPool>),
 }
 
 impl Threads {
@@ -45,6 +46,19 @@ impl Threads {
             #[cfg(feature = "parallel")]
             Threads::Global => rayon::scope(|_| f()),
             Threads::Sequential => f(),
+        }
+    }
+
+    /// A handle on the same threads, so that a whole prediction runs inside one
+    /// [`install`](Self::install) while the workspace is borrowed mutably (no allocation: the
+    /// pool is shared).
+    pub(crate) fn entry(&self) -> Threads {
+        match self {
+            Threads::Sequential => Threads::Sequential,
+            #[cfg(feature = "parallel")]
+            Threads::Global => Threads::Global,
+            #[cfg(feature = "parallel")]
+            Threads::Pool(p) => Threads::Pool(p.clone()),
         }
     }
 
@@ -119,12 +133,8 @@ pub struct Workspace {
     /// without a prior).
     pub(crate) prior_velocity: Vec<[f64; 2]>,
     pub(crate) local: Vec<f32>,
-    pub(crate) emb: Vec<f32>,
-    pub(crate) enc_gi: Vec<f32>,
-    pub(crate) enc_gh: Vec<f32>,
-    pub(crate) enc_h: Vec<f32>,
-    pub(crate) enc_seq_a: Vec<f32>,
-    pub(crate) enc_seq_b: Vec<f32>,
+    /// History encoder blocks (one per thread).
+    pub(crate) history: Vec<HistoryBlock>,
     pub(crate) raw_enc: Vec<f32>,
     pub(crate) hist_enc: Vec<f32>,
     pub(crate) geometry: Vec<EdgeGeometry>,
@@ -164,7 +174,7 @@ impl Workspace {
             n => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
-                .map(Threads::Pool)
+                .map(|p| Threads::Pool(std::sync::Arc::new(p)))
                 .unwrap_or(Threads::Global),
             #[cfg(not(feature = "parallel"))]
             _ => Threads::Sequential,
@@ -179,12 +189,7 @@ impl Workspace {
             headings: Vec::new(),
             prior_velocity: Vec::new(),
             local: Vec::new(),
-            emb: Vec::new(),
-            enc_gi: Vec::new(),
-            enc_gh: Vec::new(),
-            enc_h: Vec::new(),
-            enc_seq_a: Vec::new(),
-            enc_seq_b: Vec::new(),
+            history: Vec::new(),
             raw_enc: Vec::new(),
             hist_enc: Vec::new(),
             geometry: Vec::new(),
@@ -240,12 +245,6 @@ impl Workspace {
             .sum();
         let bufs = [
             &self.local,
-            &self.emb,
-            &self.enc_gi,
-            &self.enc_gh,
-            &self.enc_h,
-            &self.enc_seq_a,
-            &self.enc_seq_b,
             &self.raw_enc,
             &self.hist_enc,
             &self.key_pre,
@@ -259,6 +258,11 @@ impl Workspace {
         ];
         tasks
             + bufs.iter().map(|v| f(v)).sum::<usize>()
+            + self
+                .history
+                .iter()
+                .map(HistoryBlock::heap_bytes)
+                .sum::<usize>()
             + self.mlp.heap_bytes()
             + (self.neighbors.offsets.capacity() + self.neighbors.index.capacity()) * 8
             + self.geometry.capacity() * std::mem::size_of::<EdgeGeometry>()
@@ -266,6 +270,19 @@ impl Workspace {
             + self.prev.capacity() * 8
             + self.prior_velocity.capacity() * 16
             + self.feeds.q.capacity() * 16
+    }
+
+    /// Rows per block when `rows` independent rows are shared among the threads: one block per
+    /// thread when there are at least 8 rows, multiples of 4 (the kernel's row tile, so that
+    /// every row's arithmetic is that of one call over all rows); `rows` (one block) otherwise.
+    pub(crate) fn row_block(&self, rows: usize) -> usize {
+        let threads = self.threads.count();
+        let blocks = if threads > 1 && rows >= 8 {
+            threads.min(rows / 4)
+        } else {
+            1
+        };
+        (rows.div_ceil(blocks).div_ceil(4) * 4).max(1)
     }
 
     /// Split `rows` agents of `modes` modes into tasks and return how many of them, at the
@@ -277,19 +294,14 @@ impl Workspace {
     /// cache) and splits only the remaining modes into row blocks.
     pub(crate) fn plan_tasks(&mut self, modes: usize, rows: usize, stepwise: bool) -> usize {
         let threads = self.threads.count();
-        let blocks = if threads > 1 && rows >= 8 {
-            threads.min(rows / 4)
-        } else {
-            1
-        };
-        let whole = if blocks == 1 {
+        let per = self.row_block(rows);
+        let whole = if per >= rows {
             modes
         } else if stepwise {
             modes - modes % threads
         } else {
             0
         };
-        let per = rows.div_ceil(blocks).div_ceil(4) * 4;
         let mut n = 0;
         for k in 0..modes {
             let mut r0 = 0;
