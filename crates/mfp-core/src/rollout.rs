@@ -1,5 +1,6 @@
 //! Decoding loops, one decoder per mode, the agents of a mode batched into one matrix product
-//! per layer and step, split into row-block tasks that the thread policy runs in parallel.
+//! per layer and step, split into tasks (whole modes, or row blocks of a mode) that the thread
+//! policy runs in parallel; see [`run`] for the order.
 //!
 //! - independent: `[enc; 0]` at every step, so the first layer's input gates are the constant
 //!   gates computed once; later layers take the whole horizon in one product. The reverse
