@@ -18,7 +18,7 @@ pub enum Threads {
     /// On rayon's global pool.
     #[cfg(feature = "parallel")]
     Global,
-    /// On a pool owned by this workspace (shared by its [`entry`](Threads::entry) handles).
+    /// On a pool owned by this workspace (shared by the handles a prediction enters it with).
     #[cfg(feature = "parallel")]
     Pool(std::sync::Arc<rayon::ThreadPool>),
 }
