@@ -19,12 +19,14 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde_json::{json, Value};
+use mfp_core::AgentId;
 
 use crate::error::{CliError, CliResult};
 use crate::fail;
 use crate::mcap_out::AtomicMcap;
-use crate::viz::AGENT_STATES_SCHEMA;
+use crate::messages::{
+    agent_id, AgentState, AgentStates, Message, AGENT_STATES, AGENT_STATES_SCHEMA,
+};
 
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub enum Format {
@@ -46,7 +48,7 @@ pub enum Target {
 
 struct Row {
     time_ns: u64,
-    id: Value,
+    id: AgentId,
     x: f64,
     y: f64,
     heading: Option<f64>,
@@ -86,17 +88,9 @@ fn num(path: &str, line: usize, what: &str, s: &str) -> CliResult<f64> {
     }
 }
 
-fn id_value(s: &str) -> Value {
-    let s = s.trim();
-    if let Ok(i) = s.parse::<i64>() {
-        return json!(i);
-    }
-    if let Ok(f) = s.parse::<f64>() {
-        if f.fract() == 0.0 && f.abs() < 9e15 {
-            return json!(f as i64);
-        }
-    }
-    json!(s)
+/// An id column under the one agent-id rule (`messages::agent_id`).
+fn id_field(path: &str, line: usize, what: &str, s: &str) -> CliResult<AgentId> {
+    agent_id::from_text(s).ok_or_else(|| CliError(format!("{path}:{line}: {what} is empty")))
 }
 
 fn eth_ucy(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
@@ -116,7 +110,7 @@ fn eth_ucy(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
         let frame = num(path, i + 1, "frame", frame)?;
         let x = num(path, i + 1, "x", x)?;
         let y = num(path, i + 1, "y", y)?;
-        raw.push((i + 1, frame, id_value(ped), x, y));
+        raw.push((i + 1, frame, id_field(path, i + 1, "ped", ped)?, x, y));
     }
     let mut frames: Vec<f64> = raw.iter().map(|r| r.1).collect();
     frames.sort_by(f64::total_cmp);
@@ -227,7 +221,7 @@ fn ngsim(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
                 .copied()
                 .ok_or_else(|| CliError(format!("{path}:{ln}: missing column {what}")))
         };
-        let id = id_value(get(id_c, "Vehicle_ID")?);
+        let id = id_field(path, *ln, "Vehicle_ID", get(id_c, "Vehicle_ID")?)?;
         // Milliseconds since the first row (epoch milliseconds lose precision as seconds).
         let ms = match time_c.and_then(|c| f.get(c)) {
             Some(t) => num(path, *ln, "Global_Time", t)?,
@@ -295,7 +289,7 @@ fn argoverse(path: &str, text: &str, dt: f64) -> CliResult<Vec<Row>> {
         };
         rows.push(Row {
             time_ns: secs_ns(path, *ln, "timestep", ts * dt)?,
-            id: id_value(get(id_c, "track_id")?),
+            id: id_field(path, *ln, "track_id", get(id_c, "track_id")?)?,
             x: num(path, *ln, "position_x", get(x_c, "position_x")?)?,
             y: num(path, *ln, "position_y", get(y_c, "position_y")?)?,
             heading,
@@ -334,34 +328,31 @@ fn mcap_log(path: &str) -> CliResult<Vec<Row>> {
                 m.channel.topic
             ))
         };
-        let v: Value = serde_json::from_slice(&m.data).map_err(|_| bad("not JSON"))?;
-        let agents = v
-            .get("agents")
-            .and_then(Value::as_array)
-            .ok_or_else(|| bad("no `agents` array"))?;
-        for a in agents {
-            let field = |k: &str| a.get(k).unwrap_or(&Value::Null);
-            let (Some(x), Some(y)) = (field("x").as_f64(), field("y").as_f64()) else {
+        let msg = AgentStates::from_json(&m.data).map_err(|e| match e.classify() {
+            serde_json::error::Category::Data => bad("not an mfp.AgentStates message"),
+            _ => bad("not JSON"),
+        })?;
+        for a in msg.agents {
+            let Some((x, y)) = a.position() else {
                 return Err(bad("an agent without numbers x and y"));
             };
-            let id = field("id");
-            if !(id.is_number() || id.is_string()) {
-                return Err(bad("an agent whose id is not a number or a string"));
-            }
+            let Some(id) = a.id else {
+                return Err(bad(
+                    "an agent whose id is not an integer or a non-empty string",
+                ));
+            };
             rows.push(Row {
                 time_ns: m.log_time,
-                id: id.clone(),
+                id,
                 x,
                 y,
-                heading: field("heading").as_f64(),
-                kind: field("type").as_str().map(str::to_string),
+                heading: a.heading,
+                kind: a.kind,
             });
         }
     }
     Ok(rows)
 }
-
-const AGENT_STATES: &str = "mfp.AgentStates";
 
 /// Convert and write `mfp.AgentStates` JSON; returns (frames, rows, agents).
 pub fn run(a: &ConvertArgs<'_>) -> CliResult<(usize, usize, usize)> {
@@ -414,7 +405,7 @@ pub fn run_at(
     let mut agents = std::collections::HashSet::new();
     let n_rows = rows.len();
     for r in rows {
-        agents.insert(r.id.to_string());
+        agents.insert(r.id.clone());
         frames.entry(r.time_ns).or_default().push(r);
     }
     match target {
@@ -450,24 +441,17 @@ fn write_json(a: &ConvertArgs<'_>, frames: &BTreeMap<u64, Vec<Row>>) -> CliResul
     let mut out = AtomicMcap::create(Path::new(a.out))?;
     let ch = out.add_json_channel(a.topic, AGENT_STATES, AGENT_STATES_SCHEMA)?;
     for (t, rows) in frames {
-        let agents: Vec<Value> = rows
-            .iter()
-            .map(|r| {
-                let mut v = serde_json::Map::new();
-                v.insert("id".into(), r.id.clone());
-                v.insert("x".into(), json!(r.x));
-                v.insert("y".into(), json!(r.y));
-                if let Some(h) = r.heading {
-                    v.insert("heading".into(), json!(h));
-                }
-                if let Some(k) = &r.kind {
-                    v.insert("type".into(), json!(k));
-                }
-                Value::Object(v)
-            })
-            .collect();
-        let msg = json!({ "agents": agents }).to_string();
-        out.write(ch, *t, msg.as_bytes())?;
+        let msg = AgentStates {
+            agents: rows
+                .iter()
+                .map(|r| AgentState {
+                    heading: r.heading,
+                    kind: r.kind.clone(),
+                    ..AgentState::at(r.id.clone(), r.x, r.y)
+                })
+                .collect(),
+        };
+        out.write(ch, *t, msg.to_json().as_bytes())?;
     }
     out.commit()
 }
@@ -480,10 +464,7 @@ fn write_ros2(a: &ConvertArgs<'_>, frames: &BTreeMap<u64, Vec<Row>>) -> CliResul
         let objects = rows
             .iter()
             .map(|r| {
-                let id = match &r.id {
-                    Value::String(s) => s.clone(),
-                    other => other.to_string(),
-                };
+                let id = agent_id::key(&r.id);
                 autoware::tracked_object(&id, r.x, r.y, r.heading, r.kind.as_deref())
             })
             .collect();
@@ -513,7 +494,7 @@ mod tests {
         .unwrap();
         let t: Vec<u64> = rows.iter().map(|r| r.time_ns).collect();
         assert_eq!(t, vec![0, 400_000_000, 800_000_000]);
-        assert_eq!(rows[0].id, json!(1));
+        assert_eq!(rows[0].id, AgentId::Int(1));
     }
 
     #[test]
@@ -596,6 +577,6 @@ mod tests {
         let rows = argoverse("t", text, 0.1).unwrap();
         assert_eq!(rows[0].time_ns, 300_000_000);
         assert_eq!(rows[0].heading, Some(0.25));
-        assert_eq!(rows[0].id, json!("A1"));
+        assert_eq!(rows[0].id, AgentId::from("A1"));
     }
 }

@@ -13,7 +13,8 @@ use serde_json::{Map, Value};
 
 use crate::error::{CliError, CliResult};
 use crate::fail;
-use crate::scene_json::{number, path, read_json};
+use crate::files::{read_json, write_atomic};
+use crate::scene_json::{number, path};
 
 /// Reference hyper-parameters and our extras that shape the model file.
 const USED: &[&str] = &[
@@ -470,24 +471,4 @@ fn file_stem(path: &str) -> String {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "model".to_string());
     base.split('.').next().unwrap_or("model").to_string()
-}
-
-/// Write `bytes` to a temporary file beside `path`, then rename it over `path`.
-pub fn write_atomic(path: &str, bytes: &[u8]) -> CliResult<()> {
-    let target = Path::new(path);
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => Path::new(".").to_path_buf(),
-    };
-    let base = target
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .ok_or_else(|| CliError(format!("{path}: not a file name")))?;
-    let tmp = dir.join(format!(".{base}.tmp-{}", std::process::id()));
-    let result = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, target));
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        fail!("{path}: cannot write: {e}");
-    }
-    Ok(())
 }

@@ -4,19 +4,22 @@
 #![forbid(unsafe_code)]
 
 pub mod agent_type;
+pub mod cli;
+pub mod commands;
 pub mod convert;
 pub mod convert_time;
 pub mod error;
+pub mod files;
 pub mod import;
 pub mod mcap_check;
 pub mod mcap_in;
 pub mod mcap_out;
+pub mod messages;
 pub mod models;
 pub mod output;
 pub mod plan;
 pub mod plan_plot;
 pub mod plot;
-pub mod plot_view;
 pub mod raster;
 pub mod replay;
 pub mod replay_models;

@@ -7,6 +7,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
+use crate::messages::{agent_id, Mode};
 use crate::scene_json::SceneFile;
 
 #[derive(Serialize)]
@@ -25,17 +26,10 @@ impl<'a> ModelHeader<'a> {
 }
 
 #[derive(Serialize)]
-struct ModeOut {
-    mean: Vec<[f64; 2]>,
-    /// `[sxx, sxy, syy]` per step.
-    cov: Vec<[f64; 3]>,
-}
-
-#[derive(Serialize)]
-struct AgentPrediction<'a> {
-    id: &'a Value,
+struct AgentPrediction {
+    id: Value,
     mode_probs: Vec<f64>,
-    modes: Vec<ModeOut>,
+    modes: Vec<Mode>,
     /// Present (true) for agents whose future was fixed by `--given`.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     fixed: bool,
@@ -46,14 +40,17 @@ pub struct PredictionDoc<'a> {
     model: ModelHeader<'a>,
     rollout: &'a str,
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    given: Vec<&'a Value>,
+    given: Vec<Value>,
     units: &'a str,
     dt: f64,
-    agents: Vec<AgentPrediction<'a>>,
+    agents: Vec<AgentPrediction>,
 }
 
-fn ids<'a>(scene: &'a SceneFile, given: &[usize]) -> Vec<&'a Value> {
-    given.iter().map(|&n| &scene.ids[n].value).collect()
+fn ids(scene: &SceneFile, given: &[usize]) -> Vec<Value> {
+    given
+        .iter()
+        .map(|&n| agent_id::to_value(&scene.ids[n]))
+        .collect()
 }
 
 /// World-frame means and covariances of every agent and mode.
@@ -67,10 +64,10 @@ pub fn prediction<'a>(
     let (k_n, t_n) = (pred.modes(), pred.fut_steps());
     let agents = (0..pred.n_agents())
         .map(|n| AgentPrediction {
-            id: &scene.ids[n].value,
+            id: agent_id::to_value(&scene.ids[n]),
             mode_probs: (0..k_n).map(|k| pred.mode_prob(n, k)).collect(),
             modes: (0..k_n)
-                .map(|k| ModeOut {
+                .map(|k| Mode {
                     mean: (0..t_n)
                         .map(|t| {
                             let m = pred.mean(n, k, t);
@@ -100,7 +97,7 @@ pub fn prediction<'a>(
 
 #[derive(Serialize)]
 struct AgentLikelihood<'a> {
-    id: &'a Value,
+    id: Value,
     trajectory_loglik: Option<f64>,
     marginal_log_density: Option<&'a [f64]>,
     mode_posterior: Option<&'a [f64]>,
@@ -111,7 +108,7 @@ pub struct LikelihoodDoc<'a> {
     model: ModelHeader<'a>,
     rollout: &'a str,
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    given: Vec<&'a Value>,
+    given: Vec<Value>,
     units: &'a str,
     agents: Vec<AgentLikelihood<'a>>,
 }
@@ -129,7 +126,7 @@ pub fn likelihood<'a>(
         .map(|n| {
             let ok = lik.evaluated[n];
             AgentLikelihood {
-                id: &scene.ids[n].value,
+                id: agent_id::to_value(&scene.ids[n]),
                 trajectory_loglik: ok.then(|| lik.trajectory[n]),
                 marginal_log_density: ok.then(|| &lik.marginal[n * t_n..(n + 1) * t_n]),
                 mode_posterior: ok.then(|| &lik.posterior[n * k_n..(n + 1) * k_n]),
@@ -202,7 +199,7 @@ pub fn emit(doc: &impl Serialize, out: Option<&str>, pretty: bool) -> CliResult<
     .map_err(|e| CliError(format!("cannot render JSON: {e}")))?;
     text.push('\n');
     match out {
-        Some(path) => crate::import::write_atomic(path, text.as_bytes()),
+        Some(path) => crate::files::write_atomic(path, text.as_bytes()),
         None => {
             let mut stdout = std::io::stdout().lock();
             stdout

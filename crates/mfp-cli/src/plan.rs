@@ -14,6 +14,7 @@ use serde_json::Value;
 
 use crate::error::{CliError, CliResult, Context};
 use crate::fail;
+use crate::messages::agent_id;
 use crate::output::{self, PredictionDoc};
 use crate::scene_json::{path, read_json, SceneFile};
 
@@ -27,14 +28,6 @@ pub struct NamedPlan {
 pub struct PlanFile {
     pub ego: usize,
     pub plans: Vec<NamedPlan>,
-}
-
-fn id_key(v: &Value) -> Option<String> {
-    match v {
-        Value::Number(n) if n.is_i64() || n.is_u64() => Some(n.to_string()),
-        Value::String(s) => Some(s.clone()),
-        _ => None,
-    }
 }
 
 impl PlanFile {
@@ -52,10 +45,10 @@ impl PlanFile {
                 scene.path
             );
         };
-        let Some(key) = id_key(ev) else {
+        let Ok(id) = agent_id::parse(ev) else {
             fail!("{file}: `ego` is {ev}, expected an agent id (an integer or a string)");
         };
-        let Some(ego) = scene.ids.iter().position(|id| id.key == key) else {
+        let Some(ego) = scene.lookup_key(&agent_id::key(&id)) else {
             fail!("{file}: ego {ev} is not an agent of {}", scene.path);
         };
         let Some(list) = top.get("plans").and_then(Value::as_array) else {
@@ -104,8 +97,8 @@ pub struct PlanArgs<'a> {
 }
 
 #[derive(Serialize)]
-struct AgentRisk<'a> {
-    id: &'a Value,
+struct AgentRisk {
+    id: Value,
     p_within: f64,
 }
 
@@ -117,19 +110,19 @@ struct PlanOut<'a> {
     p_within: f64,
     p_within_lower: f64,
     p_within_upper: f64,
-    riskiest_agent: Option<&'a Value>,
+    riskiest_agent: Option<Value>,
     expected_min_distance: Option<f64>,
     expected_min_distance_se: Option<f64>,
     /// Largest shift of any other agent's mode mean from its prediction without the plan.
     reaction: f64,
-    agents: Vec<AgentRisk<'a>>,
+    agents: Vec<AgentRisk>,
     /// The hypothetical rollout: the ego fixed to the plan, the others' reactions.
     prediction: PredictionDoc<'a>,
 }
 
 #[derive(Serialize)]
 struct PlanDoc<'a> {
-    ego: &'a Value,
+    ego: Value,
     radius: f64,
     distance_samples: usize,
     seed: u64,
@@ -175,7 +168,7 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
         .collect();
     let units = model.config().units.as_str();
     let name_of = |i: usize| pf.plans.get(i).map_or("?", |p| p.name.as_str());
-    let id_of = |n: usize| sf.ids.get(n).map(|id| &id.value);
+    let id_of = |n: usize| sf.ids.get(n).map(agent_id::to_value);
     if let Some(out) = args.out {
         let plans = order
             .iter()
@@ -216,7 +209,7 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
             })
             .collect();
         let doc = PlanDoc {
-            ego: id_of(pf.ego).unwrap_or(&Value::Null),
+            ego: id_of(pf.ego).unwrap_or(Value::Null),
             radius: args.options.radius,
             distance_samples: args.options.distance_samples,
             seed: args.options.seed,
@@ -308,7 +301,9 @@ fn table(
         let closest = x
             .riskiest_agent
             .and_then(|n| sf.ids.get(n))
-            .map_or("-".to_string(), |id| format!("id {}", id.display()));
+            .map_or("-".to_string(), |id| {
+                format!("id {}", agent_id::display(id))
+            });
         let dist = match (x.expected_min_distance, x.expected_min_distance_se) {
             (Some(m), Some(se)) => format!("{m:.2} ± {se:.2}"),
             _ => "-".to_string(),

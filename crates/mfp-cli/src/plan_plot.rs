@@ -287,5 +287,5 @@ fn write_png(out: &str, (width, height): (u32, u32), rgb: &[u8]) -> CliResult<()
         w.finish()
     };
     encode(&mut bytes).map_err(|e| CliError(format!("{out}: cannot encode the PNG: {e}")))?;
-    crate::import::write_atomic(out, &bytes)
+    crate::files::write_atomic(out, &bytes)
 }

@@ -1,69 +1,15 @@
-//! Context crops as PNG files: reading an agent's `context` image for a `use_context` model, and
-//! `mfp-cli rasterize`, which draws every agent's crop from lane polylines or a road image the way
+//! `mfp-cli rasterize`: context crops as PNG files for `use_context` models (reading one is in
+//! `files`). It draws every agent's crop from lane polylines or a road image the way
 //! the reference pipeline does (`mfp_core::raster`) and writes a scene that points at them.
 
-use std::fs::File;
-use std::io::{BufReader, BufWriter};
-
 use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
-use mfp_core::{ContextImage, NeighborPolicy};
+use mfp_core::NeighborPolicy;
 use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
 use crate::fail;
-use crate::import::write_atomic;
-use crate::scene_json::{path, read_json, SceneFile};
-
-/// Decode a PNG into 8-bit samples: (width, height, channels, data).
-fn read_png(file: &str) -> CliResult<(usize, usize, usize, Vec<u8>)> {
-    let f = File::open(file).map_err(|e| CliError(format!("{file}: cannot read: {e}")))?;
-    let mut dec = png::Decoder::new(BufReader::new(f));
-    dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
-    let mut reader = dec
-        .read_info()
-        .map_err(|e| CliError(format!("{file}: not a readable PNG: {e}")))?;
-    let mut buf = vec![0u8; reader.output_buffer_size()];
-    let info = reader
-        .next_frame(&mut buf)
-        .map_err(|e| CliError(format!("{file}: not a readable PNG: {e}")))?;
-    let ch = match info.color_type {
-        png::ColorType::Grayscale => 1,
-        png::ColorType::GrayscaleAlpha => 2,
-        png::ColorType::Rgb => 3,
-        png::ColorType::Rgba => 4,
-        png::ColorType::Indexed => fail!("{file}: palette PNG was not expanded"),
-    };
-    buf.truncate(info.buffer_size());
-    Ok((info.width as usize, info.height as usize, ch, buf))
-}
-
-/// An RGB (or RGBA, alpha ignored) PNG as a context image, values 0..255 as the reference feeds.
-pub fn read_context_png(file: &str) -> CliResult<ContextImage> {
-    let (w, h, ch, data) = read_png(file)?;
-    if ch < 3 {
-        fail!("{file}: context must be an RGB PNG (channels R, G, B), this one is greyscale");
-    }
-    let rgb: Vec<u8> = if ch == 3 {
-        data
-    } else {
-        data.chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect()
-    };
-    ContextImage::from_rgb8(h, w, &rgb).map_err(|e| CliError(format!("{file}: {e}")))
-}
-
-/// Write interleaved 8-bit RGB as a PNG.
-pub fn write_png_rgb(file: &str, width: usize, height: usize, rgb: &[u8]) -> CliResult<()> {
-    let err = |e: &dyn std::fmt::Display| CliError(format!("{file}: cannot write: {e}"));
-    let f = File::create(file).map_err(|e| err(&e))?;
-    let mut enc = png::Encoder::new(BufWriter::new(f), width as u32, height as u32);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| err(&e))?;
-    w.write_image_data(rgb).map_err(|e| err(&e))?;
-    w.finish().map_err(|e| err(&e))
-}
+use crate::files::{read_json, read_png, write_atomic, write_png_rgb};
+use crate::scene_json::{path, SceneFile};
 
 pub struct RasterArgs<'a> {
     pub scene: &'a str,

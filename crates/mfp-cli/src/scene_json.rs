@@ -6,66 +6,14 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use mfp_core::{Agent, Model, Path2, Scene};
+use mfp_core::{Agent, AgentId, Model, Path2, Scene};
 use serde_json::{Map, Value};
 
 use crate::error::{CliError, CliResult};
 use crate::fail;
+use crate::messages::agent_id::{self, kind};
 
-/// Read and parse a JSON file; the error names the file and the problem.
-pub fn read_json(path: &str) -> CliResult<Value> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| CliError(format!("{path}: cannot read: {e}")))?;
-    parse_json(path, &text)
-}
-
-pub fn parse_json(path: &str, text: &str) -> CliResult<Value> {
-    serde_json::from_str(text).map_err(|e| {
-        let mut msg = format!("{path}: invalid JSON: {e}");
-        let rest = text_at(text, e.line(), e.column());
-        let rest = rest.trim_start_matches('-');
-        if ["NaN", "Infinity", "inf", "nan"]
-            .iter()
-            .any(|t| rest.starts_with(t))
-        {
-            msg.push_str(" (NaN and Infinity are not JSON numbers; every value must be finite)");
-        } else if e.to_string().starts_with("number out of range") {
-            msg.push_str(" (the number overflows a 64-bit float; every value must be finite)");
-        }
-        CliError(msg)
-    })
-}
-
-/// The text from 1-based (line, column) on; serde_json points at the last character read.
-fn text_at(text: &str, line: usize, column: usize) -> &str {
-    let Some(l) = text.lines().nth(line.saturating_sub(1)) else {
-        return "";
-    };
-    let start = l
-        .char_indices()
-        .nth(column.saturating_sub(1))
-        .map_or(l.len(), |(i, _)| i);
-    // Back up over a partially read token (serde_json reports after its first character).
-    let head = &l[..start];
-    let back = head
-        .char_indices()
-        .rev()
-        .take_while(|(_, c)| c.is_ascii_alphabetic() || *c == '-')
-        .last()
-        .map_or(start, |(i, _)| i);
-    &l[back..]
-}
-
-fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
-    }
-}
+pub use crate::files::{parse_json, read_json};
 
 /// A finite number, or an error describing what `v` is instead.
 pub fn number(v: &Value, what: &str) -> Result<f64, String> {
@@ -122,39 +70,6 @@ fn check_keys(map: &Map<String, Value>, allowed: &[&str], file: &str, what: &str
         );
     }
     Ok(())
-}
-
-/// An agent id as written in the scene: an integer or a string.
-#[derive(Debug, Clone)]
-pub struct AgentId {
-    /// The id as it appears in the input (echoed in the output).
-    pub value: Value,
-    /// Lookup key: the string, or the integer's decimal form (JSON object keys are strings).
-    pub key: String,
-}
-
-impl AgentId {
-    fn parse(v: &Value) -> Result<Self, String> {
-        match v {
-            Value::Number(n) if n.is_i64() || n.is_u64() => Ok(AgentId {
-                value: v.clone(),
-                key: n.to_string(),
-            }),
-            Value::String(s) => Ok(AgentId {
-                value: v.clone(),
-                key: s.clone(),
-            }),
-            Value::Number(n) => Err(format!("id {n} is not an integer")),
-            other => Err(format!(
-                "id is {}, expected an integer or a string",
-                kind(other)
-            )),
-        }
-    }
-    /// The id for messages: `17` or `"car-3"`.
-    pub fn display(&self) -> String {
-        self.value.to_string()
-    }
 }
 
 /// `rel` resolved against the directory of `file` (absolute paths stay as they are).
@@ -218,7 +133,7 @@ impl SceneFile {
                     model.name()
                 );
             };
-            let img = crate::raster::read_context_png(resolved)?;
+            let img = crate::files::read_context_png(resolved)?;
             if (img.height, img.width) != (h, w) {
                 fail!(
                     "{resolved}: context of {} is {} x {} pixels (width x height), model {} needs {w} x {h}",
@@ -253,21 +168,23 @@ impl SceneFile {
             let obj = object(a, file, &format!("agent {n}"))?;
             let id = match obj.get("id") {
                 Some(idv) => {
-                    AgentId::parse(idv).map_err(|e| CliError(format!("{file}: agent {n}: {e}")))?
+                    agent_id::parse(idv).map_err(|e| CliError(format!("{file}: agent {n}: {e}")))?
                 }
                 None => fail!("{file}: agent {n}: no `id`"),
             };
-            let who = format!("{file}: agent {n} (id {})", id.display());
+            let shown = agent_id::display(&id);
+            let who = format!("{file}: agent {n} (id {shown})");
             check_keys(
                 obj,
                 &["id", "history", "heading", "context"],
                 file,
-                &format!("agent {n} (id {}): ", id.display()),
+                &format!("agent {n} (id {shown}): "),
             )?;
-            if let Some(&m) = index.get(&id.key) {
-                fail!("{who}: id {} is already used by agent {m}", id.display());
+            let key = agent_id::key(&id);
+            if let Some(&m) = index.get(&key) {
+                fail!("{who}: id {shown} is already used by agent {m}");
             }
-            index.insert(id.key.clone(), n);
+            index.insert(key, n);
             let Some(hv) = obj.get("history") else {
                 fail!("{who}: no `history`");
             };
@@ -323,26 +240,26 @@ impl SceneFile {
 
     /// Display form of every id, by agent index.
     pub fn id_names(&self) -> Vec<String> {
-        self.ids.iter().map(AgentId::display).collect()
+        self.ids.iter().map(agent_id::display).collect()
     }
 
     pub fn who(&self, n: usize) -> String {
         match self.ids.get(n) {
-            Some(id) => format!("agent {n} (id {})", id.display()),
+            Some(id) => format!("agent {n} (id {})", agent_id::display(id)),
             None => format!("agent {n}"),
         }
     }
 
     /// The agent index of an id given as a JSON object key.
-    fn lookup_key(&self, key: &str) -> Option<usize> {
+    pub fn lookup_key(&self, key: &str) -> Option<usize> {
         self.index.get(key).copied()
     }
 
     /// The agent index of an id given as a JSON value.
-    fn lookup_value(&self, v: &Value) -> Result<usize, String> {
-        let id = AgentId::parse(v)?;
-        self.lookup_key(&id.key)
-            .ok_or_else(|| format!("unknown agent id {}", id.display()))
+    pub fn lookup_value(&self, v: &Value) -> Result<usize, String> {
+        let id = agent_id::parse(v).map_err(|e| e.to_string())?;
+        self.lookup_key(&agent_id::key(&id))
+            .ok_or_else(|| format!("unknown agent id {}", agent_id::display(&id)))
     }
 
     /// `{"7": [3, 9], ...}` → per-index lists; agents absent from the map have no neighbours.

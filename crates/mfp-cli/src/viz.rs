@@ -4,11 +4,9 @@
 
 use mfp_core::{AgentId, Model, Prediction, Scene};
 use serde::Serialize;
-use serde_json::{json, Value};
 
-pub const AGENT_STATES_SCHEMA: &str = include_str!("../../../schemas/mfp.AgentStates.json");
-pub const PREDICTIONS_SCHEMA: &str = include_str!("../../../schemas/mfp.Predictions.json");
-pub const SCENE_UPDATE_SCHEMA: &str = include_str!("../../../schemas/foxglove.SceneUpdate.json");
+use crate::messages::{Message, Mode, ModelRef, PredictedAgent, Predictions};
+pub use crate::messages::{AGENT_STATES_SCHEMA, PREDICTIONS_SCHEMA, SCENE_UPDATE_SCHEMA};
 
 /// Mode colours (tab10), RGB in 0..1.
 pub const PALETTE: [[f64; 3]; 8] = [
@@ -21,13 +19,6 @@ pub const PALETTE: [[f64; 3]; 8] = [
     [0.890, 0.467, 0.761],
     [0.090, 0.745, 0.812],
 ];
-
-pub fn id_json(id: &AgentId) -> Value {
-    match id {
-        AgentId::Int(i) => json!(i),
-        AgentId::Str(s) => json!(s),
-    }
-}
 
 /// Round to 1e-6 so the JSON stays compact.
 fn r(v: f64) -> f64 {
@@ -84,43 +75,6 @@ pub fn cov3(pred: &Prediction, n: usize, k: usize, t: usize) -> [f64; 3] {
     [c[(0, 0)], c[(0, 1)], c[(1, 1)]]
 }
 
-#[derive(Serialize)]
-struct ModelRef<'a> {
-    name: &'a str,
-    hash: &'a str,
-    types: &'a [&'a str],
-}
-
-#[derive(Serialize)]
-struct ModeOut {
-    mean: Vec<[f64; 2]>,
-    /// Empty (left out) with `replay --no-covariances`.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    cov: Vec<[f64; 3]>,
-}
-
-#[derive(Serialize)]
-struct AgentOut<'a> {
-    id: Value,
-    #[serde(rename = "type", skip_serializing_if = "Option::is_none")]
-    kind: Option<&'a str>,
-    class: &'a str,
-    history: Vec<[f64; 2]>,
-    mode_probs: Vec<f64>,
-    modes: Vec<ModeOut>,
-}
-
-#[derive(Serialize)]
-struct PredictionsOut<'a> {
-    time_ns: u64,
-    tick: u64,
-    model: ModelRef<'a>,
-    rollout: &'a str,
-    dt: f64,
-    frame_id: &'a str,
-    agents: Vec<AgentOut<'a>>,
-}
-
 /// The `mfp.Predictions` message of one tick.
 pub fn predictions_json(v: &TickView<'_>) -> String {
     predictions_json_with(v, true)
@@ -134,10 +88,10 @@ pub fn predictions_json_with(v: &TickView<'_>, covariances: bool) -> String {
         .rows
         .iter()
         .enumerate()
-        .map(|(i, &n)| AgentOut {
-            id: id_json(&v.ids[n]),
-            kind: v.types[i].as_deref(),
-            class: v.classes[i],
+        .map(|(i, &n)| PredictedAgent {
+            id: Some(v.ids[n].clone()),
+            kind: v.types[i].clone(),
+            class: v.classes[i].to_string(),
             history: v.scene.agents[n]
                 .history
                 .iter()
@@ -145,7 +99,7 @@ pub fn predictions_json_with(v: &TickView<'_>, covariances: bool) -> String {
                 .collect(),
             mode_probs: (0..k_n).map(|k| r(v.pred.mode_prob(n, k))).collect(),
             modes: (0..k_n)
-                .map(|k| ModeOut {
+                .map(|k| Mode {
                     mean: (0..t_n)
                         .map(|t| {
                             let m = v.pred.mean(n, k, t);
@@ -159,20 +113,20 @@ pub fn predictions_json_with(v: &TickView<'_>, covariances: bool) -> String {
                 .collect(),
         })
         .collect();
-    let doc = PredictionsOut {
+    let doc = Predictions {
         time_ns: v.time_ns,
         tick: v.tick,
         model: ModelRef {
-            name: v.model.name(),
-            hash: v.model.hash(),
-            types: v.model_classes,
+            name: v.model.name().to_string(),
+            hash: v.model.hash().to_string(),
+            types: v.model_classes.iter().map(|c| c.to_string()).collect(),
         },
-        rollout: v.rollout,
+        rollout: v.rollout.to_string(),
         dt: v.model.config().dt,
-        frame_id: v.frame_id,
+        frame_id: v.frame_id.to_string(),
         agents,
     };
-    serde_json::to_string(&doc).unwrap_or_default()
+    doc.to_json()
 }
 
 // foxglove.SceneUpdate, the fields replay fills.

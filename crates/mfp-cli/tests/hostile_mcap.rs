@@ -7,7 +7,8 @@ use std::path::Path;
 use std::process::Command;
 
 use mfp_core::model::random_model_bytes;
-use mfp_core::ModelConfig;
+
+mod common;
 
 const BIN: &str = env!("CARGO_BIN_EXE_mfp-cli");
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -92,8 +93,7 @@ fn replay_within(
 ) -> (Option<i32>, String, String, bool) {
     let model = dir.join("model.safetensors");
     if !model.exists() {
-        let mut c = ModelConfig::reference(2);
-        (c.hist_steps, c.fut_steps, c.dt) = (4, 3, 0.1);
+        let mut c = common::reference_config(2, 4, 3, 0.1);
         (c.encoder_size, c.decoder_size) = (8, 8);
         std::fs::write(&model, random_model_bytes(&c, 1).unwrap()).unwrap();
     }

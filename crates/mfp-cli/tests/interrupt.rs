@@ -7,7 +7,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use mfp_core::model::random_model_bytes;
-use mfp_core::ModelConfig;
+
+mod common;
 
 const BIN: &str = env!("CARGO_BIN_EXE_mfp-cli");
 
@@ -57,8 +58,7 @@ fn interrupt_with(signal: &str, status: i32) {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut c = ModelConfig::reference(3);
-    (c.hist_steps, c.fut_steps, c.dt) = (8, 12, 0.4);
+    let c = common::reference_config(3, 8, 12, 0.4);
     let model = dir.path().join("model.safetensors");
     std::fs::write(&model, random_model_bytes(&c, 1).unwrap()).unwrap();
     let out = dir.path().join("out.mcap");

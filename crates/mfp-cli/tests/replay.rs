@@ -129,9 +129,6 @@ fn python_with_mcap() -> Option<String> {
         candidates.push(p);
     }
     candidates.push("python3".into());
-    candidates.push(s(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../venv/bin/python")
-    ));
     candidates.into_iter().find(|p| {
         Command::new(p)
             .args(["-c", "import mcap.reader"])

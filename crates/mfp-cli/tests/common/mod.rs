@@ -6,13 +6,18 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mfp_core::ModelConfig;
 
+/// The reference architecture at its own layer sizes (slow enough to interrupt, as large as a
+/// shipped model): `modes` modes, `hist` / `fut` steps of `dt` seconds.
+pub fn reference_config(modes: usize, hist: usize, fut: usize, dt: f64) -> ModelConfig {
+    let mut c = ModelConfig::reference(modes);
+    (c.hist_steps, c.fut_steps, c.dt) = (hist, fut, dt);
+    c
+}
+
 /// The reference architecture shrunk to test size: `modes` modes, `hist` / `fut` steps.
 pub fn small_config(name: &str, modes: usize, hist: usize, fut: usize, dt: f64) -> ModelConfig {
-    let mut c = ModelConfig::reference(modes);
+    let mut c = reference_config(modes, hist, fut, dt);
     c.name = name.into();
-    c.hist_steps = hist;
-    c.fut_steps = fut;
-    c.dt = dt;
     c.input_embedding_size = 8;
     c.encoder_size = 12;
     c.dyn_embedding_size = 8;

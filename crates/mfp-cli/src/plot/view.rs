@@ -7,6 +7,15 @@
 
 use crate::error::{CliError, CliResult};
 
+/// Drawn points must lie within this distance of the origin (metres, each axis). Farther, an
+/// f64 chart range loses the precision plotters needs, and at ±1e308 its width overflows to
+/// infinity, on which plotters' tick search never ends. UTM coordinates stay below 1e7.
+pub const MAX_COORD: f64 = 1e9;
+/// Image sides (pixels): smaller leaves no room for a chart inside the margins; larger makes the
+/// RGB buffer (3 bytes a pixel) grow past 200 MB.
+pub const MIN_SIDE: u32 = 16;
+pub const MAX_SIDE: u32 = 8192;
+
 /// Mode colours of the plot: strong, told apart at a glance, none of them the green of the true
 /// future or the grey of the history.
 pub const MODE_COLOURS: [(u8, u8, u8); 7] = [
@@ -36,11 +45,11 @@ pub fn parse_bbox(s: &str) -> CliResult<View> {
     };
     if ![a, b, c, d]
         .iter()
-        .all(|x| x.is_finite() && x.abs() <= crate::plot::MAX_COORD)
+        .all(|x| x.is_finite() && x.abs() <= MAX_COORD)
     {
         return Err(CliError(format!(
             "--bbox {s}: coordinates must be finite and within {:e} m",
-            crate::plot::MAX_COORD
+            MAX_COORD
         )));
     }
     if a == c || b == d {
@@ -168,14 +177,6 @@ pub fn legend_corner(area: PixelBox, (w, h): (i32, i32), dots: &[(i32, i32)]) ->
         .copied()
         .min_by_key(covered)
         .unwrap_or((r - w, t, r, t + h))
-}
-
-/// `"7"` or `7` as written in a message, to match `--agent 7` either way.
-pub fn id_text(id: &serde_json::Value) -> String {
-    match id {
-        serde_json::Value::String(s) => s.clone(),
-        other => other.to_string(),
-    }
 }
 
 #[cfg(test)]
