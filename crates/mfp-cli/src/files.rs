@@ -112,7 +112,7 @@ pub fn read_context_png(file: &str) -> CliResult<ContextImage> {
         data
     } else {
         data.chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
+            .flat_map(|p| p.iter().take(3).copied())
             .collect()
     };
     ContextImage::from_rgb8(h, w, &rgb).map_err(|e| CliError(format!("{file}: {e}")))

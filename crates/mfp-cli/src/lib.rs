@@ -1,5 +1,11 @@
 //! The command line's modules as a library, so that the fuzz targets (`fuzz/`) and tests can
 //! drive the same scene-JSON parser and MCAP reader the binary uses. Not a stable API.
+//!
+//! Laid out by command: [`cli`] is the subcommand enum, [`commands`] holds one module per
+//! command (its flags and its `run`), which calls the module doing the work (`convert`,
+//! `import`, `plot`, `plan`, `raster`, `replay`, ...). Shared by all: [`files`] (atomic writes,
+//! JSON and PNG reading), [`messages`] (the typed `mfp.AgentStates` / `mfp.Predictions` and the
+//! one agent-id rule), [`error`] (one-line errors).
 
 #![forbid(unsafe_code)]
 

@@ -358,3 +358,38 @@ impl SceneFile {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn scene(id: Value) -> Value {
+        json!({"agents": [
+            {"id": id, "history": [[0, 0], [1, 0]]},
+            {"id": "b", "history": [[0, 1], [1, 1]]},
+        ], "neighbors": {"3": ["b"]}})
+    }
+
+    #[test]
+    fn scene_ids_follow_the_one_agent_id_rule() {
+        // An integral float is the integer: `"3"` in `neighbors` finds it.
+        let sf = SceneFile::from_value("s.json", &scene(json!(3.0)), 2).unwrap();
+        assert_eq!(sf.ids[0], AgentId::Int(3));
+        assert_eq!(sf.id_names(), vec!["3", "\"b\""]);
+        for (id, why) in [
+            (json!(1.5), "agent 0: id 1.5 is not an integer"),
+            (json!(""), "agent 0: id is an empty string"),
+            (
+                json!(null),
+                "agent 0: id is null, expected an integer or a string",
+            ),
+        ] {
+            let e = SceneFile::from_value("s.json", &scene(id), 2)
+                .err()
+                .unwrap()
+                .0;
+            assert_eq!(e, format!("s.json: {why}"));
+        }
+    }
+}
