@@ -100,18 +100,21 @@ pub fn display(id: &AgentId) -> String {
     to_value(id).to_string()
 }
 
-/// serde: any JSON value, kept as the id it is under the rule (`None`: not an id). The field
-/// itself is required.
-pub fn deserialize_lenient<'de, D: Deserializer<'de>>(d: D) -> Result<Option<AgentId>, D::Error> {
-    Value::deserialize(d).map(|v| from_value(&v))
-}
+/// serde `with`: a message's `id` field. Read: any JSON value, kept as the id it is under the
+/// rule (`None`: not an id; the field itself is required). Written: a number or a string.
+pub mod lenient {
+    use super::*;
 
-/// serde: the id as a number or a string (`None`: null).
-pub fn serialize_opt<S: Serializer>(id: &Option<AgentId>, s: S) -> Result<S::Ok, S::Error> {
-    match id {
-        Some(AgentId::Int(i)) => s.serialize_i64(*i),
-        Some(AgentId::Str(t)) => s.serialize_str(t),
-        None => s.serialize_none(),
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<AgentId>, D::Error> {
+        Value::deserialize(d).map(|v| from_value(&v))
+    }
+
+    pub fn serialize<S: Serializer>(id: &Option<AgentId>, s: S) -> Result<S::Ok, S::Error> {
+        match id {
+            Some(AgentId::Int(i)) => s.serialize_i64(*i),
+            Some(AgentId::Str(t)) => s.serialize_str(t),
+            None => s.serialize_none(),
+        }
     }
 }
 

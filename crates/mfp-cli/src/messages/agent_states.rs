@@ -25,10 +25,7 @@ pub struct AgentState {
     /// Radians, world frame; optional.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub heading: Option<f64>,
-    #[serde(
-        deserialize_with = "agent_id::deserialize_lenient",
-        serialize_with = "agent_id::serialize_opt"
-    )]
+    #[serde(with = "agent_id::lenient")]
     pub id: Option<AgentId>,
     /// The source's class label (`car`, `pedestrian`, ...); optional.
     #[serde(rename = "type", default, skip_serializing_if = "Option::is_none")]

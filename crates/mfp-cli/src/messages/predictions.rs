@@ -44,10 +44,7 @@ pub struct ModelRef {
 /// One agent's predicted mixture.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PredictedAgent {
-    #[serde(
-        deserialize_with = "agent_id::deserialize_lenient",
-        serialize_with = "agent_id::serialize_opt"
-    )]
+    #[serde(with = "agent_id::lenient")]
     pub id: Option<AgentId>,
     /// The `type` label of the input, if it had one.
     #[serde(rename = "type", default, skip_serializing_if = "Option::is_none")]
