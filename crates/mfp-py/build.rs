@@ -19,12 +19,12 @@ fn main() {
         (
             "default.safetensors",
             "mfp_default_model",
-            "crate::DEFAULT_MODEL_BYTES",
+            "crate::bundled::DEFAULT_MODEL_BYTES",
         ),
         (
             "pedestrian.safetensors",
             "mfp_pedestrian_model",
-            "crate::replay::PEDESTRIAN_MODEL_BYTES",
+            "crate::bundled::PEDESTRIAN_MODEL_BYTES",
         ),
     ] {
         let file = dir.join(name);

@@ -3,10 +3,11 @@
 //! `Model.predict`.
 
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 
 use mfp_core::{catalog, Model};
 
-use crate::input::value_error;
+use crate::errors::value_error;
 
 /// The name under which `Model.default()` is also reachable by `Model.from_name`.
 pub const DEFAULT_NAME: &str = "default";
@@ -31,7 +32,7 @@ fn embedded() -> Vec<(&'static str, Option<&'static [u8]>)> {
         out.push((DEFAULT_NAME, None));
     }
     #[cfg(mfp_pedestrian_model)]
-    out.push(("pedestrian", Some(crate::replay::PEDESTRIAN_MODEL_BYTES)));
+    out.push(("pedestrian", Some(crate::bundled::PEDESTRIAN_MODEL_BYTES)));
     out.extend(SHIPPED.iter().map(|(n, b)| (*n, Some(*b))));
     out
 }
@@ -62,7 +63,7 @@ pub fn resolve(name: &str) -> PyResult<Found> {
 pub fn embedded_bytes(name: &str) -> Option<&'static [u8]> {
     #[cfg(mfp_default_model)]
     if name == DEFAULT_NAME {
-        return Some(crate::DEFAULT_MODEL_BYTES);
+        return Some(crate::bundled::DEFAULT_MODEL_BYTES);
     }
     embedded()
         .into_iter()
@@ -178,4 +179,20 @@ fn type_name(obj: &Bound<'_, PyAny>) -> String {
         .name()
         .map(|n| n.to_string())
         .unwrap_or_else(|_| "?".into())
+}
+
+// --- the Python functions of this module ---
+
+/// The names `Model.from_name` accepts (shipped models found on disk or compiled into this
+/// build), sorted.
+#[pyfunction(name = "list_models")]
+pub fn py_list_models() -> Vec<String> {
+    list_models()
+}
+
+/// The model file compiled into this build under a shipped name, else None (for tests: a
+/// wheel without the repository serves `Model.from_name` from these).
+#[pyfunction]
+pub fn _embedded_model<'py>(py: Python<'py>, name: &str) -> Option<Bound<'py, PyBytes>> {
+    embedded_bytes(name).map(|b| PyBytes::new(py, b))
 }

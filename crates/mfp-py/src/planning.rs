@@ -8,8 +8,12 @@ use pyo3::types::{PyDict, PyList};
 use mfp_core::planning::{ranking, PlanOptions};
 use mfp_core::{MfpError, Model, Path2};
 
-use crate::input::{float_array, input_error, shape_str, value_error, Job, Kind};
-use crate::{array, Computed};
+use crate::errors::{input_error, value_error};
+use crate::finite::check_prediction;
+use crate::input::{float_array, shape_str, Kind};
+use crate::job::Job;
+use crate::output::array;
+use crate::prediction::Computed;
 
 /// `plans` `[P, fut_steps, 2]`, finite.
 fn parse_plans(obj: &Bound<'_, PyAny>, fut_steps: usize) -> PyResult<Vec<Path2>> {
@@ -102,7 +106,7 @@ pub fn score_plans<'py>(
         let k = s.mode_posterior.len();
         d.set_item("mode_posterior", array(py, &[k], s.mode_posterior)?)?;
         let c = Computed::new(s.prediction);
-        c.check_finite(model)?;
+        check_prediction(&c, model)?;
         d.set_item("prediction", c.into_py(py, Kind::Interactive)?)?;
         out.append(d)?;
     }

@@ -19,14 +19,8 @@ use mfp_cli::replay::{self as cli_replay, ReplayArgs};
 use mfp_cli::replay_models;
 use mfp_core::Model;
 
-use crate::input::value_error;
-use crate::PyModel;
-
-#[cfg(mfp_pedestrian_model)]
-pub(crate) static PEDESTRIAN_MODEL_BYTES: &[u8] = include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../weights/pedestrian.safetensors"
-));
+use crate::errors::value_error;
+use crate::model::PyModel;
 
 /// Where one class's model comes from.
 #[derive(Clone)]
@@ -70,14 +64,14 @@ fn default_sources() -> (Option<Source>, Option<Source>) {
     #[cfg(mfp_default_model)]
     let vehicle = Some(Source::Embedded(
         "default.safetensors",
-        crate::DEFAULT_MODEL_BYTES,
+        crate::bundled::DEFAULT_MODEL_BYTES,
     ));
     #[cfg(not(mfp_default_model))]
     let vehicle = None;
     #[cfg(mfp_pedestrian_model)]
     let pedestrian = Some(Source::Embedded(
         "pedestrian.safetensors",
-        PEDESTRIAN_MODEL_BYTES,
+        crate::bundled::PEDESTRIAN_MODEL_BYTES,
     ));
     #[cfg(not(mfp_pedestrian_model))]
     let pedestrian = None;

@@ -80,5 +80,40 @@ def test_thread_count_changes_no_bit(model, hist):
     assert np.array_equal(pooled.means, alone.means)
     assert np.array_equal(pooled.covs, alone.covs)
     assert np.array_equal(model.predict(hist, threads=0).mode_probs, alone.mode_probs)
+    # Issue 15: any count is a pool of that many threads (it used to be refused).
+    assert np.array_equal(model.predict(hist, threads=2).means, alone.means)
     with pytest.raises(ValueError, match="threads"):
-        model.predict(hist, threads=2)
+        model.predict(hist, threads=-2)
+
+
+@pytest.mark.parametrize("rollout", ["interactive", "independent"])
+def test_any_thread_count_gives_the_same_bits(model, rollout):
+    """Pools of 2 and 3 threads split the agents into different row blocks (24 agents: 12 + 12
+    rows vs 8 + 8 + 8; 33: 20 + 13 vs 12 + 12 + 9) run on different threads; every bit stays."""
+    for n in (1, 5, 16, 24, 33):
+        hist = make_histories(n, model.hist_steps, seed=n)
+        ref = model.predict(hist, rollout=rollout, threads=1)
+        for threads in (2, 3, 0, None, 2):
+            p = model.predict(hist, rollout=rollout, threads=threads)
+            assert np.array_equal(p.means, ref.means), (n, threads)
+            assert np.array_equal(p.covs, ref.covs), (n, threads)
+            assert np.array_equal(p.mode_probs, ref.mode_probs), (n, threads)
+
+
+def test_pooled_calls_from_many_python_threads(model):
+    """Concurrent calls sharing one pool of 2 (and one of 3) threads: each gets its own numbers."""
+    scenes = [make_histories(n, model.hist_steps, seed=n) for n in (3, 9, 16, 24)]
+    ref = [model.predict(h, threads=1).means for h in scenes]
+
+    def work(i):
+        return i, model.predict(scenes[i % len(scenes)], threads=2 + i % 2).means
+
+    with ThreadPoolExecutor(max_workers=6) as pool:
+        for i, means in pool.map(work, range(48)):
+            np.testing.assert_array_equal(means, ref[i % len(scenes)])
+
+
+def test_thread_counts_out_of_range_are_refused(model, hist):
+    for bad in (-1, 1025, 2**40):
+        with pytest.raises(ValueError, match=r"threads: .*got -?\d+"):
+            model.predict(hist, threads=bad)
