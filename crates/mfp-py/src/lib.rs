@@ -8,13 +8,14 @@
 //! One module per Python class or concern: `model` (`mfp.Model`), `prediction`
 //! (`mfp.Prediction`), `errors`, `input` (arguments into core values), `output` (results into
 //! numpy arrays), `threads` (`threads=`), `job`, `config`, `raster` (`mfp.rasterize`),
-//! `random`, `params`, `finite`, `bundled`, `named`, `planning`, `replay`. This file only
+//! `random`, `params`, `finite`, `bundled`, `named`, `planning`, `replay`, `bench`. This file only
 //! registers them.
 
 #![forbid(unsafe_code)]
 
 use pyo3::prelude::*;
 
+mod bench;
 mod bundled;
 mod config;
 mod errors;
@@ -45,6 +46,7 @@ fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(named::_embedded_model, m)?)?;
     m.add_function(wrap_pyfunction!(raster::rasterize, m)?)?;
     m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::_bench_core, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("CORE_VERSION", mfp_core::VERSION)?;
     Ok(())

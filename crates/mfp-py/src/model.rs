@@ -13,17 +13,17 @@ use rayon::prelude::*;
 use mfp_core::{Likelihood, MfpError, Model};
 
 use crate::bundled::default_model;
-use crate::config::{config_dict, config_from_py};
+use crate::config::config_dict;
 use crate::errors::{input_error, io_error, model_error, prefixed, value_error};
 use crate::finite::{check_likelihood, check_prediction};
 use crate::input::{
     build_scene, parse_context, parse_futures, parse_given, parse_headings, parse_histories,
-    parse_neighbors, parse_rollout, seed_from, Kind,
+    parse_neighbors, parse_rollout, Kind,
 };
 use crate::job::{parse_scene, Job};
 use crate::output::array;
-use crate::params::check_random_size;
 use crate::prediction::{Computed, PyPrediction};
+use crate::random::random_args;
 use crate::threads::{parse_threads, Threads};
 use crate::{named, planning};
 
@@ -127,12 +127,7 @@ impl PyModel {
         config: Option<&Bound<'_, PyAny>>,
         seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyModel> {
-        let config = config_from_py(config)?;
-        check_random_size(&config)?;
-        let seed = match seed {
-            None => 0,
-            Some(s) => seed_from(Some(s))?,
-        };
+        let (config, seed) = random_args(config, seed)?;
         let model = py
             .detach(|| Model::random(&config, seed))
             .map_err(|e| value_error(format!("config: {e}")))?;

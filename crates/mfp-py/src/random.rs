@@ -1,7 +1,10 @@
-//! `mfp.random_model_bytes`: model files with seeded random weights, for tests and examples.
+//! Models with seeded random weights (`Model.random`, `mfp.random_model_bytes`), for tests
+//! and examples.
 
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
+
+use mfp_core::ModelConfig;
 
 use crate::config::config_from_py;
 use crate::errors::value_error;
@@ -18,14 +21,24 @@ pub fn random_model_bytes<'py>(
     config: Option<&Bound<'py, PyAny>>,
     seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyBytes>> {
+    let (config, seed) = random_args(config, seed)?;
+    let bytes = py
+        .detach(|| mfp_core::model::random_model_bytes(&config, seed))
+        .map_err(|e| value_error(format!("config: {e}")))?;
+    Ok(PyBytes::new(py, &bytes))
+}
+
+/// The `config` and `seed` arguments of `Model.random` and `random_model_bytes`: a config
+/// within the random-model size limit, and seed 0 when none is given.
+pub fn random_args(
+    config: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(ModelConfig, u64)> {
     let config = config_from_py(config)?;
     check_random_size(&config)?;
     let seed = match seed {
         None => 0,
         Some(s) => seed_from(Some(s))?,
     };
-    let bytes = py
-        .detach(|| mfp_core::model::random_model_bytes(&config, seed))
-        .map_err(|e| value_error(format!("config: {e}")))?;
-    Ok(PyBytes::new(py, &bytes))
+    Ok((config, seed))
 }

@@ -114,7 +114,9 @@ class Model:
 
         headings: [N] radians, may be omitted: "translate" models ignore them, "rotate" models
         (every shipped one) then use each agent's direction of motion (+x when it has not moved).
-        threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only.
+        threads: None or 0 = all cores (rayon's pool), 1 = the calling thread only, N >= 2
+        (at most 1024) = a pool of N threads shared by the calls asking for N; same numbers for
+        every count.
         dt: the histories' time step (s); ValueError unless it equals the model's `dt`.
         pad: True accepts short histories (a sequence of [h, 2], 1 <= h <= hist_steps, lengths
         may differ), lengthened by repeating the oldest position (as `mfp-cli replay --pad`).
