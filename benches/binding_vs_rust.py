@@ -6,7 +6,8 @@ on a reused `Workspace::with_threads(T)` as a Rust caller would (1 = the calling
 T >= 2 = the workspace's own pool, 0 = rayon's global pool). The two sides alternate in blocks
 of `--block` calls whose first call is not counted: with two pools on a small machine, the
 idle workers of one still spin while the other's start, which a call-by-call alternation
-would charge to whichever side comes second. Prints medians and the ratio Python / Rust.
+would charge to whichever side comes second. Prints medians, minima (on a loaded machine the
+minimum is the better estimate of the uncontended time) and the ratios Python / Rust.
 
     python benches/binding_vs_rust.py [--threads 1 2] [--sizes 1 16 128] [--calls 60] [--block 6]
     (needs: pip install ./crates/mfp-py)
@@ -51,8 +52,8 @@ def main():
     model = mfp.Model.random(None, seed=42)
     print(f"{os.cpu_count()} cpus, load average at start {os.getloadavg()[0]:.1f}; "
           f"mfp {mfp.__version__}")
-    print("| threads | N | Rust ms (median) | Python ms (median) | Python / Rust |")
-    print("|---|---|---|---|---|")
+    print("| threads | N | Rust ms (median / min) | Python ms (median / min) | Python / Rust (medians) | (minima) |")
+    print("|---|---|---|---|---|---|")
     for t in args.threads:
         for n in args.sizes:
             hist = traffic(n)
@@ -65,7 +66,9 @@ def main():
                     side()  # the first of a block: the other side's pool still winding down
                     out.extend(side() for _ in range(args.block - 1))
             r, p = np.median(rust), np.median(py)
-            print(f"| {t} | {n} | {r:.3f} | {p:.3f} | {p / r:.3f} |", flush=True)
+            r0, p0 = min(rust), min(py)
+            print(f"| {t} | {n} | {r:.3f} / {r0:.3f} | {p:.3f} / {p0:.3f} | {p / r:.3f} | {p0 / r0:.3f} |",
+                  flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 

@@ -156,8 +156,8 @@ def main():
             hist = traffic(n)
             nbrs = [[m for m in range(n) if m != a] for a in range(n)]
             ht = torch.tensor(hist, dtype=torch.float32)
-            # mfp: 1 = the calling thread; otherwise rayon's pool over all cores (2 here).
-            mt = 1 if threads == 1 else None
+            # mfp: 1 = the calling thread; otherwise a pool of exactly `threads` threads.
+            mt = threads
             runs = {
                 "mfp": lambda: model.predict(hist, neighbors=nbrs, rollout="interactive", threads=mt),
             }

@@ -117,3 +117,14 @@ def test_thread_counts_out_of_range_are_refused(model, hist):
     for bad in (-1, 1025, 2**40):
         with pytest.raises(ValueError, match=r"threads: .*got -?\d+"):
             model.predict(hist, threads=bad)
+
+
+def test_bench_core_times_the_core(model, hist):
+    """The bench helper of benches/binding_vs_rust.py: one time per rep, on any thread count."""
+    from mfp._mfp import _bench_core
+
+    for threads in (0, 1, 2):
+        times = _bench_core(model, hist, threads, reps=3)
+        assert len(times) == 3 and all(t > 0 for t in times)
+    with pytest.raises(ValueError, match="histories"):
+        _bench_core(model, hist[:, :2], 1)
