@@ -47,7 +47,7 @@ VARIANTS = [
     ("lr 3e-3", "WTA 5, peak learning rate 3e-3 instead of 1e-3", ["--lr", "3e-3"]),
     ("+displacement inputs", "shipped recipe, encoder fed standardised displacements instead of positions",
      ["--history-input", "displacement"]),
-    ("longer", "shipped recipe on all training windows for 12 epochs (the shipped models: 6; ≈ 48× this table's budget)",
+    ("longer", "shipped recipe on all training windows for 12 epochs (the shipped models: 6; ≈ 10× this table's updates)",
      ["--max-train-scenes", "0", "--int-epochs", "12"]),
     ("+time reversal", "shipped recipe, every training window added once more played backwards (`--reverse-aug`)",
      ["--reverse-aug"]),
