@@ -91,7 +91,8 @@ enum Command {
         /// Write the summary and scoring table as JSON.
         #[arg(long, value_name = "PATH")]
         metrics_json: Option<String>,
-        /// Threads for a prediction (default: all cores; 1: the calling thread only).
+        /// Threads predicting ticks in parallel, each tick on one (default: all cores; 1: one tick
+        /// at a time on the calling thread). The output is the same for any count.
         #[arg(long, value_name = "N")]
         threads: Option<usize>,
         /// Seconds without an observation after which an agent is dropped.
@@ -428,30 +429,9 @@ fn replay_models(args: &[String]) -> CliResult<Vec<replay::ReplayModel>> {
     mfp_cli::replay_models::load(sources, ModelSource::load, ModelSource::label)
 }
 
-/// First SIGINT, SIGTERM or SIGHUP: replay stops reading and finishes a complete output; a
-/// second one quits at once (the temporary file is left, the destination untouched). The exit
-/// status is 128 + the signal's number either way, as shells report a signal.
-fn stop_replay_on_signals() {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    #[cfg(unix)]
-    let signals = [SIGINT, SIGTERM, signal_hook::consts::SIGHUP];
-    #[cfg(not(unix))]
-    let signals = [SIGINT, SIGTERM];
-    // Without handlers (cannot register) the default action applies: no output, no damage.
-    let Ok(mut signals) = signal_hook::iterator::Signals::new(signals) else {
-        return;
-    };
-    std::thread::spawn(move || {
-        for signal in signals.forever() {
-            if replay::INTERRUPTED.swap(signal, std::sync::atomic::Ordering::SeqCst) != 0 {
-                std::process::exit(128 + signal);
-            }
-        }
-    });
-}
-
-fn run(cli: Cli) -> CliResult<()> {
-    match cli.command {
+/// The command's work; a replay says how it ended (interrupted by a signal or not).
+fn run(cli: Cli) -> CliResult<replay::Outcome> {
+    let done = match cli.command {
         Command::Replay {
             input,
             out,
@@ -475,12 +455,12 @@ fn run(cli: Cli) -> CliResult<()> {
                 fail!("--hdr-samples must be at least 1");
             }
             let models = replay_models(&model)?;
-            stop_replay_on_signals();
+            let stop = replay::Stop::on_signals();
             let profile = mfp_cli::replay_output::OutputProfile {
                 scene: !no_scene,
                 covariances: !no_covariances,
             };
-            replay::run_with(
+            return replay::run_with(
                 &replay::ReplayArgs {
                     input: &input,
                     out: out.as_deref(),
@@ -496,7 +476,8 @@ fn run(cli: Cli) -> CliResult<()> {
                     hdr_samples,
                 },
                 profile,
-            )
+                &stop,
+            );
         }
         Command::Convert {
             format,
@@ -663,7 +644,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 };
                 use std::io::Write as _;
                 let _ = writeln!(std::io::stdout(), "{text}");
-                return Ok(());
+                return Ok(replay::Outcome::Completed);
             }
             output::emit(&output::info(&model), None, true)
         }
@@ -682,7 +663,8 @@ fn run(cli: Cli) -> CliResult<()> {
             }
             Ok(())
         }
-    }
+    };
+    done.map(|()| replay::Outcome::Completed)
 }
 
 /// `X,Y` → `[x, y]`.
@@ -745,11 +727,7 @@ fn main() -> ExitCode {
     };
     match std::panic::catch_unwind(|| run(cli)) {
         // An interrupted replay wrote a complete output, but did not process the whole log.
-        Ok(Ok(())) if replay::interruption().is_some() => {
-            let signal = replay::INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst);
-            ExitCode::from(u8::try_from(128 + signal).unwrap_or(1))
-        }
-        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Ok(outcome)) => ExitCode::from(outcome.exit_status()),
         Ok(Err(e)) => report(&e),
         Err(_) => ExitCode::from(101),
     }

@@ -212,6 +212,11 @@ impl Ros2 {
 
     /// One `PredictedObjects` on `/mfp/predicted_objects` for a predicted tick, once a ROS 2
     /// channel was read: every predicted agent that came from a ROS 2 object.
+    /// Whether [`write_tick`](Self::write_tick) writes anything: a ROS 2 agent channel was read.
+    pub fn writes_output(&self) -> bool {
+        !self.recognised.is_empty()
+    }
+
     pub fn write_tick(&mut self, out: &mut AtomicMcap, view: &TickView<'_>) -> CliResult<()> {
         if self.recognised.is_empty() {
             return Ok(());
