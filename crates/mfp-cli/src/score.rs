@@ -5,7 +5,7 @@
 use std::collections::HashSet;
 
 use mfp_core::online::Tracker;
-use mfp_core::{gaussian_hdr_level, AgentId, HdrSampler, Prediction};
+use mfp_core::{gaussian_hdr_level, AgentId, HdrSampler, Likelihood, Prediction};
 use serde_json::{json, Value};
 
 use crate::agent_type::AgentType;
@@ -176,7 +176,7 @@ impl Metrics {
         fut: &[[f64; 2]],
         lik_traj: f64,
         marg: &[f64],
-        hdr: &mut HdrSampler,
+        levels: &[f64],
     ) {
         let (k_n, t_n) = (p.pred.modes(), p.pred.fut_steps());
         let n = a.row;
@@ -200,8 +200,7 @@ impl Metrics {
                 self.nll_step[t] -= marg[t];
             }
             self.nll_n += 1;
-            for (c, &t) in self.cal_steps.iter().enumerate() {
-                let level = hdr.level(&p.pred, n, t, fut[t]);
+            for (c, &level) in levels.iter().enumerate().take(self.cal_steps.len()) {
                 if level.is_finite() {
                     self.cal_n[c] += 1;
                     for (q, &want) in COVERAGE_LEVELS.iter().enumerate() {
@@ -328,15 +327,24 @@ impl Metrics {
     }
 }
 
-/// Score a prediction whose future has been observed: each output agent into the metrics of
-/// its class (`metrics` indexed like `AgentType::ALL`).
-pub fn score(
-    tracker: &Tracker,
-    p: &Pending,
-    metrics: &mut [Option<Metrics>; 3],
-    horizons: &Horizons,
-    hdr: &mut HdrSampler,
-) {
+/// A pending prediction's observed futures, read from the tracker (on the reading thread).
+pub struct Observed {
+    /// Per row of the prediction; rows not scored hold their current position (or zeros).
+    futures: Vec<Vec<[f64; 2]>>,
+    observed: Vec<bool>,
+}
+
+/// What scoring computes from a prediction and its futures alone: the likelihoods and the
+/// HDR levels (each level is seeded afresh, so any thread computes the same ones).
+pub struct Evaluated {
+    lik: Likelihood,
+    /// Per agent of the pending prediction: its level at each calibration step (empty when
+    /// its NLL is not finite or it was not observed).
+    levels: Vec<Vec<f64>>,
+}
+
+/// The futures of `p`'s agents as the tracker observed them.
+pub fn observe(tracker: &Tracker, p: &Pending) -> Observed {
     let t_n = p.pred.fut_steps();
     // Every row needs a future for `likelihood`; rows not scored get their current position.
     let mut futures: Vec<Vec<[f64; 2]>> = vec![Vec::new(); p.pred.n_agents()];
@@ -355,6 +363,51 @@ pub fn score(
     for f in futures.iter_mut().filter(|f| f.is_empty()) {
         *f = vec![[0.0, 0.0]; t_n];
     }
+    Observed { futures, observed }
+}
+
+/// Likelihoods and HDR levels of `p` against its observed futures; `None` when no agent was
+/// observed through its whole future.
+pub fn evaluate(
+    p: &Pending,
+    o: &Observed,
+    horizons: &Horizons,
+    hdr: &mut HdrSampler,
+) -> Option<Evaluated> {
+    if !p.agents.iter().any(|a| o.observed[a.row]) {
+        return None;
+    }
+    let t_n = p.pred.fut_steps();
+    let lik = p.pred.likelihood(&o.futures);
+    let cal_steps = calibration_steps(horizons.dt, horizons.fut_steps);
+    let levels = p
+        .agents
+        .iter()
+        .map(|a| {
+            let n = a.row;
+            let marg = &lik.marginal[n * t_n..(n + 1) * t_n];
+            if !(o.observed[n] && lik.trajectory[n].is_finite() && marg.iter().all(|m| m.is_finite())) {
+                return Vec::new();
+            }
+            cal_steps
+                .iter()
+                .map(|&t| hdr.level(&p.pred, n, t, o.futures[n][t]))
+                .collect()
+        })
+        .collect();
+    Some(Evaluated { lik, levels })
+}
+
+/// Add `p`'s scores (from [`observe`] and [`evaluate`]) to the metrics of its agents'
+/// classes (`metrics` indexed like `AgentType::ALL`).
+pub fn accumulate(
+    p: &Pending,
+    o: &Observed,
+    ev: Option<&Evaluated>,
+    metrics: &mut [Option<Metrics>; 3],
+    horizons: &Horizons,
+) {
+    let t_n = p.pred.fut_steps();
     let class_metrics = |m: &mut [Option<Metrics>; 3], c: AgentType| -> usize {
         let i = AgentType::ALL.iter().position(|&x| x == c).unwrap_or(0);
         if m[i].is_none() {
@@ -362,7 +415,7 @@ pub fn score(
         }
         i
     };
-    if !p.agents.iter().any(|a| observed[a.row]) {
+    let Some(ev) = ev else {
         for a in &p.agents {
             let i = class_metrics(metrics, a.class);
             if let Some(m) = metrics[i].as_mut() {
@@ -370,20 +423,40 @@ pub fn score(
             }
         }
         return;
-    }
-    let lik = p.pred.likelihood(&futures);
-    for a in &p.agents {
+    };
+    for (a, levels) in p.agents.iter().zip(&ev.levels) {
         let i = class_metrics(metrics, a.class);
         let Some(m) = metrics[i].as_mut() else {
             continue;
         };
-        if !observed[a.row] {
+        if !o.observed[a.row] {
             m.not_observed += 1;
             continue;
         }
-        let marg = &lik.marginal[a.row * t_n..(a.row + 1) * t_n];
-        m.score_agent(p, a, &futures[a.row], lik.trajectory[a.row], marg, hdr);
+        let marg = &ev.lik.marginal[a.row * t_n..(a.row + 1) * t_n];
+        m.score_agent(
+            p,
+            a,
+            &o.futures[a.row],
+            ev.lik.trajectory[a.row],
+            marg,
+            levels,
+        );
     }
+}
+
+/// Score a prediction whose future has been observed: each output agent into the metrics of
+/// its class (`metrics` indexed like `AgentType::ALL`).
+pub fn score(
+    tracker: &Tracker,
+    p: &Pending,
+    metrics: &mut [Option<Metrics>; 3],
+    horizons: &Horizons,
+    hdr: &mut HdrSampler,
+) {
+    let o = observe(tracker, p);
+    let ev = evaluate(p, &o, horizons, hdr);
+    accumulate(p, &o, ev.as_ref(), metrics, horizons);
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use mfp_core::online::ObserveError;
 use mfp_core::{AgentId, HdrSampler};
 
 use super::metrics::Skips;
-use super::pipeline::{Pipeline, Ready, TickCtx, TickJob};
+use super::pipeline::{Job, Pipeline, Ready, ScoreJob, TickCtx, TickJob};
 use super::read::{agent_id, decode_states, StateIn};
 use super::slot::Slot;
 use super::ReplayArgs;
@@ -19,7 +19,7 @@ use crate::mcap_in::Msg;
 use crate::mcap_out::AtomicMcap;
 use crate::replay_output::{OutputBytes, OutputProfile};
 use crate::ros2::Ros2;
-use crate::score::{score, Metrics, Pending, PendingAgent};
+use crate::score::{accumulate, observe, Metrics, Pending, PendingAgent};
 
 /// What every slot shares: the output, the counts, the scores per class.
 pub struct Shared<'a> {
@@ -101,7 +101,18 @@ impl Driver<'_, '_> {
                     .out
                     .copy(&m.channel, m.log_time, m.publish_time, m.sequence, &m.data)
             }
-            Ready::Tick(job) => self.write_tick(*job),
+            Ready::Done(Job::Tick(job)) => self.write_tick(*job),
+            Ready::Done(Job::Score(job)) => {
+                let (sh, slot) = (&mut self.sh, &self.slots[job.slot]);
+                accumulate(
+                    &job.pending,
+                    &job.observed,
+                    job.evaluated.as_ref(),
+                    &mut sh.metrics,
+                    &slot.horizons,
+                );
+                Ok(())
+            }
         }
     }
 
@@ -190,24 +201,21 @@ impl Driver<'_, '_> {
         {
             self.collect_one()?;
         }
-        let (sh, slot) = (&mut self.sh, &mut self.slots[i]);
+        let slot = &mut self.slots[i];
         let time = slot.tracker.tick_time(tick);
         slot.ticks += 1;
         let at = slot.tracker.scene_at(time);
+        let mut due = Vec::new();
         while let Some(p) = slot.pending.front() {
             if p.tick + fut + lag > tick {
                 break;
             }
             if let Some(p) = slot.pending.pop_front() {
-                score(
-                    &slot.tracker,
-                    &p,
-                    &mut sh.metrics,
-                    &slot.horizons,
-                    &mut sh.hdr,
-                );
+                due.push(p);
             }
         }
+        self.score(i, due)?;
+        let (sh, slot) = (&mut self.sh, &mut self.slots[i]);
         if !tick.is_multiple_of(sh.args.every) {
             return Ok(());
         }
@@ -238,7 +246,7 @@ impl Driver<'_, '_> {
         });
         // The ROS 2 output reads the decoder's state of this moment: write it before reading on.
         let ros2 = sh.ros2.writes_output();
-        let job = Box::new(TickJob {
+        let job = Job::Tick(Box::new(TickJob {
             slot: i,
             tick,
             time,
@@ -252,12 +260,9 @@ impl Driver<'_, '_> {
             predict_secs: 0.0,
             predictions_json: String::new(),
             scene_json: None,
-        });
-        while self.pipe.is_full() {
-            self.collect_one()?;
-        }
+        }));
         self.slots[i].in_flight.push_back(tick);
-        self.pipe.submit(self.ctx, job)?;
+        self.submit(job)?;
         if ros2 {
             self.drain()?;
         }
@@ -353,27 +358,47 @@ impl Driver<'_, '_> {
         }
     }
 
-    /// Everything observed is in: score what lies inside the log; returns how many agent
-    /// predictions run past its end.
-    pub fn finish_scores(&mut self, last_time: u64) -> u64 {
+    fn submit(&mut self, job: Job) -> CliResult<()> {
+        while self.pipe.is_full() {
+            self.collect_one()?;
+        }
+        self.pipe.submit(self.ctx, job)
+    }
+
+    /// Score the predictions of model `i` in `due`, whose futures the tracker now holds.
+    fn score(&mut self, i: usize, due: Vec<Pending>) -> CliResult<()> {
+        for pending in due {
+            let observed = observe(&self.slots[i].tracker, &pending);
+            self.submit(Job::Score(Box::new(ScoreJob {
+                slot: i,
+                pending,
+                observed,
+                evaluated: None,
+            })))?;
+        }
+        Ok(())
+    }
+
+    /// Everything observed is in: score what lies inside the log (and wait for all of it);
+    /// returns how many agent predictions run past its end.
+    pub fn finish_scores(&mut self, last_time: u64) -> CliResult<u64> {
+        self.drain()?;
         let mut unscored_end = 0u64;
-        for slot in &mut self.slots {
+        for i in 0..self.slots.len() {
+            let slot = &mut self.slots[i];
             let last_tick = slot.tracker.tick_at_or_before(last_time);
             let fut = slot.horizons.fut_steps as u64;
+            let mut due = Vec::new();
             while let Some(p) = slot.pending.pop_front() {
                 if p.tick + fut <= last_tick {
-                    score(
-                        &slot.tracker,
-                        &p,
-                        &mut self.sh.metrics,
-                        &slot.horizons,
-                        &mut self.sh.hdr,
-                    );
+                    due.push(p);
                 } else {
                     unscored_end += p.agents.len() as u64;
                 }
             }
+            self.score(i, due)?;
         }
-        unscored_end
+        self.drain()?;
+        Ok(unscored_end)
     }
 }

@@ -8,6 +8,10 @@
 //! done. At most `window` ticks are in flight, which bounds memory. With one thread there are
 //! no workers: each job runs where it is submitted, the same code on the same data, so the
 //! output is bitwise the same for any thread count.
+//!
+//! Scoring goes the same way: the reading thread looks the observed futures up in the
+//! tracker, a worker computes the likelihoods and the Monte-Carlo HDR levels (most of a
+//! replay's time besides predicting), and the sums are added in the sequential order.
 
 use std::collections::{HashMap, VecDeque};
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -15,11 +19,12 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use mfp_core::online::SceneAt;
-use mfp_core::{Model, Prediction, Rollout, Workspace};
+use mfp_core::{HdrSampler, Model, Prediction, Rollout, Workspace};
 
 use crate::agent_type::AgentType;
 use crate::error::{CliError, CliResult};
 use crate::mcap_in::Msg;
+use crate::score::{evaluate, Evaluated, Horizons, Observed, Pending};
 use crate::viz::{self, Deletions, TickView};
 
 /// What a model's ticks share, read by every worker.
@@ -35,6 +40,7 @@ pub struct TickCtx<'a> {
     pub frame_id: &'a str,
     pub covariances: bool,
     pub scene: bool,
+    pub horizons: Horizons,
 }
 
 impl TickCtx<'_> {
@@ -137,36 +143,64 @@ impl TickJob {
     }
 }
 
+/// A prediction whose future is in, to be scored.
+pub struct ScoreJob {
+    pub slot: usize,
+    pub pending: Pending,
+    pub observed: Observed,
+    pub evaluated: Option<Evaluated>,
+}
+
+/// Work for a thread: a tick to predict or a prediction to score.
+pub enum Job {
+    Tick(Box<TickJob>),
+    Score(Box<ScoreJob>),
+}
+
+impl Job {
+    fn run(&mut self, ctx: &[TickCtx<'_>], ws: &mut [Workspace], hdr: &mut HdrSampler) {
+        match self {
+            Job::Tick(j) => j.run(&ctx[j.slot], &mut ws[j.slot]),
+            Job::Score(j) => {
+                j.evaluated = evaluate(&j.pending, &j.observed, &ctx[j.slot].horizons, hdr)
+            }
+        }
+    }
+}
+
 /// What leaves the queue next, in output order.
 pub enum Ready {
     Copy(Msg),
-    Tick(Box<TickJob>),
+    Done(Job),
 }
 
 enum Entry {
     Copy(Msg),
-    Tick(u64),
+    Job(u64),
 }
 
-type Work = (u64, Box<TickJob>);
+type Work = (u64, Job);
 
 /// The queue of outputs and the workers' channels.
 pub struct Pipeline {
     queue: VecDeque<Entry>,
-    done: HashMap<u64, Box<TickJob>>,
+    done: HashMap<u64, Job>,
     next_seq: u64,
     in_flight: usize,
     window: usize,
     /// `None`: one thread, jobs run inline with these workspaces (one per model).
     workers: Option<(Sender<Work>, Receiver<Work>)>,
     inline_ws: Vec<Workspace>,
+    inline_hdr: HdrSampler,
 }
 
 impl Pipeline {
-    /// A pipeline of `threads` workers (1: inline), spawned in `scope`, for `ctx`'s models.
+    /// A pipeline of `threads` workers (1: inline), spawned in `scope`, for `ctx`'s models,
+    /// scoring with copies of `hdr`.
     pub fn start<'scope, 'env>(
         threads: usize,
         ctx: &'env [TickCtx<'env>],
+        hdr: &HdrSampler,
         scope: &'scope std::thread::Scope<'scope, 'env>,
     ) -> Pipeline {
         if threads <= 1 {
@@ -178,13 +212,14 @@ impl Pipeline {
                 window: 1,
                 workers: None,
                 inline_ws: ctx.iter().map(|_| Workspace::with_threads(1)).collect(),
+                inline_hdr: hdr.clone(),
             };
         }
         let (job_tx, job_rx) = channel::<Work>();
         let (done_tx, done_rx) = channel::<Work>();
         let job_rx = Arc::new(Mutex::new(job_rx));
         for _ in 0..threads {
-            let (job_rx, done_tx) = (job_rx.clone(), done_tx.clone());
+            let (job_rx, done_tx, mut hdr) = (job_rx.clone(), done_tx.clone(), hdr.clone());
             scope.spawn(move || {
                 let mut ws: Vec<Workspace> =
                     ctx.iter().map(|_| Workspace::with_threads(1)).collect();
@@ -194,7 +229,7 @@ impl Pipeline {
                         Err(_) => return,
                     };
                     let Ok((seq, mut job)) = next else { return };
-                    job.run(&ctx[job.slot], &mut ws[job.slot]);
+                    job.run(ctx, &mut ws, &mut hdr);
                     if done_tx.send((seq, job)).is_err() {
                         return;
                     }
@@ -209,6 +244,7 @@ impl Pipeline {
             window: 2 * threads,
             workers: Some((job_tx, done_rx)),
             inline_ws: Vec::new(),
+            inline_hdr: hdr.clone(),
         }
     }
 
@@ -217,7 +253,7 @@ impl Pipeline {
         self.queue.is_empty()
     }
 
-    /// Whether a new tick must wait for the oldest one to leave first.
+    /// Whether a new job must wait for the oldest one to leave first.
     pub fn is_full(&self) -> bool {
         self.in_flight >= self.window
     }
@@ -228,15 +264,14 @@ impl Pipeline {
     }
 
     /// Run `job` (on a worker, or here with one thread).
-    pub fn submit(&mut self, ctx: &[TickCtx<'_>], mut job: Box<TickJob>) -> CliResult<()> {
+    pub fn submit(&mut self, ctx: &[TickCtx<'_>], mut job: Job) -> CliResult<()> {
         let seq = self.next_seq;
         self.next_seq += 1;
-        self.queue.push_back(Entry::Tick(seq));
+        self.queue.push_back(Entry::Job(seq));
         self.in_flight += 1;
         match &self.workers {
             None => {
-                let slot = job.slot;
-                job.run(&ctx[slot], &mut self.inline_ws[slot]);
+                job.run(ctx, &mut self.inline_ws, &mut self.inline_hdr);
                 self.done.insert(seq, job);
             }
             Some((tx, _)) => tx
@@ -251,7 +286,7 @@ impl Pipeline {
     pub fn pop(&mut self, wait: bool) -> CliResult<Option<Ready>> {
         let seq = match self.queue.front() {
             None => return Ok(None),
-            Some(Entry::Tick(seq)) => *seq,
+            Some(Entry::Job(seq)) => *seq,
             Some(Entry::Copy(_)) => {
                 return Ok(match self.queue.pop_front() {
                     Some(Entry::Copy(m)) => Some(Ready::Copy(m)),
@@ -279,6 +314,6 @@ impl Pipeline {
         }
         self.queue.pop_front();
         self.in_flight -= 1;
-        Ok(self.done.remove(&seq).map(Ready::Tick))
+        Ok(self.done.remove(&seq).map(Ready::Done))
     }
 }

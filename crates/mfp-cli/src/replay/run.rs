@@ -107,7 +107,7 @@ pub fn replay(args: &ReplayArgs<'_>, profile: OutputProfile, stop: &Stop) -> Cli
         ros2: Ros2::default(),
     };
     std::thread::scope(|scope| {
-        let pipe = Pipeline::start(threads(args), &ctx, scope);
+        let pipe = Pipeline::start(threads(args), &ctx, &sh.hdr, scope);
         let d = Driver {
             slots,
             sh,
@@ -245,8 +245,7 @@ fn read_log(
         }
     }
     d.advance_to(last_time, true)?;
-    d.drain()?;
-    let unscored_end = d.finish_scores(last_time);
+    let unscored_end = d.finish_scores(last_time)?;
     let interrupted = outcome.signal_name();
     let mut summary = summarise(
         &d,

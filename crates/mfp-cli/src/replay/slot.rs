@@ -131,6 +131,7 @@ impl<'a> Slot<'a> {
             frame_id: args.frame_id,
             covariances: profile.covariances,
             scene: profile.scene,
+            horizons: self.horizons.clone(),
         }
     }
 
