@@ -386,7 +386,10 @@ pub fn evaluate(
         .map(|a| {
             let n = a.row;
             let marg = &lik.marginal[n * t_n..(n + 1) * t_n];
-            if !(o.observed[n] && lik.trajectory[n].is_finite() && marg.iter().all(|m| m.is_finite())) {
+            if !(o.observed[n]
+                && lik.trajectory[n].is_finite()
+                && marg.iter().all(|m| m.is_finite()))
+            {
                 return Vec::new();
             }
             cal_steps

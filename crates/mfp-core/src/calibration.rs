@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 #[cfg(feature = "sampling")]
-use crate::gaussian::{log_sum_exp, LocalGaussian};
+use crate::gaussian::{log_sum_exp, Density, LocalGaussian};
 #[cfg(feature = "sampling")]
 use crate::prediction::Prediction;
 
@@ -52,6 +52,9 @@ pub struct HdrSampler {
     comps: Vec<(f64, LocalGaussian)>,
     /// Per-component scratch for the mixture log-density.
     scratch: Vec<f64>,
+    /// Per component: its weight and its density's constants, computed once per level.
+    weights: Vec<f64>,
+    densities: Vec<Density>,
 }
 
 #[cfg(feature = "sampling")]
@@ -63,6 +66,8 @@ impl HdrSampler {
             seed,
             comps: Vec::new(),
             scratch: Vec::new(),
+            weights: Vec::new(),
+            densities: Vec::new(),
         }
     }
     pub fn samples(&self) -> usize {
@@ -103,6 +108,11 @@ impl HdrSampler {
         if self.comps.is_empty() || !(y.x.is_finite() && y.y.is_finite()) {
             return f64::NAN;
         }
+        self.weights.clear();
+        self.weights.extend(self.comps.iter().map(|c| c.0.exp()));
+        self.densities.clear();
+        self.densities
+            .extend(self.comps.iter().map(|c| c.1.density()));
         let at_truth = self.log_density(y);
         if at_truth.is_nan() {
             return f64::NAN;
@@ -113,8 +123,8 @@ impl HdrSampler {
             let u: f64 = rng.gen();
             let mut k = self.comps.len() - 1;
             let mut acc = 0.0;
-            for (i, c) in self.comps.iter().enumerate() {
-                acc += c.0.exp();
+            for (i, w) in self.weights.iter().enumerate() {
+                acc += w;
                 if u < acc {
                     k = i;
                     break;
@@ -128,10 +138,11 @@ impl HdrSampler {
         above as f64 / self.samples as f64
     }
 
+    /// The mixture's log-density at `x` (after `level_of_components` prepared the components).
     fn log_density(&mut self, x: Vector2<f64>) -> f64 {
         self.scratch.clear();
-        for (w, g) in &self.comps {
-            self.scratch.push(w + g.log_density(x));
+        for (w, g) in self.comps.iter().zip(&self.densities) {
+            self.scratch.push(w.0 + g.log_density(x));
         }
         log_sum_exp(&self.scratch)
     }

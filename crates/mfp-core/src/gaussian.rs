@@ -30,6 +30,40 @@ fn ln_cosh(x: f64) -> f64 {
     a + (-2.0 * a).exp().ln_1p() - LN_2
 }
 
+/// A [`LocalGaussian`]'s log-density with its per-Gaussian constants computed once; the
+/// same arithmetic in the same order as before, so the same bits.
+#[derive(Debug, Clone, Copy)]
+pub struct Density {
+    mean: Vector2<f64>,
+    inv_sigma_x: f64,
+    inv_sigma_y: f64,
+    positive: bool,
+    /// cosh²(raw) = 1/(1 − ρ²).
+    cosh2: f64,
+    /// 1 + e^{−2|raw|}.
+    one_plus_e: f64,
+    /// −ln 2π − ln σx − ln σy − ½ ln(1 − ρ²).
+    base: f64,
+}
+
+impl Density {
+    pub fn log_density(&self, local: Vector2<f64>) -> f64 {
+        let u = (local.x - self.mean.x) * self.inv_sigma_x;
+        let v = (local.y - self.mean.y) * self.inv_sigma_y;
+        // q/(1 − ρ²) with q = u² + v² − 2ρuv, without the cancellation of `1 − ρ` once tanh
+        // rounds to ±1: q = (u ∓ v)² ± 2(1 ∓ ρ)uv and (1 ∓ ρ)cosh²(raw) = (1 + e^{−2|raw|})/2.
+        let (d, s) = if self.positive {
+            (u - v, 1.0)
+        } else {
+            (u + v, -1.0)
+        };
+        // On the ridge (d = 0) cosh² may overflow: 0 · inf must not turn into NaN.
+        let ridge = if d == 0.0 { 0.0 } else { d * d * self.cosh2 };
+        let q_over = ridge + s * u * v * self.one_plus_e;
+        self.base - 0.5 * q_over
+    }
+}
+
 impl LocalGaussian {
     /// From the output layer's raw 5-vector (before exp/tanh) and the step's `y_mean`.
     pub fn from_raw(raw: &[f32], y_mean: [f32; 2], sigma: SigmaConvention) -> Self {
@@ -71,27 +105,23 @@ impl LocalGaussian {
 
     /// Exact log-density (nats) of a point given in the same local frame.
     pub fn log_density(&self, local: Vector2<f64>) -> f64 {
-        let u = (local.x - self.mean.x) * (-self.log_sigma_x).exp();
-        let v = (local.y - self.mean.y) * (-self.log_sigma_y).exp();
-        // 1/(1 − ρ²) = cosh²(raw); ln(1 − ρ²) = −2 ln cosh(raw).
+        self.density().log_density(local)
+    }
+
+    /// The point-independent part of [`log_density`](Self::log_density), for evaluating
+    /// many points (Monte-Carlo HDR levels) without its five transcendental calls each time.
+    pub fn density(&self) -> Density {
         let lc = ln_cosh(self.rho_raw);
-        // q/(1 − ρ²) with q = u² + v² − 2ρuv, without the cancellation of `1 − ρ` once tanh
-        // rounds to ±1: q = (u ∓ v)² ± 2(1 ∓ ρ)uv and (1 ∓ ρ)cosh²(raw) = (1 + e^{−2|raw|})/2.
         let a = self.rho_raw.abs();
-        let e = (-2.0 * a).exp();
-        let (d, s) = if self.rho_raw >= 0.0 {
-            (u - v, 1.0)
-        } else {
-            (u + v, -1.0)
-        };
-        // On the ridge (d = 0) cosh² may overflow: 0 · inf must not turn into NaN.
-        let ridge = if d == 0.0 {
-            0.0
-        } else {
-            d * d * (2.0 * lc).exp()
-        };
-        let q_over = ridge + s * u * v * (1.0 + e);
-        -LN_2PI - self.log_sigma_x - self.log_sigma_y + lc - 0.5 * q_over
+        Density {
+            mean: self.mean,
+            inv_sigma_x: (-self.log_sigma_x).exp(),
+            inv_sigma_y: (-self.log_sigma_y).exp(),
+            positive: self.rho_raw >= 0.0,
+            cosh2: (2.0 * lc).exp(),
+            one_plus_e: 1.0 + (-2.0 * a).exp(),
+            base: -LN_2PI - self.log_sigma_x - self.log_sigma_y + lc,
+        }
     }
 
     /// A draw in the local frame.
