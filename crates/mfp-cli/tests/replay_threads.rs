@@ -94,17 +94,16 @@ fn a_converted_eth_ucy_scene_replays_the_same_with_any_thread_count() {
         eprintln!("SKIPPED: ETH/UCY data not found in ../shared/data/eth_ucy");
         return;
     };
-    // The first 2000 frames (80 s) of BIWI HOTEL.
-    let slice: String = text
+    // The first 2000 frames (80 s) of BIWI HOTEL (the file is in frame order).
+    let frame = |l: &str| l.split_whitespace().next()?.parse::<f64>().ok();
+    let mut slice = String::new();
+    for l in text
         .lines()
-        .filter(|l| {
-            l.split_whitespace()
-                .next()
-                .and_then(|f| f.parse::<f64>().ok())
-                .is_some_and(|f| f < 2000.0)
-        })
-        .map(|l| format!("{l}\n"))
-        .collect();
+        .take_while(|l| frame(l).is_some_and(|f| f < 2000.0))
+    {
+        slice.push_str(l);
+        slice.push('\n');
+    }
     let dir = tmp_dir("threads-eth");
     let txt = dir.join("hotel.txt");
     std::fs::write(&txt, slice).unwrap();

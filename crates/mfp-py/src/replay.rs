@@ -203,7 +203,8 @@ fn count_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64) -> PyResult<u64> {
 /// models: None (the bundled models: vehicle, and pedestrian when bundled), an mfp.Model or a
 ///     model file's path for every agent, or a dict {"vehicle"|"pedestrian"|"cyclist"|"all":
 ///     model or path} (`--model TYPE=PATH`).
-/// threads: threads per prediction (1: the calling thread; None or 0: all cores).
+/// threads: threads predicting ticks in parallel (1: one tick at a time on the calling thread;
+///     None or 0: all cores); the result is the same for any count.
 /// every: predict at every N-th model tick. topic: the agent-state topic (default: every
 /// `mfp.AgentStates` and Autoware channel). pad: predict agents with a short history too.
 /// rollout: "interactive" or "independent". timeout: seconds without an observation before

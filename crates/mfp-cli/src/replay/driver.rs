@@ -3,52 +3,16 @@
 //! their future is in, and writes everything to the output in the sequential order (the
 //! predictions themselves run in the [`Pipeline`]).
 
-use std::collections::{HashMap, HashSet};
-
 use mfp_core::online::ObserveError;
-use mfp_core::{AgentId, HdrSampler};
 
-use super::metrics::Skips;
 use super::pipeline::{Job, Pipeline, Ready, ScoreJob, TickCtx, TickJob};
 use super::read::{agent_id, decode_states, StateIn};
+use super::shared::Shared;
 use super::slot::Slot;
-use super::ReplayArgs;
 use crate::agent_type::AgentType;
 use crate::error::CliResult;
 use crate::mcap_in::Msg;
-use crate::mcap_out::AtomicMcap;
-use crate::replay_output::{OutputBytes, OutputProfile};
-use crate::ros2::Ros2;
-use crate::score::{accumulate, observe, Metrics, Pending, PendingAgent};
-
-/// What every slot shares: the output, the counts, the scores per class.
-pub struct Shared<'a> {
-    pub args: &'a ReplayArgs<'a>,
-    pub out: AtomicMcap,
-    pub pred_ch: u16,
-    /// `None` with `--no-scene`.
-    pub scene_ch: Option<u16>,
-    /// What optional output is written, and the bytes written per topic (replay_output.rs).
-    pub profile: OutputProfile,
-    pub written: OutputBytes,
-    /// Several models: scene entities are named per model and deleted by id.
-    pub multi: bool,
-    /// Latest `type` label per agent.
-    pub labels: HashMap<AgentId, String>,
-    pub metrics: [Option<Metrics>; 3],
-    pub hdr: HdrSampler,
-    pub skips: Skips,
-    pub seen: HashSet<AgentId>,
-    pub predicted: HashSet<AgentId>,
-    /// ROS 2 input channels and the Autoware output (inactive for JSON logs).
-    pub ros2: Ros2,
-}
-
-impl Shared<'_> {
-    pub fn class_of(&self, id: &AgentId) -> AgentType {
-        AgentType::from_label(self.labels.get(id).map(String::as_str))
-    }
-}
+use crate::score::{accumulate, observe, Pending, PendingAgent};
 
 pub struct Driver<'a, 'c> {
     pub slots: Vec<Slot<'a>>,

@@ -7,20 +7,10 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use super::driver::Driver;
+use super::shared::Shared;
 use super::slot::Slot;
 use crate::agent_type::AgentType;
 use crate::score::Metrics;
-
-/// Counts of what was skipped, by kind.
-#[derive(Default)]
-pub struct Skips(BTreeMap<&'static str, u64>);
-
-impl Skips {
-    pub fn add(&mut self, kind: &'static str) {
-        *self.0.entry(kind).or_insert(0) += 1;
-    }
-}
 
 /// A model's name and file hash.
 #[derive(Serialize)]
@@ -146,9 +136,9 @@ fn model_summary(s: &Slot<'_>) -> ModelSummary {
 }
 
 /// The summary of a finished run (before its output is on disk).
-pub fn summarise(d: &Driver<'_, '_>, r: ReadCounts) -> Summary {
-    let (metrics, metrics_by_type) = scores(d);
-    let mut skipped = d.sh.skips.0.clone();
+pub fn summarise(slots: &[Slot<'_>], sh: &Shared<'_>, r: ReadCounts) -> Summary {
+    let (metrics, metrics_by_type) = scores(slots, sh);
+    let mut skipped = sh.skips.counts().clone();
     if r.bad_chunks > 0 {
         skipped.insert(
             "input: corrupt chunk (CRC or decompression), left out",
@@ -161,33 +151,28 @@ pub fn summarise(d: &Driver<'_, '_>, r: ReadCounts) -> Summary {
             1,
         );
     }
-    let main = d
-        .slots
+    let main = slots
         .iter()
         .find(|s| s.classes.contains(&AgentType::Vehicle))
-        .unwrap_or(&d.slots[0]);
+        .unwrap_or(&slots[0]);
     let cfg = main.model.config();
-    let sum = |f: fn(&Slot<'_>) -> u64| d.slots.iter().map(f).sum::<u64>();
+    let sum = |f: fn(&Slot<'_>) -> u64| slots.iter().map(f).sum::<u64>();
     let (predicted_ticks, predictions) = (sum(|s| s.predicted_ticks), sum(|s| s.agent_predictions));
-    let predict_seconds: f64 = d.slots.iter().map(|s| s.predict_secs).sum();
+    let predict_seconds: f64 = slots.iter().map(|s| s.predict_secs).sum();
     let agents_by_type = AgentType::ALL
         .into_iter()
         .map(|class| {
-            let n =
-                d.sh.seen
-                    .iter()
-                    .filter(|id| d.sh.class_of(id) == class)
-                    .count();
+            let n = sh.seen.iter().filter(|id| sh.class_of(id) == class).count();
             (class.name(), n)
         })
         .collect();
     let mut agent_type_labels: BTreeMap<String, u64> = BTreeMap::new();
-    for id in &d.sh.seen {
-        let l =
-            d.sh.labels
-                .get(id)
-                .cloned()
-                .unwrap_or_else(|| "(none)".into());
+    for id in &sh.seen {
+        let l = sh
+            .labels
+            .get(id)
+            .cloned()
+            .unwrap_or_else(|| "(none)".into());
         *agent_type_labels.entry(l).or_insert(0) += 1;
     }
     Summary {
@@ -201,8 +186,8 @@ pub fn summarise(d: &Driver<'_, '_>, r: ReadCounts) -> Summary {
         dt: cfg.dt,
         hist_steps: cfg.hist_steps,
         fut_steps: cfg.fut_steps,
-        models: d.slots.iter().map(model_summary).collect(),
-        rollout: if d.sh.args.independent {
+        models: slots.iter().map(model_summary).collect(),
+        rollout: if sh.args.independent {
             "independent"
         } else {
             "interactive"
@@ -211,11 +196,11 @@ pub fn summarise(d: &Driver<'_, '_>, r: ReadCounts) -> Summary {
         agent_messages: r.agent_messages,
         agent_topics: r.agent_topics,
         other_messages_copied: r.other_messages_copied,
-        agents: d.sh.seen.len(),
+        agents: sh.seen.len(),
         agents_by_type,
         agent_type_labels,
-        agents_predicted: d.sh.predicted.len(),
-        agents_never_predicted: d.sh.seen.len() - d.sh.predicted.len().min(d.sh.seen.len()),
+        agents_predicted: sh.predicted.len(),
+        agents_never_predicted: sh.seen.len() - sh.predicted.len().min(sh.seen.len()),
         ticks: sum(|s| s.ticks),
         predicted_ticks,
         predictions,
@@ -243,23 +228,23 @@ pub fn summarise(d: &Driver<'_, '_>, r: ReadCounts) -> Summary {
         },
         metrics,
         metrics_by_type,
-        ros2: d.sh.ros2.summary(),
+        ros2: sh.ros2.summary(),
         output_size: None,
     }
 }
 
 /// The scores as JSON: pooled over the classes when their models' horizons agree (else a
 /// note and the totals), and per class.
-fn scores(d: &Driver<'_, '_>) -> (Value, Value) {
+fn scores(slots: &[Slot<'_>], sh: &Shared<'_>) -> (Value, Value) {
     let mut by_type = serde_json::Map::new();
     let present: Vec<(AgentType, &Metrics)> = AgentType::ALL
         .into_iter()
-        .zip(&d.sh.metrics)
+        .zip(&sh.metrics)
         .filter_map(|(c, m)| m.as_ref().map(|m| (c, m)))
         .collect();
     for &(class, m) in &present {
-        let mut v = m.json(&d.sh.hdr);
-        if let Some(slot) = d.slots.iter().find(|s| s.classes.contains(&class)) {
+        let mut v = m.json(&sh.hdr);
+        if let Some(slot) = slots.iter().find(|s| s.classes.contains(&class)) {
             v["model"] = json!({"name": slot.model.name(), "hash": slot.model.hash()});
         }
         by_type.insert(class.name().into(), v);
@@ -271,7 +256,7 @@ fn scores(d: &Driver<'_, '_>) -> (Value, Value) {
             for (_, m) in &present {
                 all.merge(m);
             }
-            all.json(&d.sh.hdr)
+            all.json(&sh.hdr)
         }
         Some(_) => json!({
             "pooled": false,

@@ -9,13 +9,15 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 use mfp_core::HdrSampler;
 
-use super::driver::{Driver, Shared};
-use super::metrics::{summarise, ReadCounts, Skips};
+use super::args::{default_output, threads, ReplayArgs, ReplayModel, PRED_TOPIC, SCENE_TOPIC};
+use super::driver::Driver;
+use super::metrics::Summary;
+use super::metrics::{summarise, ReadCounts};
 use super::pipeline::{Pipeline, TickCtx};
 use super::read::{from_ros2, is_agent_channel, AGENT_SCHEMA};
+use super::shared::{Shared, Skips};
 use super::slot::Slot;
 use super::stop::{Outcome, Stop};
-use super::{default_output, threads, ReplayArgs, ReplayModel, Replayed, PRED_TOPIC, SCENE_TOPIC};
 use crate::agent_type::AgentType;
 use crate::error::CliResult;
 use crate::fail;
@@ -24,6 +26,12 @@ use crate::mcap_out::AtomicMcap;
 use crate::replay_output::OutputProfile;
 use crate::ros2::{self, Ros2};
 use crate::viz;
+
+/// A finished replay: its summary and how it ended.
+pub struct Replayed {
+    pub summary: Summary,
+    pub outcome: Outcome,
+}
 
 fn check_models(models: &[ReplayModel]) -> CliResult<()> {
     for class in AgentType::ALL {
@@ -248,7 +256,8 @@ fn read_log(
     let unscored_end = d.finish_scores(last_time)?;
     let interrupted = outcome.signal_name();
     let mut summary = summarise(
-        &d,
+        &d.slots,
+        &d.sh,
         ReadCounts {
             input: args.input.to_string(),
             output: out_path.display().to_string(),

@@ -5,8 +5,8 @@ use std::collections::VecDeque;
 use mfp_core::online::{Tracker, TrackerConfig};
 use mfp_core::Model;
 
+use super::args::{ReplayArgs, ReplayModel};
 use super::pipeline::TickCtx;
-use super::{ReplayArgs, ReplayModel};
 use crate::agent_type::AgentType;
 use crate::error::CliResult;
 use crate::fail;
