@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 
 use mcap::records::MessageHeader;
-use mfp_cli::replay::{AGENT_SCHEMA, PRED_TOPIC};
+use mfp_cli::messages::{AGENT_STATES as AGENT_SCHEMA, PREDICTIONS_TOPIC as PRED_TOPIC};
 
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 

@@ -42,7 +42,8 @@ pub struct Args {
     /// Write the summary and scoring table as JSON.
     #[arg(long, value_name = "PATH")]
     pub metrics_json: Option<String>,
-    /// Threads for a prediction (default: all cores; 1: the calling thread only).
+    /// Threads predicting ticks in parallel, each tick on one (default: all cores; 1: one tick
+    /// at a time on the calling thread). The output is the same for any count.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
     /// Seconds without an observation after which an agent is dropped.
@@ -67,66 +68,31 @@ pub fn run(a: &Args) -> CliResult<Outcome> {
         fail!("--hdr-samples must be at least 1");
     }
     let models = class_models(&a.model)?;
-    stop_on_signals();
-    call_replay(a, models)?;
-    Ok(interrupted_by().map_or(Outcome::Done, Outcome::Interrupted))
-}
-
-// ---- adapter to `crate::replay`'s entry point (the replay module may later own these flags) ----
-
-fn call_replay(a: &Args, models: Vec<ReplayModel>) -> CliResult<()> {
     let profile = replay_output::OutputProfile {
         scene: !a.no_scene,
         covariances: !a.no_covariances,
     };
-    replay::run_with(
-        &replay::ReplayArgs {
-            input: &a.input,
-            out: a.out.as_deref(),
-            models,
-            topic: a.topic.as_deref(),
-            every: a.every,
-            pad: a.pad,
-            independent: matches!(a.rollout, RolloutArg::Independent),
-            metrics_json: a.metrics_json.as_deref(),
-            threads: a.threads,
-            timeout: a.timeout,
-            frame_id: &a.frame_id,
-            hdr_samples: a.hdr_samples,
+    let args = replay::ReplayArgs {
+        input: &a.input,
+        out: a.out.as_deref(),
+        models,
+        topic: a.topic.as_deref(),
+        every: a.every,
+        pad: a.pad,
+        independent: matches!(a.rollout, RolloutArg::Independent),
+        metrics_json: a.metrics_json.as_deref(),
+        threads: a.threads,
+        timeout: a.timeout,
+        frame_id: &a.frame_id,
+        hdr_samples: a.hdr_samples,
+    };
+    Ok(
+        match replay::run_with(&args, profile, &replay::Stop::on_signals())? {
+            replay::Outcome::Completed => Outcome::Done,
+            replay::Outcome::Interrupted { signal } => Outcome::Interrupted(signal),
         },
-        profile,
     )
 }
-
-/// The signal that stopped the replay, if one did.
-fn interrupted_by() -> Option<i32> {
-    replay::interruption()?;
-    Some(replay::INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst))
-}
-
-/// First SIGINT, SIGTERM or SIGHUP: replay stops reading and finishes a complete output; a
-/// second one quits at once (the temporary file is left, the destination untouched). The exit
-/// status is 128 + the signal's number either way, as shells report a signal.
-fn stop_on_signals() {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    #[cfg(unix)]
-    let signals = [SIGINT, SIGTERM, signal_hook::consts::SIGHUP];
-    #[cfg(not(unix))]
-    let signals = [SIGINT, SIGTERM];
-    // Without handlers (cannot register) the default action applies: no output, no damage.
-    let Ok(mut signals) = signal_hook::iterator::Signals::new(signals) else {
-        return;
-    };
-    std::thread::spawn(move || {
-        for signal in signals.forever() {
-            if replay::INTERRUPTED.swap(signal, std::sync::atomic::Ordering::SeqCst) != 0 {
-                std::process::exit(128 + signal);
-            }
-        }
-    });
-}
-
-// ---- end of the adapter ----
 
 /// Where a class's model comes from.
 #[derive(Clone, PartialEq)]
