@@ -4,50 +4,17 @@
 //! of slots, which the slot networks turn into features of the agent's point of view.
 
 use mfp_kernels::{gemm, PackedMatrix};
-use nalgebra::{Matrix2, Vector2};
 
 use crate::config::{ModelConfig, RbfKernel};
 use crate::nn::activation::relu_inplace;
 use crate::nn::mlp::{Mlp, MlpScratch};
 use crate::nn::Linear;
-use crate::pov::Frame;
+use crate::error::{MfpError, Result};
 use crate::scene::Neighbors;
-use crate::weights::AttentionParams;
+use crate::vars::{Init, Kind, VarBuilder};
 use crate::workspace::{zeroed, Workspace};
 
-/// Geometry of one attention edge (agent n sees neighbour m), in n's point of view.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EdgeGeometry {
-    /// `R_nᵀ (ref_m − ref_n)`, formed in f64 then rounded.
-    pub offset: [f32; 2],
-    /// `R_nᵀ R_m`: takes m's local vectors into n's frame (identity when translating only).
-    pub rotation: [f32; 4],
-}
-
-impl EdgeGeometry {
-    pub fn between(n: &Frame, m: &Frame) -> Self {
-        let off: Vector2<f64> = n.to_local(m.origin);
-        let r: Matrix2<f64> = (n.rotation.inverse() * m.rotation).into_inner();
-        EdgeGeometry {
-            offset: [off.x as f32, off.y as f32],
-            rotation: [
-                r[(0, 0)] as f32,
-                r[(0, 1)] as f32,
-                r[(1, 0)] as f32,
-                r[(1, 1)] as f32,
-            ],
-        }
-    }
-    /// A neighbour's local vector `q` (its own frame) seen from n: `R_nm q + offset`.
-    #[inline]
-    pub fn apply(&self, q: [f32; 2]) -> [f32; 2] {
-        let r = &self.rotation;
-        [
-            r[0] * q[0] + r[1] * q[1] + self.offset[0],
-            r[2] * q[0] + r[3] * q[1] + self.offset[1],
-        ]
-    }
-}
+pub use crate::pov::EdgeGeometry;
 
 /// The key network `Linear(raw + 2, h) → ReLU → Linear(h, key_dim)`, with its first layer split:
 /// the part that multiplies a neighbour's raw encoding depends on the neighbour only, so it is
@@ -83,6 +50,63 @@ impl KeyNet {
     }
     pub fn hidden(&self) -> usize {
         self.bias.len()
+    }
+}
+
+/// The dynamic attention encoder: key network, slot keys and the two slot networks.
+#[derive(Debug, Clone)]
+pub struct AttentionParams {
+    pub key_net: KeyNet,
+    /// `[num_slots, key_dim]`.
+    pub slot_keys: Vec<f32>,
+    pub hist_net: Mlp,
+    pub pos_net: Mlp,
+}
+
+impl AttentionParams {
+    /// The reference's `sec_key_net`, `slot_keys.{s}` (`[key_dim, 1]` each, initialised in
+    /// ±1), `sec_hist_net` and `sec_pos_net` (`None`: only recorded).
+    pub fn build(vb: &mut VarBuilder<'_>, c: &ModelConfig) -> Result<Option<Self>> {
+        let raw = c.raw_enc_size();
+        let key_mlp = Mlp::build(
+            &mut vb.pp("sec_key_net"),
+            &[raw + 2, c.key_hidden_size, c.key_dim],
+        )?;
+        let mut slot_keys = Some(Vec::new());
+        for s in 0..c.num_slots {
+            let key = vb.pp("slot_keys").declare(
+                &s.to_string(),
+                &[c.key_dim, 1],
+                Kind::Parameter,
+                Init::Uniform(1.0),
+            )?;
+            slot_keys = slot_keys.zip(key).map(|(mut v, k)| {
+                v.extend(k);
+                v
+            });
+        }
+        let slots = [c.slot_hidden_size, c.slot_hidden_size];
+        let hist_net = Mlp::build(
+            &mut vb.pp("sec_hist_net"),
+            &[raw * c.num_slots, slots[0], slots[1], c.nbr_atten_embedding_size],
+        )?;
+        let pos_net = Mlp::build(
+            &mut vb.pp("sec_pos_net"),
+            &[2 * c.num_slots, slots[0], slots[1], c.dec_nbr_enc_size],
+        )?;
+        let (Some(key_mlp), Some(slot_keys), Some(hist_net), Some(pos_net)) =
+            (key_mlp, slot_keys, hist_net, pos_net)
+        else {
+            return Ok(None);
+        };
+        let key_net = KeyNet::from_mlp(&key_mlp, raw)
+            .ok_or_else(|| MfpError::config("sec_key_net must have two linear layers"))?;
+        Ok(Some(AttentionParams {
+            key_net,
+            slot_keys,
+            hist_net,
+            pos_net,
+        }))
     }
 }
 

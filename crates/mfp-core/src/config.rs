@@ -5,18 +5,15 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::context::{ContextShape, CONTEXT_FEATURES};
+use crate::crop::{ContextShape, CONTEXT_FEATURES};
 use crate::error::{MfpError, Result};
+use crate::limits::{
+    MAX_CONTEXT_PIXELS, MAX_CONTEXT_SIDE, MAX_LAYERS, MAX_MODES, MAX_STEPS, MAX_WIDTH,
+};
 
 /// Current version of the on-disk config.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// Largest layer width, step count and mode count a config may ask for; far above any real MFP,
-/// low enough that a hostile file cannot make us allocate gigabytes.
-const MAX_WIDTH: usize = 4096;
-const MAX_STEPS: usize = 1000;
-const MAX_MODES: usize = 64;
-const MAX_LAYERS: usize = 8;
 
 /// How a neighbour's key is matched against the learned slot keys.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -141,9 +138,6 @@ fn is_default_context_width(v: &usize) -> bool {
     *v == default_context_width()
 }
 
-/// Largest context crop side and area (pixels): bounds the convolution buffers (~60 MB at most).
-const MAX_CONTEXT_SIDE: usize = 4096;
-const MAX_CONTEXT_PIXELS: usize = 1 << 21;
 
 /// A model's configuration. Field names follow `docs/model-format.md`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

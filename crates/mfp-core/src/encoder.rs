@@ -10,9 +10,45 @@
 use nalgebra::Vector2;
 
 use crate::config::{HistoryInput, ModelConfig};
+use crate::error::Result;
 use crate::nn::activation::leaky_relu_inplace;
-use crate::weights::EncoderParams;
+use crate::nn::{Gru, Linear};
+use crate::vars::VarBuilder;
 use crate::workspace::{zeroed, Workspace};
+
+/// The history encoder: `leaky_relu(ip_emb(p))` → GRU → `[h_l0; h_l1]` → `leaky_relu(dyn_emb)`.
+#[derive(Debug, Clone)]
+pub struct EncoderParams {
+    pub ip_emb: Linear,
+    pub gru: Gru,
+    pub dyn_emb: Linear,
+}
+
+impl EncoderParams {
+    /// The reference's `ip_emb`, `enc_lstm` (a GRU whatever its name) and `dyn_emb` (`None`:
+    /// only recorded).
+    pub fn build(vb: &mut VarBuilder<'_>, c: &ModelConfig) -> Result<Option<Self>> {
+        let emb = c.input_embedding_size;
+        let ip_emb = Linear::build(&mut vb.pp("ip_emb"), 2, emb)?;
+        let gru = Gru::build(
+            &mut vb.pp("enc_lstm"),
+            emb,
+            c.encoder_size,
+            c.encoder_layers,
+            false,
+            emb,
+        )?;
+        let dyn_emb = Linear::build(&mut vb.pp("dyn_emb"), c.raw_enc_size(), c.dyn_embedding_size)?;
+        Ok(match (ip_emb, gru, dyn_emb) {
+            (Some(ip_emb), Some(gru), Some(dyn_emb)) => Some(EncoderParams {
+                ip_emb,
+                gru,
+                dyn_emb,
+            }),
+            _ => None,
+        })
+    }
+}
 
 /// The encoder input of one history step, given the agent's local positions at this step and
 /// the one before (`None` at step 0): `Some((slot, x))` with `slot` the encoder step it fills,

@@ -4,12 +4,6 @@
 use std::path::Path;
 
 use nalgebra::Vector2;
-#[cfg(feature = "random-model")]
-use rand::SeedableRng;
-#[cfg(feature = "random-model")]
-use rand_chacha::ChaCha8Rng;
-#[cfg(feature = "random-model")]
-use rand_distr::{Distribution, Uniform};
 #[cfg(feature = "sha256")]
 use sha2::{Digest, Sha256};
 
@@ -26,14 +20,10 @@ use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 use crate::weights::{read_config, ModelParams, TensorStore};
 #[cfg(feature = "random-model")]
-use crate::weights::{serialize_model, tensor_layout};
+pub use crate::weights::random_model_bytes;
 use crate::workspace::{zeroed, Workspace};
 
-/// Largest distance (model units) between points one agent's point of view must hold in f32:
-/// far beyond any real history or neighbour, small enough that f32 keeps 1 cm resolution.
-pub const MAX_LOCAL_OFFSET: f64 = crate::scene::MAX_NEIGHBOR_DISTANCE;
-/// Most neighbour edges a scene may have (memory grows with them).
-pub const MAX_EDGES: usize = 1 << 22;
+pub use crate::limits::{MAX_EDGES, MAX_LOCAL_OFFSET};
 
 /// A world-frame path, one `[x, y]` per future step.
 pub type Path2 = Vec<[f64; 2]>;
@@ -164,6 +154,10 @@ impl Model {
     }
     pub fn params(&self) -> &ModelParams {
         &self.params
+    }
+    /// Trained parameters, as the reference counts them ([`crate::weights::parameter_count`]).
+    pub fn parameter_count(&self) -> usize {
+        crate::weights::parameter_count(&self.config)
     }
     pub fn modes(&self) -> usize {
         self.config.modes
@@ -627,34 +621,4 @@ fn reset_plans(plans: &mut Vec<Option<Vec<Vector2<f64>>>>, rows: usize) {
 #[cfg(feature = "sha256")]
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// Bytes of a model file with seeded random weights for `config`.
-#[cfg(feature = "random-model")]
-pub fn random_model_bytes(config: &ModelConfig, seed: u64) -> Result<Vec<u8>> {
-    config.validate()?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let tensors: Vec<(String, Vec<usize>, Vec<f32>)> = tensor_layout(config)
-        .into_iter()
-        .map(|(name, shape)| {
-            let len: usize = shape.iter().product();
-            let bound = if name == crate::weights::Y_MEAN {
-                0.5
-            } else if name.starts_with("slot_keys") {
-                1.0
-            } else {
-                // fan_in of weights, or of the matching weight for biases (PyTorch's rule).
-                let fan_in = if shape.len() >= 2 {
-                    shape[1..].iter().product()
-                } else {
-                    shape[0]
-                };
-                1.0 / (fan_in.max(1) as f32).sqrt()
-            };
-            let u = Uniform::new_inclusive(-bound, bound);
-            let values = (0..len).map(|_| u.sample(&mut rng)).collect();
-            (name, shape, values)
-        })
-        .collect();
-    serialize_model(config, &tensors)
 }

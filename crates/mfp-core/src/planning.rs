@@ -24,7 +24,8 @@ use rayon::prelude::*;
 use crate::disc::disc_probability;
 use crate::error::{MfpError, Result};
 use crate::gaussian::log_sum_exp;
-use crate::model::{Model, Path2, Rollout, MAX_LOCAL_OFFSET};
+use crate::limits::MAX_LOCAL_OFFSET;
+use crate::model::{Model, Path2, Rollout};
 use crate::prediction::Prediction;
 use crate::scene::Scene;
 use crate::workspace::Workspace;
@@ -35,7 +36,7 @@ pub const DEFAULT_RADIUS: f64 = 3.0;
 /// Default Monte-Carlo draws for the expected minimum distance.
 pub const DEFAULT_DISTANCE_SAMPLES: usize = 2000;
 /// Most Monte-Carlo draws per plan.
-pub const MAX_DISTANCE_SAMPLES: usize = 1 << 20;
+pub use crate::limits::MAX_DISTANCE_SAMPLES;
 
 /// How plans are scored.
 #[derive(Debug, Clone, Copy, PartialEq)]

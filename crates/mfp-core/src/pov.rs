@@ -57,6 +57,40 @@ pub fn estimate_heading(history: &[Vector2<f64>]) -> Option<f64> {
         .map(|d| d.y.atan2(d.x))
 }
 
+/// Geometry of one attention edge (agent n sees neighbour m), in n's point of view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeGeometry {
+    /// `R_nᵀ (ref_m − ref_n)`, formed in f64 then rounded.
+    pub offset: [f32; 2],
+    /// `R_nᵀ R_m`: takes m's local vectors into n's frame (identity when translating only).
+    pub rotation: [f32; 4],
+}
+
+impl EdgeGeometry {
+    pub fn between(n: &Frame, m: &Frame) -> Self {
+        let off: Vector2<f64> = n.to_local(m.origin);
+        let r: Matrix2<f64> = (n.rotation.inverse() * m.rotation).into_inner();
+        EdgeGeometry {
+            offset: [off.x as f32, off.y as f32],
+            rotation: [
+                r[(0, 0)] as f32,
+                r[(0, 1)] as f32,
+                r[(1, 0)] as f32,
+                r[(1, 1)] as f32,
+            ],
+        }
+    }
+    /// A neighbour's local vector `q` (its own frame) seen from n: `R_nm q + offset`.
+    #[inline]
+    pub fn apply(&self, q: [f32; 2]) -> [f32; 2] {
+        let r = &self.rotation;
+        [
+            r[0] * q[0] + r[1] * q[1] + self.offset[0],
+            r[2] * q[0] + r[3] * q[1] + self.offset[1],
+        ]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,12 +6,11 @@
 use nalgebra::Vector2;
 
 use crate::config::NeighborPolicy;
-use crate::context::ContextImage;
+use crate::crop::ContextImage;
 use crate::error::{MfpError, Result};
 
-/// The `all` policy's reach: agents farther apart than this (model units) cannot share a point
-/// of view in f32 without losing centimetres, and have no say in each other's future.
-pub const MAX_NEIGHBOR_DISTANCE: f64 = 1e5;
+pub use crate::limits::MAX_NEIGHBOR_DISTANCE;
+use crate::limits::MAX_EDGES;
 
 /// One agent's observed past.
 #[derive(Debug, Clone, PartialEq)]
@@ -337,13 +336,13 @@ const GRID_MIN_AGENTS: usize = 512;
 /// Refuse a crowd before its O(N²) edge list exhausts memory (predict would refuse it anyway,
 /// after building the list). `a` is the agent whose list was just completed.
 fn check_edge_budget(n: usize, a: usize, edges: usize) -> Result<()> {
-    if edges > crate::model::MAX_EDGES {
+    if edges > MAX_EDGES {
         return Err(MfpError::argument(
             "neighbors",
             format!(
                 "more than {} neighbour edges among {n} agents (the first {} agents alone \
                  have {edges}); use a radius policy or explicit lists",
-                crate::model::MAX_EDGES,
+                MAX_EDGES,
                 a + 1,
             ),
         ));

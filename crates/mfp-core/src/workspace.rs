@@ -4,10 +4,8 @@
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
-use crate::attention::EdgeGeometry;
-use crate::context::ContextTask;
 use crate::nn::mlp::MlpScratch;
-use crate::pov::Frame;
+use crate::pov::{EdgeGeometry, Frame};
 use crate::scene::Neighbors;
 
 /// How rollout tasks are run (only `Sequential` without the `parallel` feature).
@@ -296,3 +294,22 @@ pub(crate) fn zeroed(v: &mut Vec<f32>, n: usize) {
     v.clear();
     v.resize(n, 0.0);
 }
+
+/// A block of agents whose context features one thread computes, with its own working memory.
+#[derive(Debug, Default)]
+pub(crate) struct ContextTask {
+    pub(crate) row0: usize,
+    pub(crate) rows: usize,
+    pub(crate) scratch: ContextScratch,
+    /// `rows × 64`.
+    pub(crate) out: Vec<f32>,
+}
+
+/// Working memory of [`ContextParams::encode`](crate::context::ContextParams::encode), reused across calls.
+#[derive(Debug, Default)]
+pub struct ContextScratch {
+    pub(crate) a: Vec<f32>,
+    pub(crate) b: Vec<f32>,
+    pub(crate) col: Vec<f32>,
+}
+

@@ -13,6 +13,9 @@
 
 use mfp_kernels::{gemm, gru_gates, PackedMatrix};
 
+use crate::error::Result;
+use crate::vars::VarBuilder;
+
 /// Raw PyTorch tensors of one direction of one layer.
 #[derive(Debug, Clone)]
 pub struct CellWeights {
@@ -80,6 +83,39 @@ impl Gru {
             directions: dirs,
             hidden,
         }
+    }
+
+    /// A `torch.nn.GRU` (`weight_ih_l0`, `weight_hh_l0_reverse`, … of `vb`); the first layer's
+    /// input columns `0..split` are the constant part (`None`: only recorded).
+    pub fn build(
+        vb: &mut VarBuilder<'_>,
+        input: usize,
+        hidden: usize,
+        layers: usize,
+        bidirectional: bool,
+        split: usize,
+    ) -> Result<Option<Self>> {
+        let dirs = if bidirectional { 2 } else { 1 };
+        let g = 3 * hidden;
+        let mut cells = Some(Vec::with_capacity(layers * dirs));
+        for l in 0..layers {
+            let in_dim = if l == 0 { input } else { hidden * dirs };
+            for d in 0..dirs {
+                let sfx = if d == 0 { "" } else { "_reverse" };
+                let w_ih = vb.tensor(&format!("weight_ih_l{l}{sfx}"), &[g, in_dim])?;
+                let w_hh = vb.tensor(&format!("weight_hh_l{l}{sfx}"), &[g, hidden])?;
+                let b_ih = vb.tensor(&format!("bias_ih_l{l}{sfx}"), &[g])?;
+                let b_hh = vb.tensor(&format!("bias_hh_l{l}{sfx}"), &[g])?;
+                let cell = w_ih.zip(w_hh).zip(b_ih.zip(b_hh)).map(|((w_ih, w_hh), (b_ih, b_hh))| {
+                    CellWeights { w_ih, w_hh, b_ih, b_hh }
+                });
+                cells = cells.zip(cell).map(|(mut v, c)| {
+                    v.push(c);
+                    v
+                });
+            }
+        }
+        Ok(cells.map(|cells| Gru::from_weights(&cells, input, hidden, layers, bidirectional, split)))
     }
 
     pub fn layers(&self) -> usize {

@@ -12,6 +12,7 @@
 use mfp_kernels::{gemm, PackedMatrix};
 
 use crate::error::{MfpError, Result};
+use crate::vars::VarBuilder;
 
 #[derive(Debug, Clone)]
 pub struct Linear {
@@ -33,6 +34,15 @@ impl Linear {
             weight: PackedMatrix::pack(&weight, out_dim, in_dim, 0..in_dim),
             bias,
         })
+    }
+
+    /// `weight` `[out_dim, in_dim]` and `bias` `[out_dim]` of `vb` (`None`: only recorded).
+    pub fn build(vb: &mut VarBuilder<'_>, in_dim: usize, out_dim: usize) -> Result<Option<Self>> {
+        let w = vb.tensor("weight", &[out_dim, in_dim])?;
+        let b = vb.tensor("bias", &[out_dim])?;
+        w.zip(b)
+            .map(|(w, b)| Linear::new(w, b, in_dim, out_dim))
+            .transpose()
     }
 
     pub fn in_dim(&self) -> usize {

@@ -2,7 +2,9 @@
 //! networks of the dynamic attention encoder (`nn.Sequential(Linear, ReLU, Linear, ...)`).
 
 use super::activation::relu_inplace;
-use super::Linear;
+use super::linear::Linear;
+use crate::error::Result;
+use crate::vars::VarBuilder;
 
 #[derive(Debug, Clone)]
 pub struct Mlp {
@@ -26,6 +28,20 @@ impl Mlp {
     pub fn new(layers: Vec<Linear>) -> Self {
         Mlp { layers }
     }
+    /// An `nn.Sequential(Linear, ReLU, Linear, …)` through `dims`: its linears are the
+    /// submodules `0`, `2`, `4`, … of `vb` (`None`: only recorded).
+    pub fn build(vb: &mut VarBuilder<'_>, dims: &[usize]) -> Result<Option<Self>> {
+        let mut layers = Some(Vec::with_capacity(dims.len().saturating_sub(1)));
+        for (i, (&d_in, &d_out)) in dims.iter().zip(dims.iter().skip(1)).enumerate() {
+            let layer = Linear::build(&mut vb.pp(2 * i), d_in, d_out)?;
+            layers = layers.zip(layer).map(|(mut v, l)| {
+                v.push(l);
+                v
+            });
+        }
+        Ok(layers.map(Mlp::new))
+    }
+
     pub fn in_dim(&self) -> usize {
         self.layers.first().map_or(0, Linear::in_dim)
     }
