@@ -50,20 +50,6 @@ impl Context<'_> {
         }
     }
 
-    /// Rewrite a leading `agent N: ` of a core message to name the id too.
-    fn rename_agent(&self, reason: &str) -> String {
-        if let Some(rest) = reason.strip_prefix("agent ") {
-            let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
-            if let (Ok(n), Some(tail)) = (
-                digits.parse::<usize>(),
-                rest[digits.len()..].strip_prefix(':'),
-            ) {
-                return format!("{}:{tail}", self.agent(n));
-            }
-        }
-        reason.to_string()
-    }
-
     /// A core error raised while predicting or evaluating, located in the user's files.
     pub fn core(&self, e: MfpError) -> CliError {
         let msg = match e {
@@ -78,28 +64,35 @@ impl Context<'_> {
                     self.agent(agent)
                 )
             }
-            MfpError::Argument { argument, reason } => {
-                let file = match argument.as_str() {
-                    "given" => self.given,
-                    "futures" => self.futures,
-                    _ => None,
-                };
-                let reason = self.rename_agent(&reason);
-                match file {
-                    Some(f) => format!("{f}: {reason}"),
-                    None => format!("{}: {argument}: {reason}", self.scene),
-                }
-            }
+            MfpError::Argument { argument, reason } => self.argument(&argument, &reason),
+            MfpError::AgentArgument {
+                argument,
+                agent,
+                reason,
+            } => self.argument(&argument, &format!("{}: {reason}", self.agent(agent))),
             other => other.to_string(),
         };
         CliError(msg)
+    }
+
+    /// An argument's error, in the file that holds the argument when there is one.
+    fn argument(&self, argument: &str, reason: &str) -> String {
+        let file = match argument {
+            "given" => self.given,
+            "futures" => self.futures,
+            _ => None,
+        };
+        match file {
+            Some(f) => format!("{f}: {reason}"),
+            None => format!("{}: {argument}: {reason}", self.scene),
+        }
     }
 }
 
 /// A core error raised while loading a model file.
 pub fn model_error(e: MfpError) -> CliError {
     match e {
-        MfpError::Io { path, message } => CliError(format!("{path}: cannot read: {message}")),
+        MfpError::Io { path, message, .. } => CliError(format!("{path}: cannot read: {message}")),
         other => CliError(other.to_string()),
     }
 }

@@ -145,15 +145,6 @@ pub fn likelihood<'a>(
     }
 }
 
-/// Number of learned parameters (every tensor but `y_mean`).
-pub fn parameter_count(model: &Model) -> usize {
-    mfp_core::weights::tensor_layout(model.config())
-        .iter()
-        .filter(|(name, _)| name != mfp_core::weights::Y_MEAN)
-        .map(|(_, shape)| shape.iter().product::<usize>())
-        .sum()
-}
-
 #[derive(Serialize)]
 pub struct InfoDoc<'a> {
     name: &'a str,
@@ -180,7 +171,7 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
     InfoDoc {
         name: model.name(),
         hash: model.hash(),
-        parameters: parameter_count(model),
+        parameters: model.parameter_count(),
         prior: model.config().prior,
         prior_fit_steps: (model.config().prior != Prior::None)
             .then(|| model.config().prior_fit_steps()),

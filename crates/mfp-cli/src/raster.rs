@@ -5,8 +5,8 @@
 use std::fs::File;
 use std::io::{BufReader, BufWriter};
 
-use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
-use mfp_core::{ContextImage, NeighborPolicy};
+use mfp_core::raster::{rasterize_scene, MapLayer, Orientation, RasterConfig};
+use mfp_core::{ContextImage, MfpError, NeighborPolicy};
 use serde_json::Value;
 
 use crate::error::{CliError, CliResult};
@@ -183,13 +183,16 @@ pub fn run(a: &RasterArgs<'_>) -> CliResult<()> {
     std::fs::create_dir_all(a.out_dir)
         .map_err(|e| CliError(format!("{}: cannot create: {e}", a.out_dir)))?;
     let mut out_scene = v.clone();
-    let mut rgb = Vec::new();
-    for n in 0..sf.len() {
-        rasterize_agent(&cfg, &map, &sf.scene, n, nbrs.of(n), &mut rgb)
-            .map_err(|e| CliError(format!("{}: {}: {e}", a.scene, sf.who(n))))?;
+    let crops = rasterize_scene(&cfg, &map, &sf.scene, &nbrs).map_err(|e| match e {
+        MfpError::Agent { agent, reason } => {
+            CliError(format!("{}: {}: {reason}", a.scene, sf.who(agent)))
+        }
+        other => CliError(format!("{}: {other}", a.scene)),
+    })?;
+    for (n, rgb) in crops.iter().enumerate() {
         let name = format!("crop_{n}.png");
         let file = std::path::Path::new(a.out_dir).join(&name);
-        write_png_rgb(&file.to_string_lossy(), w, h, &rgb)?;
+        write_png_rgb(&file.to_string_lossy(), w, h, rgb)?;
         out_scene["agents"][n]["context"] = Value::String(name);
     }
     let scene_out = std::path::Path::new(a.out_dir).join("scene.json");

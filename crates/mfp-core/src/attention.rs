@@ -6,10 +6,10 @@
 use mfp_kernels::{gemm, PackedMatrix};
 
 use crate::config::{ModelConfig, RbfKernel};
+use crate::error::{MfpError, Result};
 use crate::nn::activation::relu_inplace;
 use crate::nn::mlp::{Mlp, MlpScratch};
 use crate::nn::Linear;
-use crate::error::{MfpError, Result};
 use crate::scene::Neighbors;
 use crate::vars::{Init, Kind, VarBuilder};
 use crate::workspace::{zeroed, Workspace};
@@ -88,7 +88,12 @@ impl AttentionParams {
         let slots = [c.slot_hidden_size, c.slot_hidden_size];
         let hist_net = Mlp::build(
             &mut vb.pp("sec_hist_net"),
-            &[raw * c.num_slots, slots[0], slots[1], c.nbr_atten_embedding_size],
+            &[
+                raw * c.num_slots,
+                slots[0],
+                slots[1],
+                c.nbr_atten_embedding_size,
+            ],
         )?;
         let pos_net = Mlp::build(
             &mut vb.pp("sec_pos_net"),

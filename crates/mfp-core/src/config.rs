@@ -11,94 +11,13 @@ use crate::limits::{
     MAX_CONTEXT_PIXELS, MAX_CONTEXT_SIDE, MAX_LAYERS, MAX_MODES, MAX_STEPS, MAX_WIDTH,
 };
 
+pub use crate::variants::{
+    HistoryInput, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention,
+    DEFAULT_DISPLACEMENT_MEAN, DEFAULT_DISPLACEMENT_STD, DEFAULT_PRIOR_FIT_STEPS,
+};
+
 /// Current version of the on-disk config.
 pub const FORMAT_VERSION: u32 = 1;
-
-
-/// How a neighbour's key is matched against the learned slot keys.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RbfKernel {
-    /// Reference code: `exp(-scale * ||key - slot||)`, the plain L2 norm.
-    L2,
-    /// Paper: `exp(-||key - slot||^2 / temperature)`.
-    Squared,
-}
-
-/// The point-of-view transform applied to each agent before encoding.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PointOfView {
-    /// Reference code: translate so the last history position is the origin.
-    Translate,
-    /// Paper: translate and rotate so +x is the agent's heading.
-    Rotate,
-}
-
-/// What `exp(raw)` of the sigma outputs means.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SigmaConvention {
-    /// Reference (conv-social-pooling lineage): `exp(raw)` is 1/std.
-    InverseStd,
-    /// `exp(raw)` is the standard deviation.
-    Std,
-}
-
-/// What a zero network mean stands for, besides `y_mean` (docs/model-format.md, "prior").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Prior {
-    /// Reference: the network predicts the future relative to the current position.
-    #[default]
-    None,
-    /// The network predicts the deviation from constant-velocity extrapolation, the velocity
-    /// being the least-squares slope of the last `prior_fit_steps` history points.
-    ConstantVelocity,
-}
-
-impl Prior {
-    fn is_none(&self) -> bool {
-        *self == Prior::None
-    }
-}
-
-/// History points of the constant-velocity fit when the config gives none (last displacement).
-pub const DEFAULT_PRIOR_FIT_STEPS: usize = 2;
-
-/// What the history encoder is fed per step (docs/model-format.md, "history_input").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum HistoryInput {
-    /// Reference: the `hist_steps` positions in the agent's point of view.
-    #[default]
-    Position,
-    /// The `hist_steps − 1` displacements `loc(p_t) − loc(p_{t−1})`, standardised per
-    /// component with `displacement_mean` / `displacement_std` (from the training data).
-    Displacement,
-}
-
-impl HistoryInput {
-    fn is_position(&self) -> bool {
-        *self == HistoryInput::Position
-    }
-}
-
-/// Standardisation of displacement inputs when the config gives none (the identity).
-pub const DEFAULT_DISPLACEMENT_MEAN: [f64; 2] = [0.0, 0.0];
-pub const DEFAULT_DISPLACEMENT_STD: [f64; 2] = [1.0, 1.0];
-
-/// Which agents are each agent's neighbours when the scene gives no lists.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "policy", rename_all = "snake_case")]
-pub enum NeighborPolicy {
-    /// Every other agent of the scene.
-    All,
-    /// Nobody.
-    None,
-    /// Other agents whose current position lies within `radius` (model units).
-    Radius { radius: f64 },
-}
 
 fn default_slope() -> f32 {
     0.1
@@ -137,7 +56,6 @@ fn is_default_context_height(v: &usize) -> bool {
 fn is_default_context_width(v: &usize) -> bool {
     *v == default_context_width()
 }
-
 
 /// A model's configuration. Field names follow `docs/model-format.md`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -164,4 +164,3 @@ pub(crate) fn encode_contexts(p: &ContextParams, images: &[ContextImage], ws: &m
             .copy_from_slice(&t.out);
     }
 }
-

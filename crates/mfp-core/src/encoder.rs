@@ -38,7 +38,11 @@ impl EncoderParams {
             false,
             emb,
         )?;
-        let dyn_emb = Linear::build(&mut vb.pp("dyn_emb"), c.raw_enc_size(), c.dyn_embedding_size)?;
+        let dyn_emb = Linear::build(
+            &mut vb.pp("dyn_emb"),
+            c.raw_enc_size(),
+            c.dyn_embedding_size,
+        )?;
         Ok(match (ip_emb, gru, dyn_emb) {
             (Some(ip_emb), Some(gru), Some(dyn_emb)) => Some(EncoderParams {
                 ip_emb,

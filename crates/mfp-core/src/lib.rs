@@ -29,6 +29,7 @@
 #![forbid(unsafe_code)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
+pub mod agent_id;
 pub mod attention;
 pub mod calibration;
 pub mod catalog;
@@ -39,7 +40,10 @@ pub mod decoder;
 pub mod disc;
 pub mod encoder;
 pub mod error;
+pub mod futures;
 pub mod gaussian;
+pub mod import;
+pub mod json;
 pub mod limits;
 pub mod model;
 pub mod nn;
@@ -53,6 +57,8 @@ pub mod raster;
 pub mod rollout;
 pub mod scene;
 pub mod store;
+pub mod tracking;
+pub mod variants;
 pub mod vars;
 pub mod weights;
 pub mod workspace;

@@ -12,40 +12,21 @@ use crate::config::{ModelConfig, PointOfView, Prior};
 use crate::context::encode_contexts;
 use crate::encoder::{encode_histories, history_input};
 use crate::error::{MfpError, Result};
+use crate::futures::{check_futures, check_path, feed};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
 use crate::prior::{base, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
-use crate::weights::{read_config, ModelParams, TensorStore};
 #[cfg(feature = "random-model")]
 pub use crate::weights::random_model_bytes;
+use crate::weights::{read_config, ModelParams, TensorStore};
 use crate::workspace::{zeroed, Workspace};
 
 pub use crate::limits::{MAX_EDGES, MAX_LOCAL_OFFSET};
 
-/// A world-frame path, one `[x, y]` per future step.
-pub type Path2 = Vec<[f64; 2]>;
-
-/// How the decoders roll the future out.
-#[derive(Debug, Clone, Copy)]
-pub enum Rollout<'a> {
-    /// No interaction in the future: `[enc; 0]` at every step (the reference's pre-training mode).
-    Independent,
-    /// Each step re-encodes the other agents' predicted positions (paper Sec. 3).
-    Interactive,
-    /// Reference teacher forcing: every agent's given future at the step being predicted.
-    Teacher(&'a [Path2]),
-    /// Reference classmates forcing: others' given futures, the agent's own predictions.
-    Classmates(&'a [Path2]),
-    /// Causal teacher forcing: the given futures one step late, so the per-step Gaussians
-    /// factorise the joint density; this is what [`Model::log_likelihood`] evaluates under.
-    Causal(&'a [Path2]),
-    /// Hypothetical (paper Sec. 3.2): the listed agents follow their plans, fed back one step
-    /// late like predictions; everyone else reacts.
-    Hypothetical(&'a [(usize, Path2)]),
-}
+pub use crate::futures::{Path2, Rollout};
 
 /// Intermediate results of the encoding stage, kept for inspection and parity tests.
 #[derive(Debug, Clone)]
@@ -118,10 +99,7 @@ impl Model {
     #[cfg(feature = "fs")]
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|e| MfpError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let bytes = std::fs::read(path).map_err(|e| MfpError::io(path.display(), &e))?;
         Model::from_bytes(&bytes).map_err(|e| MfpError::InFile {
             path: path.display().to_string(),
             error: Box::new(e),
@@ -220,7 +198,7 @@ impl Model {
     fn empty_into(&self, rollout: Rollout<'_>, out: &mut Prediction) -> Result<()> {
         match rollout {
             Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
-                self.check_futures("futures", f, 0, |_| Vector2::zeros())?;
+                check_futures(self.fut_steps(), "futures", f, 0, |_| Vector2::zeros())?;
             }
             Rollout::Hypothetical(given) => {
                 if let Some((n, _)) = given.first() {
@@ -389,7 +367,7 @@ impl Model {
             Rollout::Independent => false,
             Rollout::Interactive => true,
             Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
-                self.check_futures("futures", f, rows, |n| ws.frames[n].origin)?;
+                check_futures(steps, "futures", f, rows, |n| ws.frames[n].origin)?;
                 let (lag, ego) = match rollout {
                     Rollout::Teacher(_) => (0, true),
                     Rollout::Classmates(_) => (0, false),
@@ -399,7 +377,7 @@ impl Model {
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = ego;
                     for t in 0..steps {
-                        let r = self.feed(&ws.frames[n], path, t, lag);
+                        let r = feed(cfg.prior, &self.params.y_mean, &ws.frames[n], path, t, lag);
                         ws.feeds.q[n * steps + t] = r;
                         ws.feeds.ego[n * steps + t] = r;
                     }
@@ -421,11 +399,11 @@ impl Model {
                             format!("agent {n} has two plans"),
                         ));
                     }
-                    self.check_path("given", n, path, ws.frames[n].origin)?;
+                    check_path(steps, "given", n, path, ws.frames[n].origin)?;
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = true;
                     for t in 0..steps {
-                        let r = self.feed(&ws.frames[n], path, t, 1);
+                        let r = feed(cfg.prior, &self.params.y_mean, &ws.frames[n], path, t, 1);
                         ws.feeds.q[n * steps + t] = r;
                         ws.feeds.ego[n * steps + t] = r;
                     }
@@ -456,96 +434,11 @@ impl Model {
         given: &[(usize, Path2)],
         futures: &[Path2],
     ) -> Result<Likelihood> {
-        self.check_futures("futures", futures, scene.len(), |n| {
+        check_futures(self.fut_steps(), "futures", futures, scene.len(), |n| {
             scene.agents[n].position()
         })?;
         let pred = self.predict(scene, Rollout::Hypothetical(given))?;
         Ok(pred.likelihood(futures))
-    }
-
-    /// `futures` of the `rows` agents, agent n currently at `origin(n)` (called for n < rows).
-    fn check_futures(
-        &self,
-        what: &str,
-        futures: &[Path2],
-        rows: usize,
-        origin: impl Fn(usize) -> Vector2<f64>,
-    ) -> Result<()> {
-        if futures.len() != rows {
-            return Err(MfpError::argument(
-                what,
-                format!("{} futures for {rows} agents", futures.len()),
-            ));
-        }
-        for (n, f) in futures.iter().enumerate() {
-            self.check_path(what, n, f, origin(n))?;
-        }
-        Ok(())
-    }
-
-    /// A future path of agent n (currently at `origin`): fut_steps finite positions, each
-    /// within [`MAX_LOCAL_OFFSET`] of `origin` like its history. Farther positions would be fed
-    /// to the network as f32 infinities, and their log-densities overflow f64 to -inf.
-    fn check_path(
-        &self,
-        what: &str,
-        n: usize,
-        path: &[[f64; 2]],
-        origin: Vector2<f64>,
-    ) -> Result<()> {
-        let t = self.config.fut_steps;
-        if path.len() != t {
-            return Err(MfpError::argument(
-                what,
-                format!(
-                    "agent {n}: {} future positions, the model predicts {t}",
-                    path.len()
-                ),
-            ));
-        }
-        if let Some(i) = path
-            .iter()
-            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-        {
-            return Err(MfpError::argument(
-                what,
-                format!("agent {n}: future position {i} is not finite"),
-            ));
-        }
-        let far = path
-            .iter()
-            .map(|p| (p[0] - origin.x).hypot(p[1] - origin.y))
-            .enumerate()
-            .find(|(_, d)| d.is_nan() || *d > MAX_LOCAL_OFFSET);
-        if let Some((i, d)) = far {
-            return Err(MfpError::argument(
-                what,
-                format!(
-                    "agent {n}: future position {i} lies {d:.3e} from the agent's current \
-                     position (more than {MAX_LOCAL_OFFSET:e}: not a future the network can \
-                     follow)"
-                ),
-            ));
-        }
-        Ok(())
-    }
-
-    /// What forcing feeds at step t for a world path: path step `t - lag` in the agent's point
-    /// of view (zeros before the path starts), minus `y_mean` without a prior (the reference
-    /// feeds that residual as if it were a position), as it is with one.
-    fn feed(&self, frame: &Frame, path: &[[f64; 2]], t: usize, lag: usize) -> [f32; 2] {
-        if t < lag {
-            return [0.0, 0.0];
-        }
-        let s = t - lag;
-        let l = frame.to_local(Vector2::new(path[s][0], path[s][1]));
-        match self.config.prior {
-            Prior::None => {
-                let ym = self.params.y_mean[s];
-                [(l.x - ym[0] as f64) as f32, (l.y - ym[1] as f64) as f32]
-            }
-            Prior::ConstantVelocity => [l.x as f32, l.y as f32],
-        }
     }
 
     fn assemble(&self, ws: &Workspace, stepwise: bool, out: &mut Prediction) {

@@ -23,151 +23,17 @@
 //! ```
 
 use std::collections::{HashMap, VecDeque};
-use std::fmt;
 
 use nalgebra::Vector2;
 
-use crate::config::ModelConfig;
 use crate::error::Result as MfpResult;
 use crate::model::{Model, Rollout};
 use crate::prediction::Prediction;
-use crate::scene::{Agent, Scene};
+use crate::scene::Agent;
 use crate::workspace::Workspace;
 
-/// An agent's identity as the source names it: an integer or a string.
-#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum AgentId {
-    Int(i64),
-    Str(String),
-}
-
-impl fmt::Display for AgentId {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            AgentId::Int(i) => write!(f, "{i}"),
-            AgentId::Str(s) => f.write_str(s),
-        }
-    }
-}
-
-impl From<i64> for AgentId {
-    fn from(v: i64) -> Self {
-        AgentId::Int(v)
-    }
-}
-impl From<u64> for AgentId {
-    /// Integers beyond `i64::MAX` keep their decimal text.
-    fn from(v: u64) -> Self {
-        i64::try_from(v)
-            .map(AgentId::Int)
-            .unwrap_or_else(|_| AgentId::Str(v.to_string()))
-    }
-}
-impl From<i32> for AgentId {
-    fn from(v: i32) -> Self {
-        AgentId::Int(v.into())
-    }
-}
-impl From<u32> for AgentId {
-    fn from(v: u32) -> Self {
-        AgentId::Int(v.into())
-    }
-}
-impl From<&str> for AgentId {
-    fn from(v: &str) -> Self {
-        AgentId::Str(v.to_string())
-    }
-}
-impl From<String> for AgentId {
-    fn from(v: String) -> Self {
-        AgentId::Str(v)
-    }
-}
-
-/// How a [`Tracker`] resamples and forgets.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrackerConfig {
-    /// Model step in seconds; ticks are the multiples of `dt` since time 0 of the clock.
-    pub dt: f64,
-    /// Positions per history (the model's `hist_steps`).
-    pub hist_steps: usize,
-    /// Tick samples kept per agent (at least `hist_steps + 1`); callers that want to look back
-    /// further (e.g. to score a prediction against what happened) raise it.
-    pub keep_ticks: usize,
-    /// Seconds without an observation after which an agent is dropped; a later observation
-    /// of the same id starts a fresh history.
-    pub timeout: f64,
-    /// Repeat the oldest position for agents with a shorter history instead of skipping them.
-    pub pad: bool,
-    /// Seconds past an agent's latest observation that [`Tracker::scene_at`] may extrapolate
-    /// (constant velocity) its current position; beyond that the agent is stale and skipped.
-    pub max_extrapolation: f64,
-}
-
-impl TrackerConfig {
-    /// `dt` seconds per tick, `hist_steps` positions per history; a 1 s timeout, no padding,
-    /// extrapolation up to one `dt`.
-    pub fn new(dt: f64, hist_steps: usize) -> Self {
-        TrackerConfig {
-            dt,
-            hist_steps,
-            keep_ticks: hist_steps + 1,
-            timeout: 1.0,
-            pad: false,
-            max_extrapolation: dt,
-        }
-    }
-    /// The model's `dt` and `hist_steps`.
-    pub fn for_model(config: &ModelConfig) -> Self {
-        TrackerConfig::new(config.dt, config.hist_steps)
-    }
-}
-
-/// Why an observation was refused. The tracker's state is unchanged.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ObserveError {
-    /// A position or heading is NaN or infinite.
-    NonFinite,
-    /// Earlier than this agent's latest observation.
-    TimeBackwards { last_ns: u64, time_ns: u64 },
-    /// At the same time as this agent's latest observation.
-    Duplicate { time_ns: u64 },
-}
-
-impl fmt::Display for ObserveError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ObserveError::NonFinite => f.write_str("position or heading is not finite"),
-            ObserveError::TimeBackwards { last_ns, time_ns } => write!(
-                f,
-                "time goes backwards ({time_ns} ns after an observation at {last_ns} ns)"
-            ),
-            ObserveError::Duplicate { time_ns } => {
-                write!(f, "second observation at the same time ({time_ns} ns)")
-            }
-        }
-    }
-}
-
-impl std::error::Error for ObserveError {}
-
-/// Agents left out of a scene, by reason.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Skipped {
-    /// Observed for less than `hist_steps` ticks before the requested time (and no `pad`).
-    pub short_history: usize,
-    /// Latest observation too old to extrapolate to the requested time.
-    pub stale: usize,
-}
-
-/// What [`Tracker::scene_at`] returns: the scene, the id of each of its agents, and who was left
-/// out.
-#[derive(Debug, Clone, Default)]
-pub struct SceneAt {
-    pub scene: Scene,
-    pub ids: Vec<AgentId>,
-    pub skipped: Skipped,
-}
+pub use crate::agent_id::AgentId;
+pub use crate::tracking::{ObserveError, SceneAt, Skipped, TrackerConfig};
 
 #[derive(Debug, Clone)]
 struct Track {
@@ -506,6 +372,7 @@ fn secs_to_ns(s: f64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::ModelConfig;
 
     const MS: u64 = 1_000_000;
 

@@ -132,6 +132,13 @@ impl Model {
                         MfpError::Argument { argument, reason } if argument == "given" => {
                             MfpError::plan(i, reason)
                         }
+                        MfpError::AgentArgument {
+                            argument,
+                            agent,
+                            reason,
+                        } if argument == "given" => {
+                            MfpError::plan(i, format!("agent {agent}: {reason}"))
+                        }
                         other => other,
                     })?;
                 score(i, pred, ego, plan, options)

@@ -8,6 +8,7 @@ use rand::{Rng, SeedableRng};
 #[cfg(feature = "sampling")]
 use rand_chacha::ChaCha8Rng;
 
+use crate::error::{MfpError, Result};
 use crate::gaussian::{log_sum_exp, LocalGaussian};
 use crate::pov::Frame;
 
@@ -44,6 +45,29 @@ pub struct Likelihood {
     pub evaluated: Vec<bool>,
 }
 
+impl Likelihood {
+    /// [`MfpError::NonFiniteResult`] for the first evaluated agent with a non-finite
+    /// trajectory log-likelihood, marginal log-density or mode posterior.
+    pub fn check_finite(&self) -> Result<()> {
+        let n_a = self.trajectory.len().max(1);
+        let (t_n, k_n) = (self.marginal.len() / n_a, self.posterior.len() / n_a);
+        let bad = |v: &[f64]| v.iter().position(|x| !x.is_finite());
+        for (n, _) in self.evaluated.iter().enumerate().filter(|(_, e)| **e) {
+            let what = if !self.trajectory[n].is_finite() {
+                Some("trajectory log-likelihood".to_string())
+            } else if let Some(t) = bad(&self.marginal[n * t_n..(n + 1) * t_n]) {
+                Some(format!("marginal log-density at step {t}"))
+            } else {
+                bad(&self.posterior[n * k_n..(n + 1) * k_n]).map(|_| "mode posterior".to_string())
+            };
+            if let Some(what) = what {
+                return Err(MfpError::NonFiniteResult { agent: n, what });
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Prediction {
     pub fn n_agents(&self) -> usize {
         self.n_agents
@@ -54,6 +78,33 @@ impl Prediction {
     pub fn fut_steps(&self) -> usize {
         self.fut_steps
     }
+    /// [`MfpError::NonFiniteResult`] if any mode probability, then any mean, then any
+    /// covariance is not finite (the first in agent, mode, step order): never a result to
+    /// hand out.
+    pub fn check_finite(&self) -> Result<()> {
+        let fail = |n: usize, what: &str, k: usize, t: Option<usize>| {
+            let step = t.map(|t| format!(", step {t}")).unwrap_or_default();
+            Err(MfpError::NonFiniteResult {
+                agent: n,
+                what: format!("{what} of mode {k}{step}"),
+            })
+        };
+        let (n_a, k_n, t_n) = (self.n_agents, self.modes, self.fut_steps);
+        let cells = || (0..n_a).flat_map(move |n| (0..k_n).map(move |k| (n, k)));
+        if let Some((n, k)) = cells().find(|&(n, k)| !self.mode_prob(n, k).is_finite()) {
+            return fail(n, "mode probability", k, None);
+        }
+        let steps = || cells().flat_map(move |(n, k)| (0..t_n).map(move |t| (n, k, t)));
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if let Some((n, k, t)) = steps().find(|&(n, k, t)| !finite(self.mean(n, k, t).as_slice())) {
+            return fail(n, "mean", k, Some(t));
+        }
+        if let Some((n, k, t)) = steps().find(|&(n, k, t)| !finite(self.cov(n, k, t).as_slice())) {
+            return fail(n, "covariance", k, Some(t));
+        }
+        Ok(())
+    }
+
     /// Probability of mode k for agent n.
     pub fn mode_prob(&self, n: usize, k: usize) -> f64 {
         self.log_mode_probs[n * self.modes + k].exp()

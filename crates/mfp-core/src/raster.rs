@@ -25,7 +25,7 @@ use nalgebra::Vector2;
 
 use crate::error::{MfpError, Result};
 use crate::pov::estimate_heading;
-use crate::scene::Scene;
+use crate::scene::{Neighbors, Scene};
 
 /// Reference resolution: 0.5 ft per pixel, in metres.
 pub const REFERENCE_RESOLUTION: f64 = 0.5 * 0.3048;
@@ -195,6 +195,25 @@ impl Canvas<'_> {
             }
         }
     }
+}
+
+/// Every agent's crop of `scene` in agent order (each as [`rasterize_agent`] draws it), with
+/// the neighbour lists `neighbors`. A crop that cannot be drawn fails as
+/// [`MfpError::Agent`] naming the agent, its reason the drawing error's text.
+pub fn rasterize_scene(
+    cfg: &RasterConfig,
+    map: &MapLayer<'_>,
+    scene: &Scene,
+    neighbors: &Neighbors,
+) -> Result<Vec<Vec<u8>>> {
+    (0..scene.len())
+        .map(|n| {
+            let mut rgb = Vec::new();
+            rasterize_agent(cfg, map, scene, n, neighbors.of(n), &mut rgb)
+                .map_err(|e| MfpError::agent(n, e.to_string()))?;
+            Ok(rgb)
+        })
+        .collect()
 }
 
 fn points(scene: &Scene, n: usize) -> Vec<[f64; 2]> {

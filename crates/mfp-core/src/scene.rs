@@ -9,8 +9,8 @@ use crate::config::NeighborPolicy;
 use crate::crop::ContextImage;
 use crate::error::{MfpError, Result};
 
-pub use crate::limits::MAX_NEIGHBOR_DISTANCE;
 use crate::limits::MAX_EDGES;
+pub use crate::limits::MAX_NEIGHBOR_DISTANCE;
 
 /// One agent's observed past.
 #[derive(Debug, Clone, PartialEq)]

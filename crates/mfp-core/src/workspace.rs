@@ -312,4 +312,3 @@ pub struct ContextScratch {
     pub(crate) b: Vec<f32>,
     pub(crate) col: Vec<f32>,
 }
-

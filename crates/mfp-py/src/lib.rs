@@ -198,14 +198,9 @@ fn seed_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
     }
 }
 
-/// The ModelError of a non-finite result: agent n, `what` of mode k (at step t).
-fn non_finite_error(model: &Model, n: usize, what: &str, k: usize, t: Option<usize>) -> PyErr {
-    let step = t.map(|t| format!(", step {t}")).unwrap_or_default();
-    ModelError::new_err(format!(
-        "model {:?}: agent {n}: the {what} of mode {k}{step} is not finite: the network \
-         overflows f32 arithmetic on this input (are the model's weights sane?)",
-        model.name()
-    ))
+/// The ModelError of a non-finite result (see `Prediction::check_finite` in the core).
+fn non_finite_error(model: &Model, e: MfpError) -> PyErr {
+    ModelError::new_err(format!("model {:?}: {e}", model.name()))
 }
 
 /// Everything a prediction returns, computed off the GIL.
@@ -248,18 +243,9 @@ impl Computed {
     /// for every input the parsing accepts, so that is f32 overflow in the network (a model
     /// file with huge weights), never a result to hand out.
     fn check_finite(&self, model: &Model) -> PyResult<()> {
-        let (k_n, t_n) = (self.pred.modes(), self.pred.fut_steps());
-        let bad = |v: &[f64], per: usize| v.iter().position(|x| !x.is_finite()).map(|i| i / per);
-        // (what, agent, mode, step): means and covariances are [N, K, T, ...].
-        let per_step = |what, i: usize| (what, i / (k_n * t_n), (i / t_n) % k_n, Some(i % t_n));
-        let at = bad(&self.mode_probs, 1)
-            .map(|i| ("mode probability", i / k_n, i % k_n, None))
-            .or_else(|| bad(&self.means, 2).map(|i| per_step("mean", i)))
-            .or_else(|| bad(&self.covs, 4).map(|i| per_step("covariance", i)));
-        match at {
-            None => Ok(()),
-            Some((what, n, k, t)) => Err(non_finite_error(model, n, what, k, t)),
-        }
+        self.pred
+            .check_finite()
+            .map_err(|e| non_finite_error(model, e))
     }
 
     fn into_py(self, py: Python<'_>, kind: Kind) -> PyResult<PyPrediction> {
@@ -552,27 +538,7 @@ impl PyModel {
 
 /// As [`Computed::check_finite`] for the likelihoods of the evaluated agents.
 fn check_likelihood(model: &Model, l: &Likelihood) -> PyResult<()> {
-    let t_n = model.fut_steps();
-    let k_n = model.modes();
-    for (n, _) in l.evaluated.iter().enumerate().filter(|(_, e)| **e) {
-        let bad = |v: &[f64]| v.iter().position(|x| !x.is_finite());
-        let at = if !l.trajectory[n].is_finite() {
-            Some(("trajectory log-likelihood", None))
-        } else if let Some(t) = bad(&l.marginal[n * t_n..(n + 1) * t_n]) {
-            Some(("marginal log-density", Some(t)))
-        } else {
-            bad(&l.posterior[n * k_n..(n + 1) * k_n]).map(|_| ("mode posterior", None))
-        };
-        if let Some((what, t)) = at {
-            let step = t.map(|t| format!(" at step {t}")).unwrap_or_default();
-            return Err(ModelError::new_err(format!(
-                "model {:?}: agent {n}: the {what}{step} is not finite: the network overflows \
-                 f32 arithmetic on this input (are the model's weights sane?)",
-                model.name()
-            )));
-        }
-    }
-    Ok(())
+    l.check_finite().map_err(|e| non_finite_error(model, e))
 }
 
 #[pymethods]
@@ -1106,7 +1072,7 @@ fn rasterize<'py>(
     heading_up: bool,
     lane_width: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<u8>>> {
-    use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
+    use mfp_core::raster::{rasterize_scene, MapLayer, Orientation, RasterConfig};
     let height = input::parse_size(height, "height", 660)?;
     let width = input::parse_size(width, "width", 60)?;
     if !(resolution.is_finite() && resolution > 0.0) {
@@ -1268,10 +1234,11 @@ fn rasterize<'py>(
         .neighbor_lists(&mfp_core::NeighborPolicy::All)
         .map_err(input_error)?;
     let mut out = vec![0u8; total];
-    let mut rgb = Vec::new();
-    for a in 0..n {
-        rasterize_agent(&cfg, &map, &scene, a, nbrs.of(a), &mut rgb)
-            .map_err(|e| value_error(e.to_string()))?;
+    let crops = rasterize_scene(&cfg, &map, &scene, &nbrs).map_err(|e| match e {
+        MfpError::Agent { reason, .. } => value_error(reason),
+        other => value_error(other.to_string()),
+    })?;
+    for (a, rgb) in crops.iter().enumerate() {
         for (p, px) in rgb.chunks_exact(3).enumerate() {
             for c in 0..3 {
                 out[(a * 3 + c) * plane + p] = px[c];

@@ -44,6 +44,11 @@ fn plan_error(e: MfpError) -> PyErr {
     match e {
         MfpError::Plan { plan, reason } => value_error(format!("plans: plan {plan}: {reason}")),
         MfpError::Argument { argument, reason } => value_error(format!("{argument}: {reason}")),
+        MfpError::AgentArgument {
+            argument,
+            agent,
+            reason,
+        } => value_error(format!("{argument}: agent {agent}: {reason}")),
         other => input_error(other),
     }
 }

@@ -106,16 +106,23 @@ impl Gru {
                 let w_hh = vb.tensor(&format!("weight_hh_l{l}{sfx}"), &[g, hidden])?;
                 let b_ih = vb.tensor(&format!("bias_ih_l{l}{sfx}"), &[g])?;
                 let b_hh = vb.tensor(&format!("bias_hh_l{l}{sfx}"), &[g])?;
-                let cell = w_ih.zip(w_hh).zip(b_ih.zip(b_hh)).map(|((w_ih, w_hh), (b_ih, b_hh))| {
-                    CellWeights { w_ih, w_hh, b_ih, b_hh }
-                });
+                let cell =
+                    w_ih.zip(w_hh)
+                        .zip(b_ih.zip(b_hh))
+                        .map(|((w_ih, w_hh), (b_ih, b_hh))| CellWeights {
+                            w_ih,
+                            w_hh,
+                            b_ih,
+                            b_hh,
+                        });
                 cells = cells.zip(cell).map(|(mut v, c)| {
                     v.push(c);
                     v
                 });
             }
         }
-        Ok(cells.map(|cells| Gru::from_weights(&cells, input, hidden, layers, bidirectional, split)))
+        Ok(cells
+            .map(|cells| Gru::from_weights(&cells, input, hidden, layers, bidirectional, split)))
     }
 
     pub fn layers(&self) -> usize {

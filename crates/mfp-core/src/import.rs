@@ -1,0 +1,354 @@
+//! A reference PARAMS.json (the hyper-parameters the reference trains with, plus our extras)
+//! → a validated [`ModelConfig`] and `y_mean`: the model half of `mfp-cli import`, whose other
+//! half copies the `state_dict` tensors through [`crate::weights::tensor_layout`].
+// Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
+
+use serde::de::DeserializeOwned;
+use serde_json::{Map, Value};
+
+use crate::config::{ModelConfig, FORMAT_VERSION};
+use crate::error::{MfpError, Result};
+use crate::json::{number, path};
+use crate::variants::{HistoryInput, NeighborPolicy, Prior};
+
+/// Reference hyper-parameters and our extras that shape the model file.
+const USED: &[&str] = &[
+    "modes",
+    "encoder_size",
+    "decoder_size",
+    "hist_len_orig_hz",
+    "fut_len_orig_hz",
+    "subsampling",
+    "dyn_embedding_size",
+    "input_embedding_size",
+    "nbr_atten_embedding_size",
+    "dec_nbr_enc_size",
+    "use_gru",
+    "bi_direc",
+    "use_context",
+    "context_height",
+    "context_width",
+    "remove_y_mean",
+    "y_mean",
+    "dt",
+    "rbf_kernel",
+    "rbf_scale",
+    "rbf_temperature",
+    "point_of_view",
+    "sigma",
+    "neighbors",
+    "name",
+    "units",
+    "prior",
+    "prior_fit_steps",
+    "history_input",
+    "displacement_mean",
+    "displacement_std",
+];
+
+/// Keys of the reference configs that only matter to training.
+const TRAINING_ONLY: &[&str] = &[
+    "use_forcing",
+    "lr_init",
+    "min_lr",
+    "seed",
+    "log",
+    "use_cuda",
+    "self_norm",
+    "data_aug",
+    "nll",
+    "iter_per_err",
+    "iter_per_eval",
+    "pre_train_num_updates",
+    "updates_div_by_10",
+    "nbr_search_depth",
+    "iters_per_save",
+    "batch_size",
+    "num_workers",
+    "optim",
+    "lr",
+    "weight_decay",
+    "epochs",
+    "num_epochs",
+    "max_iters",
+    "pre_train",
+    "dataset",
+    "data_dir",
+    "train_dir",
+    "val_dir",
+    "test_dir",
+    "exp_name",
+    "model_dir",
+    "save_dir",
+    "logdir",
+    "gpu",
+    "device",
+    "ckpt",
+    "checkpoint",
+    "resume",
+    "eval_every",
+    "print_every",
+    "grad_clip",
+    "clip_grad",
+    "dropout",
+];
+
+/// A reference PARAMS.json object.
+struct Params<'a> {
+    map: &'a Map<String, Value>,
+}
+
+impl Params<'_> {
+    fn get(&self, key: &str) -> Option<&Value> {
+        self.map.get(key).filter(|v| !v.is_null())
+    }
+    fn size(&self, key: &str) -> Result<usize> {
+        match self.get(key) {
+            None => return Err(bad(key, format!("missing hyper-parameter `{key}`"))),
+            Some(v) => match v.as_u64() {
+                Some(n) if n > 0 => Ok(n as usize),
+                _ => Err(bad(
+                    key,
+                    format!("`{key}` must be a positive integer, got {v}"),
+                )),
+            },
+        }
+    }
+    fn flag(&self, key: &str, default: Option<bool>) -> Result<bool> {
+        match (self.get(key), default) {
+            (None, Some(d)) => Ok(d),
+            (None, None) => return Err(bad(key, format!("missing hyper-parameter `{key}`"))),
+            (Some(Value::Bool(b)), _) => Ok(*b),
+            // The reference gin configs write flags as 0 / 1.
+            (Some(Value::Number(n)), _) if n.as_u64() == Some(0) || n.as_u64() == Some(1) => {
+                Ok(n.as_u64() == Some(1))
+            }
+            (Some(v), _) => Err(bad(key, format!("`{key}` must be true or false, got {v}"))),
+        }
+    }
+    fn float(&self, key: &str, default: f64) -> Result<f64> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(v) => number(v, &format!("`{key}`")).map_err(|e| bad(key, e)),
+        }
+    }
+    fn typed<T: DeserializeOwned>(&self, key: &str, default: T, expected: &str) -> Result<T> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(v) => serde_json::from_value(v.clone()).map_err(|_| {
+                bad(
+                    key,
+                    format!("`{key}` = {v} is not valid (expected {expected})"),
+                )
+            }),
+        }
+    }
+}
+
+/// The model config of a reference PARAMS.json object, named `name`, and warnings about keys
+/// it ignores (unknown ones, and those the chosen variants make moot).
+pub fn config_from_params(
+    map: &Map<String, Value>,
+    name: String,
+) -> Result<(ModelConfig, Vec<String>)> {
+    let p = Params { map };
+    let mut warnings = Vec::new();
+    for key in p.map.keys() {
+        if !USED.contains(&key.as_str()) && !TRAINING_ONLY.contains(&key.as_str()) {
+            warnings.push(format!("unknown key `{key}` ignored"));
+        }
+    }
+    if !p.flag("use_gru", Some(true))? {
+        return Err(bad(
+            "use_gru",
+            "use_gru = false (LSTM encoder/decoders) is not supported: only GRU checkpoints can be imported",
+        ));
+    }
+    let use_context = p.flag("use_context", Some(false))?;
+    let subsampling = p.size("subsampling")?;
+    let hist_len = match p.get("hist_len_orig_hz").and_then(Value::as_u64) {
+        Some(h) => h as usize,
+        None => {
+            return Err(bad(
+                "hist_len_orig_hz",
+                "`hist_len_orig_hz` must be a non-negative integer",
+            ))
+        }
+    };
+    let fut_len = p.size("fut_len_orig_hz")?;
+    let fut_steps = fut_len / subsampling;
+    if fut_steps == 0 {
+        return Err(bad(
+            "fut_len_orig_hz",
+            format!(
+                "fut_len_orig_hz ({fut_len}) // subsampling ({subsampling}) leaves no future step"
+            ),
+        ));
+    }
+    // As training/export.py: dt defaults to 0.1 s per original step, rounded to 1e-9 s.
+    let default_dt = (0.1 * subsampling as f64 * 1e9).round() / 1e9;
+    let reference = ModelConfig::reference(1);
+    let prior = p.typed("prior", Prior::None, "\"none\" or \"constant_velocity\"")?;
+    let fit = match p.get("prior_fit_steps") {
+        Some(_) => Some(p.size("prior_fit_steps")?),
+        None => None,
+    };
+    // Written exactly when there is a prior, as training/export.py does.
+    let prior_fit_steps = match prior {
+        Prior::None => {
+            if fit.is_some() {
+                warnings.push("prior is \"none\", prior_fit_steps ignored".to_string());
+            }
+            None
+        }
+        Prior::ConstantVelocity => Some(fit.unwrap_or(crate::config::DEFAULT_PRIOR_FIT_STEPS)),
+    };
+    let history_input = p.typed(
+        "history_input",
+        HistoryInput::Position,
+        "\"position\" or \"displacement\"",
+    )?;
+    let stats = [
+        p.typed::<Option<[f64; 2]>>("displacement_mean", None, "[x, y]")?,
+        p.typed::<Option<[f64; 2]>>("displacement_std", None, "[x, y]")?,
+    ];
+    // Written exactly with displacement inputs, as training/export.py does.
+    let [displacement_mean, displacement_std] = match history_input {
+        HistoryInput::Position => {
+            if stats.iter().any(Option::is_some) {
+                warnings.push(
+                    "history_input is \"position\", displacement_mean/std ignored".to_string(),
+                );
+            }
+            [None, None]
+        }
+        HistoryInput::Displacement => [
+            Some(stats[0].unwrap_or(crate::config::DEFAULT_DISPLACEMENT_MEAN)),
+            Some(stats[1].unwrap_or(crate::config::DEFAULT_DISPLACEMENT_STD)),
+        ],
+    };
+    let config = ModelConfig {
+        format_version: FORMAT_VERSION,
+        name,
+        hist_steps: hist_len / subsampling + 1,
+        fut_steps,
+        dt: p.float("dt", default_dt)?,
+        modes: p.size("modes")?,
+        input_embedding_size: p.size("input_embedding_size")?,
+        encoder_size: p.size("encoder_size")?,
+        dyn_embedding_size: p.size("dyn_embedding_size")?,
+        nbr_atten_embedding_size: p.size("nbr_atten_embedding_size")?,
+        dec_nbr_enc_size: p.size("dec_nbr_enc_size")?,
+        decoder_size: p.size("decoder_size")?,
+        bidirectional: p.flag("bi_direc", None)?,
+        rbf_kernel: p.typed("rbf_kernel", reference.rbf_kernel, "\"l2\" or \"squared\"")?,
+        rbf_scale: p.float("rbf_scale", 1.0)? as f32,
+        rbf_temperature: p.float("rbf_temperature", 1.0)? as f32,
+        point_of_view: p.typed(
+            "point_of_view",
+            reference.point_of_view,
+            "\"translate\" or \"rotate\"",
+        )?,
+        sigma: p.typed("sigma", reference.sigma, "\"inverse_std\" or \"std\"")?,
+        remove_y_mean: p.flag("remove_y_mean", Some(true))?,
+        use_context,
+        context_height: match p.get("context_height") {
+            Some(_) => p.size("context_height")?,
+            None => reference.context_height,
+        },
+        context_width: match p.get("context_width") {
+            Some(_) => p.size("context_width")?,
+            None => reference.context_width,
+        },
+        units: p.typed("units", reference.units.clone(), "a string")?,
+        neighbors: p.typed(
+            "neighbors",
+            NeighborPolicy::All,
+            "{\"policy\": \"all\"}, {\"policy\": \"none\"} or {\"policy\": \"radius\", \"radius\": R}",
+        )?,
+        prior,
+        prior_fit_steps,
+        history_input,
+        displacement_mean,
+        displacement_std,
+        ..reference
+    };
+    config.validate()?;
+    Ok((config, warnings))
+}
+
+/// `y_mean` of a reference PARAMS.json object as f32 `[fut_steps * 2]`, if it has one.
+pub fn y_mean_from_params(map: &Map<String, Value>, fut_steps: usize) -> Result<Option<Vec<f32>>> {
+    let p = Params { map };
+    let Some(v) = p.get("y_mean") else {
+        return Ok(None);
+    };
+    let rows = path(v, "y_mean row").map_err(|e| bad("y_mean", e))?;
+    if rows.len() != fut_steps {
+        return Err(bad(
+            "y_mean",
+            format!(
+                "y_mean has {} rows, expected fut_steps = {fut_steps} (fut_len_orig_hz // subsampling)",
+                rows.len()
+            ),
+        ));
+    }
+    Ok(Some(
+        rows.iter()
+            .flat_map(|r| [r[0] as f32, r[1] as f32])
+            .collect(),
+    ))
+}
+
+/// A hyper-parameter error about `key`.
+fn bad(key: &str, reason: impl Into<String>) -> MfpError {
+    MfpError::Hyperparameter {
+        key: key.to_string(),
+        reason: reason.into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(extra: Value) -> Map<String, Value> {
+        let mut base = serde_json::json!({
+            "modes": 3, "encoder_size": 16, "decoder_size": 16, "hist_len_orig_hz": 30,
+            "fut_len_orig_hz": 50, "subsampling": 2, "dyn_embedding_size": 8,
+            "input_embedding_size": 8, "nbr_atten_embedding_size": 8, "dec_nbr_enc_size": 4,
+            "bi_direc": true, "lr_init": 0.001
+        });
+        if let (Some(b), Some(e)) = (base.as_object_mut(), extra.as_object()) {
+            b.extend(e.clone());
+        }
+        base.as_object().cloned().unwrap()
+    }
+
+    #[test]
+    fn reference_step_counts_and_dt_follow_the_subsampling() {
+        let (c, warnings) = config_from_params(&params(Value::Null), "m".into()).unwrap();
+        // 30 original steps of history sampled every 2nd, plus the current point; 50 // 2 ahead.
+        assert_eq!((c.hist_steps, c.fut_steps, c.modes), (16, 25, 3));
+        assert!((c.dt - 0.2).abs() < 1e-12);
+        assert!(warnings.is_empty(), "{warnings:?}");
+        let (_, warnings) =
+            config_from_params(&params(serde_json::json!({"frobnicate": 1})), "m".into()).unwrap();
+        assert_eq!(warnings, ["unknown key `frobnicate` ignored"]);
+    }
+
+    #[test]
+    fn errors_name_the_hyperparameter() {
+        let mut p = params(Value::Null);
+        p.remove("modes");
+        let e = config_from_params(&p, "m".into()).unwrap_err();
+        assert!(
+            matches!(&e, MfpError::Hyperparameter { key, .. } if key == "modes"),
+            "{e}"
+        );
+        assert_eq!(e.to_string(), "missing hyper-parameter `modes`");
+        let e = y_mean_from_params(&params(serde_json::json!({"y_mean": [[0, 1]]})), 25);
+        assert!(matches!(e, Err(MfpError::Hyperparameter { key, .. }) if key == "y_mean"));
+    }
+}
