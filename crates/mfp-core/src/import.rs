@@ -105,7 +105,7 @@ impl Params<'_> {
     }
     fn size(&self, key: &str) -> Result<usize> {
         match self.get(key) {
-            None => return Err(bad(key, format!("missing hyper-parameter `{key}`"))),
+            None => Err(bad(key, format!("missing hyper-parameter `{key}`"))),
             Some(v) => match v.as_u64() {
                 Some(n) if n > 0 => Ok(n as usize),
                 _ => Err(bad(
@@ -118,7 +118,7 @@ impl Params<'_> {
     fn flag(&self, key: &str, default: Option<bool>) -> Result<bool> {
         match (self.get(key), default) {
             (None, Some(d)) => Ok(d),
-            (None, None) => return Err(bad(key, format!("missing hyper-parameter `{key}`"))),
+            (None, None) => Err(bad(key, format!("missing hyper-parameter `{key}`"))),
             (Some(Value::Bool(b)), _) => Ok(*b),
             // The reference gin configs write flags as 0 / 1.
             (Some(Value::Number(n)), _) if n.as_u64() == Some(0) || n.as_u64() == Some(1) => {
