@@ -5,8 +5,10 @@
 
 use std::path::Path;
 
-use mfp_core::import::{config_from_params, y_mean_from_params};
-use mfp_core::weights::{serialize_model, tensor_layout, TensorStore, Y_MEAN};
+use mfp_core::import::{
+    config_from_params, tensors_from_state_dict, y_mean_from_params, StateDictError,
+};
+use mfp_core::weights::{serialize_model, TensorStore};
 use mfp_core::{MfpError, Model};
 use serde_json::Value;
 
@@ -21,22 +23,37 @@ pub struct ImportArgs<'a> {
     pub name: Option<&'a str>,
 }
 
-fn tensor_error(file: &str, prefix: &str, e: MfpError) -> CliError {
-    let strip = |n: &str| n.strip_prefix(prefix).unwrap_or(n).to_string();
+/// A state-dict error in the user's two files (`sd` the state dict, `params` PARAMS.json).
+fn state_dict_error(sd: &str, params: &str, modes: usize, e: StateDictError) -> CliError {
     CliError(match e {
-        MfpError::MissingTensor { name } => format!(
-            "{file}: tensor `{}` is missing from the state dict",
-            strip(&name)
+        StateDictError::ContextTensor { name } => format!(
+            "{sd}: tensor `{name}` belongs to the raster context, but {params} has use_context = false"
         ),
-        MfpError::Shape {
+        StateDictError::NoContextTensors => format!(
+            "{sd}: tensor `context_conv.weight` is missing from the state dict ({params} has use_context = true, but no context_* tensor is present)"
+        ),
+        StateDictError::MissingYMean => format!(
+            "{params}: remove_y_mean is true but no `y_mean` is given (a list of [x, y], one per future step)"
+        ),
+        StateDictError::Tensor(MfpError::MissingTensor { name }) => {
+            format!("{sd}: tensor `{name}` is missing from the state dict")
+        }
+        StateDictError::Tensor(MfpError::Shape {
             name,
             expected,
             found,
-        } => format!(
-            "{file}: tensor `{}` has shape {found:?}, expected {expected:?} for these params",
-            strip(&name)
+        }) => format!(
+            "{sd}: tensor `{name}` has shape {found:?}, expected {expected:?} for these params"
         ),
-        other => format!("{file}: {other}"),
+        StateDictError::Tensor(other) => format!("{sd}: {other}"),
+        StateDictError::Unexpected { name, count } => format!(
+            "{sd}: tensor `{name}` is not part of the reference layout for these params (modes = {modes}){}",
+            if count > 1 {
+                format!(" ({count} unexpected tensors in all)")
+            } else {
+                String::new()
+            }
+        ),
     })
 }
 
@@ -81,81 +98,15 @@ pub fn run(args: &ImportArgs<'_>) -> CliResult<()> {
             "{sd_file}: not a safetensors state dict ({e}); save it with safetensors.torch.save_file"
         ))
     })?;
-    let names = store.unused();
-    // nn.DataParallel checkpoints prefix every name with `module.`.
-    let prefix = if !names.is_empty() && names.iter().all(|n| n.starts_with("module.")) {
-        "module."
-    } else {
-        ""
-    };
-    if let Some(c) = names
-        .iter()
-        .find(|n| n.strip_prefix(prefix).unwrap_or(n).starts_with("context_"))
-        .filter(|_| !config.use_context)
-    {
-        fail!(
-            "{sd_file}: tensor `{c}` belongs to the raster context, but {} has use_context = false",
-            args.params
-        );
+    let imported = tensors_from_state_dict(&config, &store, params_y_mean)
+        .map_err(|e| state_dict_error(sd_file, args.params, config.modes, e))?;
+    if imported.y_mean_in_both {
+        warnings.push(format!(
+            "y_mean given in both {} and {sd_file}; using {}",
+            args.params, args.params
+        ));
     }
-    let has_context = names
-        .iter()
-        .any(|n| n.strip_prefix(prefix).unwrap_or(n).starts_with("context_"));
-    if config.use_context && !has_context {
-        fail!(
-            "{sd_file}: tensor `context_conv.weight` is missing from the state dict ({} has use_context = true, but no context_* tensor is present)",
-            args.params
-        );
-    }
-    let mut tensors = Vec::new();
-    for (name, shape) in tensor_layout(&config) {
-        let values = if name == Y_MEAN {
-            let full = format!("{prefix}{Y_MEAN}");
-            match &params_y_mean {
-                Some(v) => {
-                    if names.contains(&full) {
-                        // Mark it used; PARAMS.json wins.
-                        store
-                            .take(&full, &shape)
-                            .map_err(|e| tensor_error(sd_file, prefix, e))?;
-                        warnings.push(format!(
-                            "y_mean given in both {} and {sd_file}; using {}",
-                            args.params, args.params
-                        ));
-                    }
-                    v.clone()
-                }
-                None if names.contains(&full) => store
-                    .take(&full, &shape)
-                    .map_err(|e| tensor_error(sd_file, prefix, e))?,
-                None => fail!(
-                    "{}: remove_y_mean is true but no `y_mean` is given (a list of [x, y], one per future step)",
-                    args.params
-                ),
-            }
-        } else {
-            store
-                .take(&format!("{prefix}{name}"), &shape)
-                .map_err(|e| tensor_error(sd_file, prefix, e))?
-        };
-        tensors.push((name, shape, values));
-    }
-    let leftover: Vec<String> = store
-        .unused()
-        .into_iter()
-        .filter(|n| n.strip_prefix(prefix).unwrap_or(n) != Y_MEAN)
-        .collect();
-    if let Some(extra) = leftover.first() {
-        fail!(
-            "{sd_file}: tensor `{extra}` is not part of the reference layout for these params (modes = {}){}",
-            config.modes,
-            if leftover.len() > 1 {
-                format!(" ({} unexpected tensors in all)", leftover.len())
-            } else {
-                String::new()
-            }
-        );
-    }
+    let tensors = imported.tensors;
     let model_bytes = serialize_model(&config, &tensors)
         .map_err(|e| CliError(format!("{}: cannot serialise the model: {e}", args.out)))?;
     let model = Model::from_bytes(&model_bytes).map_err(|e| {

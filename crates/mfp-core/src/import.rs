@@ -1,6 +1,7 @@
-//! A reference PARAMS.json (the hyper-parameters the reference trains with, plus our extras)
-//! → a validated [`ModelConfig`] and `y_mean`: the model half of `mfp-cli import`, whose other
-//! half copies the `state_dict` tensors through [`crate::weights::tensor_layout`].
+//! Importing a reference checkpoint, the model logic of `mfp-cli import` (which only reads the
+//! files and words the errors): PARAMS.json (the hyper-parameters the reference trains with,
+//! plus our extras) → a validated [`ModelConfig`] and `y_mean`; the `state_dict` → the model
+//! file's tensors, in [`tensor_layout`] order.
 // Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
 #![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
@@ -10,7 +11,9 @@ use serde_json::{Map, Value};
 use crate::config::{ModelConfig, FORMAT_VERSION};
 use crate::error::{MfpError, Result};
 use crate::json::{number, path};
+use crate::store::TensorStore;
 use crate::variants::{HistoryInput, NeighborPolicy, Prior};
+use crate::weights::{tensor_layout, Y_MEAN};
 
 /// Reference hyper-parameters and our extras that shape the model file.
 const USED: &[&str] = &[
@@ -299,6 +302,115 @@ pub fn y_mean_from_params(map: &Map<String, Value>, fut_steps: usize) -> Result<
             .flat_map(|r| [r[0] as f32, r[1] as f32])
             .collect(),
     ))
+}
+
+/// Why a reference `state_dict` does not fit the config imported beside it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StateDictError {
+    /// A `context_*` tensor (full name) while the config has `use_context = false`.
+    ContextTensor { name: String },
+    /// `use_context = true` but no `context_*` tensor at all.
+    NoContextTensors,
+    /// `remove_y_mean = true` and neither PARAMS.json nor the state dict has `y_mean`.
+    MissingYMean,
+    /// A missing, mis-shaped or unreadable tensor (names without the `module.` prefix).
+    Tensor(MfpError),
+    /// The first of `count` tensors the layout has no place for (full name).
+    Unexpected { name: String, count: usize },
+}
+
+/// The model file's tensors out of a reference `state_dict`.
+#[derive(Debug, Clone)]
+pub struct StateDictTensors {
+    /// `(name, shape, values)` in [`tensor_layout`] order, ready for
+    /// [`serialize_model`](crate::weights::serialize_model).
+    pub tensors: Vec<(String, Vec<usize>, Vec<f32>)>,
+    /// Both PARAMS.json and the state dict held `y_mean` (PARAMS.json's was used).
+    pub y_mean_in_both: bool,
+}
+
+/// Copy every tensor `config` implies out of the `state_dict` in `store` (names may carry
+/// `nn.DataParallel`'s `module.` prefix); `params_y_mean` (from [`y_mean_from_params`]) wins
+/// over the state dict's.
+pub fn tensors_from_state_dict(
+    config: &ModelConfig,
+    store: &TensorStore<'_>,
+    params_y_mean: Option<Vec<f32>>,
+) -> std::result::Result<StateDictTensors, StateDictError> {
+    let names = store.unused();
+    let prefix = if !names.is_empty() && names.iter().all(|n| n.starts_with("module.")) {
+        "module."
+    } else {
+        ""
+    };
+    let strip = |n: &str| n.strip_prefix(prefix).unwrap_or(n).to_string();
+    let is_context = |n: &String| strip(n).starts_with("context_");
+    if !config.use_context {
+        if let Some(c) = names.iter().find(|n| is_context(n)) {
+            return Err(StateDictError::ContextTensor { name: c.clone() });
+        }
+    } else if !names.iter().any(is_context) {
+        return Err(StateDictError::NoContextTensors);
+    }
+    let take = |name: &str, shape: &[usize]| {
+        store
+            .take(&format!("{prefix}{name}"), shape)
+            .map_err(|e| StateDictError::Tensor(unprefixed(e, strip)))
+    };
+    let in_file = names.contains(&format!("{prefix}{Y_MEAN}"));
+    let given = params_y_mean.is_some();
+    let mut params_y_mean = params_y_mean;
+    let mut tensors = Vec::new();
+    for (name, shape) in tensor_layout(config) {
+        let values = if name == Y_MEAN {
+            match params_y_mean.take() {
+                Some(v) => {
+                    if in_file {
+                        // Checked and marked used; PARAMS.json wins.
+                        take(&name, &shape)?;
+                    }
+                    v
+                }
+                None if in_file => take(&name, &shape)?,
+                None => return Err(StateDictError::MissingYMean),
+            }
+        } else {
+            take(&name, &shape)?
+        };
+        tensors.push((name, shape, values));
+    }
+    let leftover: Vec<String> = store
+        .unused()
+        .into_iter()
+        .filter(|n| strip(n) != Y_MEAN)
+        .collect();
+    if let Some(name) = leftover.first() {
+        return Err(StateDictError::Unexpected {
+            name: name.clone(),
+            count: leftover.len(),
+        });
+    }
+    Ok(StateDictTensors {
+        tensors,
+        y_mean_in_both: in_file && given,
+    })
+}
+
+/// A missing or mis-shaped tensor named as the reference names it (without `module.`).
+fn unprefixed(e: MfpError, strip: impl Fn(&str) -> String) -> MfpError {
+    match e {
+        MfpError::MissingTensor { name } => MfpError::MissingTensor { name: strip(&name) },
+        MfpError::Shape {
+            name,
+            expected,
+            found,
+        } => MfpError::Shape {
+            name: strip(&name),
+            expected,
+            found,
+        },
+        other => other,
+    }
 }
 
 /// A hyper-parameter error about `key`.
