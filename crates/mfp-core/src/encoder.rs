@@ -10,9 +10,49 @@
 use nalgebra::Vector2;
 
 use crate::config::{HistoryInput, ModelConfig};
+use crate::error::Result;
 use crate::nn::activation::leaky_relu_inplace;
-use crate::weights::EncoderParams;
-use crate::workspace::{zeroed, Workspace};
+use crate::nn::{Gru, Linear};
+use crate::vars::VarBuilder;
+use crate::workspace::{zeroed, HistoryBlock, Workspace};
+
+/// The history encoder: `leaky_relu(ip_emb(p))` → GRU → `[h_l0; h_l1]` → `leaky_relu(dyn_emb)`.
+#[derive(Debug, Clone)]
+pub struct EncoderParams {
+    pub ip_emb: Linear,
+    pub gru: Gru,
+    pub dyn_emb: Linear,
+}
+
+impl EncoderParams {
+    /// The reference's `ip_emb`, `enc_lstm` (a GRU whatever its name) and `dyn_emb` (`None`:
+    /// only recorded).
+    pub fn build(vb: &mut VarBuilder<'_>, c: &ModelConfig) -> Result<Option<Self>> {
+        let emb = c.input_embedding_size;
+        let ip_emb = Linear::build(&mut vb.pp("ip_emb"), 2, emb)?;
+        let gru = Gru::build(
+            &mut vb.pp("enc_lstm"),
+            emb,
+            c.encoder_size,
+            c.encoder_layers,
+            false,
+            emb,
+        )?;
+        let dyn_emb = Linear::build(
+            &mut vb.pp("dyn_emb"),
+            c.raw_enc_size(),
+            c.dyn_embedding_size,
+        )?;
+        Ok(match (ip_emb, gru, dyn_emb) {
+            (Some(ip_emb), Some(gru), Some(dyn_emb)) => Some(EncoderParams {
+                ip_emb,
+                gru,
+                dyn_emb,
+            }),
+            _ => None,
+        })
+    }
+}
 
 /// The encoder input of one history step, given the agent's local positions at this step and
 /// the one before (`None` at step 0): `Some((slot, x))` with `slot` the encoder step it fills,
@@ -32,45 +72,6 @@ pub fn history_input(
             let x = [(d.x - mean[0]) / std[0], (d.y - mean[1]) / std[1]];
             Some((t - 1, [x[0] as f32, x[1] as f32]))
         }
-    }
-}
-
-/// Scratch and outputs of the history encoder for one block of agents (rows `row0..row0 +
-/// rows`); with several threads the agents are encoded in row blocks, one per thread.
-#[derive(Default)]
-pub(crate) struct HistoryBlock {
-    pub row0: usize,
-    pub rows: usize,
-    /// The block's encoder inputs, `[encoder_steps, rows, 2]`.
-    local: Vec<f32>,
-    emb: Vec<f32>,
-    gi: Vec<f32>,
-    gh: Vec<f32>,
-    h: Vec<f32>,
-    seq_a: Vec<f32>,
-    seq_b: Vec<f32>,
-    /// `[rows, layers·encoder_size]`.
-    raw_enc: Vec<f32>,
-    /// `[rows, dyn]`.
-    hist_enc: Vec<f32>,
-}
-
-impl HistoryBlock {
-    pub fn heap_bytes(&self) -> usize {
-        [
-            &self.local,
-            &self.emb,
-            &self.gi,
-            &self.gh,
-            &self.h,
-            &self.seq_a,
-            &self.seq_b,
-            &self.raw_enc,
-            &self.hist_enc,
-        ]
-        .iter()
-        .map(|v| v.capacity() * 4)
-        .sum()
     }
 }
 

@@ -29,15 +29,22 @@
 #![forbid(unsafe_code)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
+pub mod agent_id;
 pub mod attention;
 pub mod calibration;
 pub mod catalog;
 pub mod config;
 pub mod context;
+pub mod crop;
+pub mod decoder;
 pub mod disc;
 pub mod encoder;
 pub mod error;
+pub mod futures;
 pub mod gaussian;
+pub mod import;
+pub mod json;
+pub mod limits;
 pub mod model;
 pub mod nn;
 pub mod online;
@@ -49,6 +56,10 @@ pub mod prior;
 pub mod raster;
 pub mod rollout;
 pub mod scene;
+pub mod store;
+pub mod tracking;
+pub mod variants;
+pub mod vars;
 pub mod weights;
 pub mod workspace;
 

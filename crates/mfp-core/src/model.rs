@@ -4,12 +4,6 @@
 use std::path::Path;
 
 use nalgebra::Vector2;
-#[cfg(feature = "random-model")]
-use rand::SeedableRng;
-#[cfg(feature = "random-model")]
-use rand_chacha::ChaCha8Rng;
-#[cfg(feature = "random-model")]
-use rand_distr::{Distribution, Uniform};
 #[cfg(feature = "sha256")]
 use sha2::{Digest, Sha256};
 
@@ -18,44 +12,21 @@ use crate::config::{ModelConfig, PointOfView, Prior};
 use crate::context::encode_contexts;
 use crate::encoder::{encode_histories, history_input};
 use crate::error::{MfpError, Result};
+use crate::futures::{check_futures, check_path, feed};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
 use crate::prior::{base, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
-use crate::weights::{read_config, ModelParams, TensorStore};
 #[cfg(feature = "random-model")]
-use crate::weights::{serialize_model, tensor_layout};
+pub use crate::weights::random_model_bytes;
+use crate::weights::{read_config, ModelParams, TensorStore};
 use crate::workspace::{zeroed, Workspace};
 
-/// Largest distance (model units) between points one agent's point of view must hold in f32:
-/// far beyond any real history or neighbour, small enough that f32 keeps 1 cm resolution.
-pub const MAX_LOCAL_OFFSET: f64 = crate::scene::MAX_NEIGHBOR_DISTANCE;
-/// Most neighbour edges a scene may have (memory grows with them).
-pub const MAX_EDGES: usize = 1 << 22;
+pub use crate::limits::{MAX_EDGES, MAX_LOCAL_OFFSET};
 
-/// A world-frame path, one `[x, y]` per future step.
-pub type Path2 = Vec<[f64; 2]>;
-
-/// How the decoders roll the future out.
-#[derive(Debug, Clone, Copy)]
-pub enum Rollout<'a> {
-    /// No interaction in the future: `[enc; 0]` at every step (the reference's pre-training mode).
-    Independent,
-    /// Each step re-encodes the other agents' predicted positions (paper Sec. 3).
-    Interactive,
-    /// Reference teacher forcing: every agent's given future at the step being predicted.
-    Teacher(&'a [Path2]),
-    /// Reference classmates forcing: others' given futures, the agent's own predictions.
-    Classmates(&'a [Path2]),
-    /// Causal teacher forcing: the given futures one step late, so the per-step Gaussians
-    /// factorise the joint density; this is what [`Model::log_likelihood`] evaluates under.
-    Causal(&'a [Path2]),
-    /// Hypothetical (paper Sec. 3.2): the listed agents follow their plans, fed back one step
-    /// late like predictions; everyone else reacts.
-    Hypothetical(&'a [(usize, Path2)]),
-}
+pub use crate::futures::{Path2, Rollout};
 
 /// Intermediate results of the encoding stage, kept for inspection and parity tests.
 #[derive(Debug, Clone)]
@@ -128,10 +99,7 @@ impl Model {
     #[cfg(feature = "fs")]
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|e| MfpError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let bytes = std::fs::read(path).map_err(|e| MfpError::io(path.display(), &e))?;
         Model::from_bytes(&bytes).map_err(|e| MfpError::InFile {
             path: path.display().to_string(),
             error: Box::new(e),
@@ -164,6 +132,10 @@ impl Model {
     }
     pub fn params(&self) -> &ModelParams {
         &self.params
+    }
+    /// Trained parameters, as the reference counts them ([`crate::weights::parameter_count`]).
+    pub fn parameter_count(&self) -> usize {
+        crate::weights::parameter_count(&self.config)
     }
     pub fn modes(&self) -> usize {
         self.config.modes
@@ -230,7 +202,7 @@ impl Model {
     fn empty_into(&self, rollout: Rollout<'_>, out: &mut Prediction) -> Result<()> {
         match rollout {
             Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
-                self.check_futures("futures", f, 0, |_| Vector2::zeros())?;
+                check_futures(self.fut_steps(), "futures", f, 0, |_| Vector2::zeros())?;
             }
             Rollout::Hypothetical(given) => {
                 if let Some((n, _)) = given.first() {
@@ -399,7 +371,7 @@ impl Model {
             Rollout::Independent => false,
             Rollout::Interactive => true,
             Rollout::Teacher(f) | Rollout::Classmates(f) | Rollout::Causal(f) => {
-                self.check_futures("futures", f, rows, |n| ws.frames[n].origin)?;
+                check_futures(steps, "futures", f, rows, |n| ws.frames[n].origin)?;
                 let (lag, ego) = match rollout {
                     Rollout::Teacher(_) => (0, true),
                     Rollout::Classmates(_) => (0, false),
@@ -409,7 +381,7 @@ impl Model {
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = ego;
                     for t in 0..steps {
-                        let r = self.feed(&ws.frames[n], path, t, lag);
+                        let r = feed(cfg.prior, &self.params.y_mean, &ws.frames[n], path, t, lag);
                         ws.feeds.q[n * steps + t] = r;
                         ws.feeds.ego[n * steps + t] = r;
                     }
@@ -431,11 +403,11 @@ impl Model {
                             format!("agent {n} has two plans"),
                         ));
                     }
-                    self.check_path("given", n, path, ws.frames[n].origin)?;
+                    check_path(steps, "given", n, path, ws.frames[n].origin)?;
                     ws.feeds.q_fixed[n] = true;
                     ws.feeds.ego_fixed[n] = true;
                     for t in 0..steps {
-                        let r = self.feed(&ws.frames[n], path, t, 1);
+                        let r = feed(cfg.prior, &self.params.y_mean, &ws.frames[n], path, t, 1);
                         ws.feeds.q[n * steps + t] = r;
                         ws.feeds.ego[n * steps + t] = r;
                     }
@@ -466,96 +438,11 @@ impl Model {
         given: &[(usize, Path2)],
         futures: &[Path2],
     ) -> Result<Likelihood> {
-        self.check_futures("futures", futures, scene.len(), |n| {
+        check_futures(self.fut_steps(), "futures", futures, scene.len(), |n| {
             scene.agents[n].position()
         })?;
         let pred = self.predict(scene, Rollout::Hypothetical(given))?;
         Ok(pred.likelihood(futures))
-    }
-
-    /// `futures` of the `rows` agents, agent n currently at `origin(n)` (called for n < rows).
-    fn check_futures(
-        &self,
-        what: &str,
-        futures: &[Path2],
-        rows: usize,
-        origin: impl Fn(usize) -> Vector2<f64>,
-    ) -> Result<()> {
-        if futures.len() != rows {
-            return Err(MfpError::argument(
-                what,
-                format!("{} futures for {rows} agents", futures.len()),
-            ));
-        }
-        for (n, f) in futures.iter().enumerate() {
-            self.check_path(what, n, f, origin(n))?;
-        }
-        Ok(())
-    }
-
-    /// A future path of agent n (currently at `origin`): fut_steps finite positions, each
-    /// within [`MAX_LOCAL_OFFSET`] of `origin` like its history. Farther positions would be fed
-    /// to the network as f32 infinities, and their log-densities overflow f64 to -inf.
-    fn check_path(
-        &self,
-        what: &str,
-        n: usize,
-        path: &[[f64; 2]],
-        origin: Vector2<f64>,
-    ) -> Result<()> {
-        let t = self.config.fut_steps;
-        if path.len() != t {
-            return Err(MfpError::argument(
-                what,
-                format!(
-                    "agent {n}: {} future positions, the model predicts {t}",
-                    path.len()
-                ),
-            ));
-        }
-        if let Some(i) = path
-            .iter()
-            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-        {
-            return Err(MfpError::argument(
-                what,
-                format!("agent {n}: future position {i} is not finite"),
-            ));
-        }
-        let far = path
-            .iter()
-            .map(|p| (p[0] - origin.x).hypot(p[1] - origin.y))
-            .enumerate()
-            .find(|(_, d)| d.is_nan() || *d > MAX_LOCAL_OFFSET);
-        if let Some((i, d)) = far {
-            return Err(MfpError::argument(
-                what,
-                format!(
-                    "agent {n}: future position {i} lies {d:.3e} from the agent's current \
-                     position (more than {MAX_LOCAL_OFFSET:e}: not a future the network can \
-                     follow)"
-                ),
-            ));
-        }
-        Ok(())
-    }
-
-    /// What forcing feeds at step t for a world path: path step `t - lag` in the agent's point
-    /// of view (zeros before the path starts), minus `y_mean` without a prior (the reference
-    /// feeds that residual as if it were a position), as it is with one.
-    fn feed(&self, frame: &Frame, path: &[[f64; 2]], t: usize, lag: usize) -> [f32; 2] {
-        if t < lag {
-            return [0.0, 0.0];
-        }
-        let s = t - lag;
-        let l = frame.to_local(Vector2::new(path[s][0], path[s][1]));
-        match self.config.prior {
-            Prior::None => {
-                let ym = self.params.y_mean[s];
-                [(l.x - ym[0] as f64) as f32, (l.y - ym[1] as f64) as f32]
-            }
-            Prior::ConstantVelocity => [l.x as f32, l.y as f32],
-        }
     }
 
     fn assemble(&self, ws: &Workspace, stepwise: bool, out: &mut Prediction) {
@@ -631,34 +518,4 @@ fn reset_plans(plans: &mut Vec<Option<Vec<Vector2<f64>>>>, rows: usize) {
 #[cfg(feature = "sha256")]
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// Bytes of a model file with seeded random weights for `config`.
-#[cfg(feature = "random-model")]
-pub fn random_model_bytes(config: &ModelConfig, seed: u64) -> Result<Vec<u8>> {
-    config.validate()?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let tensors: Vec<(String, Vec<usize>, Vec<f32>)> = tensor_layout(config)
-        .into_iter()
-        .map(|(name, shape)| {
-            let len: usize = shape.iter().product();
-            let bound = if name == crate::weights::Y_MEAN {
-                0.5
-            } else if name.starts_with("slot_keys") {
-                1.0
-            } else {
-                // fan_in of weights, or of the matching weight for biases (PyTorch's rule).
-                let fan_in = if shape.len() >= 2 {
-                    shape[1..].iter().product()
-                } else {
-                    shape[0]
-                };
-                1.0 / (fan_in.max(1) as f32).sqrt()
-            };
-            let u = Uniform::new_inclusive(-bound, bound);
-            let values = (0..len).map(|_| u.sample(&mut rng)).collect();
-            (name, shape, values)
-        })
-        .collect();
-    serialize_model(config, &tensors)
 }

@@ -4,11 +4,8 @@
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
-use crate::attention::EdgeGeometry;
-use crate::context::ContextTask;
-use crate::encoder::HistoryBlock;
 use crate::nn::mlp::MlpScratch;
-use crate::pov::Frame;
+use crate::pov::{EdgeGeometry, Frame};
 use crate::scene::Neighbors;
 
 /// How rollout tasks are run (only `Sequential` without the `parallel` feature).
@@ -325,6 +322,63 @@ impl Workspace {
 pub(crate) fn zeroed(v: &mut Vec<f32>, n: usize) {
     v.clear();
     v.resize(n, 0.0);
+}
+
+/// Scratch and outputs of the history encoder for one block of agents (rows `row0..row0 +
+/// rows`); with several threads the agents are encoded in row blocks, one per thread.
+#[derive(Default)]
+pub(crate) struct HistoryBlock {
+    pub(crate) row0: usize,
+    pub(crate) rows: usize,
+    /// The block's encoder inputs, `[encoder_steps, rows, 2]`.
+    pub(crate) local: Vec<f32>,
+    pub(crate) emb: Vec<f32>,
+    pub(crate) gi: Vec<f32>,
+    pub(crate) gh: Vec<f32>,
+    pub(crate) h: Vec<f32>,
+    pub(crate) seq_a: Vec<f32>,
+    pub(crate) seq_b: Vec<f32>,
+    /// `[rows, layers·encoder_size]`.
+    pub(crate) raw_enc: Vec<f32>,
+    /// `[rows, dyn]`.
+    pub(crate) hist_enc: Vec<f32>,
+}
+
+impl HistoryBlock {
+    pub(crate) fn heap_bytes(&self) -> usize {
+        [
+            &self.local,
+            &self.emb,
+            &self.gi,
+            &self.gh,
+            &self.h,
+            &self.seq_a,
+            &self.seq_b,
+            &self.raw_enc,
+            &self.hist_enc,
+        ]
+        .iter()
+        .map(|v| v.capacity() * 4)
+        .sum()
+    }
+}
+
+/// A block of agents whose context features one thread computes, with its own working memory.
+#[derive(Debug, Default)]
+pub(crate) struct ContextTask {
+    pub(crate) row0: usize,
+    pub(crate) rows: usize,
+    pub(crate) scratch: ContextScratch,
+    /// `rows × 64`.
+    pub(crate) out: Vec<f32>,
+}
+
+/// Working memory of [`ContextParams::encode`](crate::context::ContextParams::encode), reused across calls.
+#[derive(Debug, Default)]
+pub struct ContextScratch {
+    pub(crate) a: Vec<f32>,
+    pub(crate) b: Vec<f32>,
+    pub(crate) col: Vec<f32>,
 }
 
 #[cfg(all(test, feature = "parallel"))]

@@ -4,8 +4,8 @@
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
 
-use mfp_core::raster::{rasterize_agent, MapLayer, Orientation, RasterConfig};
-use mfp_core::{Agent, NeighborPolicy, Scene};
+use mfp_core::raster::{rasterize_scene, MapLayer, Orientation, RasterConfig};
+use mfp_core::{Agent, MfpError, NeighborPolicy, Scene};
 
 use crate::errors::{input_error, value_error};
 use crate::input::{self, parse_headings, parse_neighbors};
@@ -144,15 +144,15 @@ fn crops(
     plane: usize,
     total: usize,
 ) -> PyResult<Vec<u8>> {
-    let n = scene.len();
     let nbrs = scene
         .neighbor_lists(&NeighborPolicy::All)
         .map_err(input_error)?;
     let mut out = vec![0u8; total];
-    let mut rgb = Vec::new();
-    for a in 0..n {
-        rasterize_agent(cfg, map, scene, a, nbrs.of(a), &mut rgb)
-            .map_err(|e| value_error(e.to_string()))?;
+    let crops = rasterize_scene(cfg, map, scene, &nbrs).map_err(|e| match e {
+        MfpError::Agent { reason, .. } => value_error(reason),
+        other => value_error(other.to_string()),
+    })?;
+    for (a, rgb) in crops.iter().enumerate() {
         for (p, px) in rgb.chunks_exact(3).enumerate() {
             for c in 0..3 {
                 out[(a * 3 + c) * plane + p] = px[c];

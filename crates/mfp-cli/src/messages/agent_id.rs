@@ -27,17 +27,8 @@ pub enum IdError {
     Kind(&'static str),
 }
 
-/// What a JSON value is, for messages ("a boolean", "an array", ...).
-pub fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
-    }
-}
+/// What a JSON value is, for messages ("a boolean", "an array", ...): the core's wording.
+pub use mfp_core::json::kind;
 
 /// An id from its JSON value, or why it is none.
 pub fn parse(v: &Value) -> Result<AgentId, IdError> {
