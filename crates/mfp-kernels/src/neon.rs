@@ -4,13 +4,8 @@
 //! it, asserted at compile time below — so no run-time detection is needed: the functions are
 //! `#[target_feature(enable = "neon")]` (which makes the arithmetic intrinsics safe to call
 //! inside them), and calling one is sound on any aarch64 CPU. The other `unsafe` blocks are the
-//! raw reads and vector loads/stores, with the same bounds argument as the x86 kernels:
-//! - `x`: [`assert_rows_fit`] checks at the top of [`gemm`] that `(rows − 1)·xs + k ≤ x.len()`
-//!   (no overflow); every row pointer is `xp + q·xs` with `q < rows` and every read
-//!   `xp + q·xs + kk` with `kk < k` is inside `x`.
-//! - weights: `panel = w.panel(p)` is a bounds-checked slice of exactly `k·NR` floats; the four
-//!   4-float loads of step `kk` read `panel[kk·NR .. kk·NR + 16]` with `kk < k`.
-//! - stores go into local `[f32; NR]` arrays; `y` and `bias` only through bounds-checked slices.
+//! vector loads/stores of the [`Simd`] implementation (the GEMM body and its bounds argument
+//! are [`crate::tile`]'s, shared with the x86 instantiations).
 //!
 //! Arithmetic mirrors the other tiers: each output element is a fused multiply-add chain over
 //! `k` in order (four interleaved chains, summed `(c0 + c1) + (c2 + c3)`, for the rows left over
@@ -20,97 +15,80 @@
 
 use std::arch::aarch64::*;
 
-use super::{assert_rows_fit, fast_sigmoid, fast_tanh, write_row, PackedMatrix, MR, NR};
+use crate::math::{fast_sigmoid, fast_tanh};
+use crate::packed::{Bf16, F16};
+use crate::tile::{self, Args, Simd, MR};
+use crate::NR;
 
 const _: () = assert!(NR == 16, "four float32x4_t per panel row");
 // The dispatch's safety argument: NEON is in the target's baseline, so every CPU this binary
 // runs on has it.
 const _: () = assert!(cfg!(target_feature = "neon"), "aarch64 targets enable NEON");
 
-/// The 16 lanes of `v[0..4]`.
-#[target_feature(enable = "neon")]
-#[inline]
-fn lanes(v: &[float32x4_t; 4]) -> [f32; NR] {
-    let mut out = [0.0f32; NR];
-    for (i, q) in v.iter().enumerate() {
-        // SAFETY: `i < 4`, so the 4-float store covers `out[4i .. 4i + 4]`, inside the 16
-        // floats of `out`.
-        unsafe { vst1q_f32(out.as_mut_ptr().add(4 * i), *q) };
+/// NEON is available: on aarch64 always (asserted above), so the token is free to make.
+#[derive(Clone, Copy)]
+pub(crate) struct Neon(());
+
+impl Simd for Neon {
+    type V = [float32x4_t; 4];
+    #[inline(always)]
+    fn zero(self) -> Self::V {
+        // SAFETY: NEON is in every aarch64 target's baseline (asserted above).
+        [unsafe { vdupq_n_f32(0.0) }; 4]
     }
-    out
+    #[inline(always)]
+    unsafe fn load(self, w: *const f32) -> Self::V {
+        // SAFETY: NEON is in the baseline; the caller guarantees 16 readable floats; the four 4-float loads cover
+        // `w .. w + 16`.
+        std::array::from_fn(|q| unsafe { vld1q_f32(w.add(4 * q)) })
+    }
+    #[inline(always)]
+    unsafe fn load_f16(self, w: *const F16) -> Self::V {
+        // Widened by the portable conversion (`float16x4_t` is not stable Rust yet).
+        // SAFETY: the caller guarantees 16 readable halves; one unaligned array read.
+        let h = unsafe { w.cast::<[F16; NR]>().read_unaligned() };
+        let v = h.map(F16::to_f32);
+        // SAFETY: `v` holds 16 floats; the four 4-float loads cover them.
+        unsafe { self.load(v.as_ptr()) }
+    }
+    #[inline(always)]
+    unsafe fn load_bf16(self, w: *const Bf16) -> Self::V {
+        // SAFETY: the caller guarantees 16 readable bfloat16s; the four 4-lane u16 loads cover
+        // them, each widened into the high half of a 32-bit lane: the exact f32.
+        std::array::from_fn(|q| unsafe {
+            vreinterpretq_f32_u32(vshll_n_u16::<16>(vld1_u16(w.add(4 * q).cast())))
+        })
+    }
+    #[inline(always)]
+    fn mul_add(self, x: f32, w: Self::V, acc: Self::V) -> Self::V {
+        // SAFETY: NEON is in every aarch64 target's baseline (asserted above); registers only.
+        std::array::from_fn(|q| unsafe { vfmaq_n_f32(acc[q], w[q], x) })
+    }
+    #[inline(always)]
+    fn add(self, a: Self::V, b: Self::V) -> Self::V {
+        // SAFETY: NEON is in every aarch64 target's baseline (asserted above); registers only.
+        std::array::from_fn(|q| unsafe { vaddq_f32(a[q], b[q]) })
+    }
+    #[inline(always)]
+    fn lanes(self, v: Self::V) -> [f32; NR] {
+        let mut out = [0.0f32; NR];
+        for (i, q) in v.iter().enumerate() {
+            // SAFETY: `i < 4`, so the 4-float store covers `out[4i .. 4i + 4]`, inside the 16
+            // floats of `out`.
+            unsafe { vst1q_f32(out.as_mut_ptr().add(4 * i), *q) };
+        }
+        out
+    }
 }
 
 /// The packed GEMM of [`gemm`](super::gemm) on NEON: 4-row × 16-column register tiles (16
-/// accumulators and 4 weight vectors of the 32 registers), a single-row tile for the rest.
+/// accumulators and 4 weight vectors of the 32 registers), the single-row tile for the rest.
 #[target_feature(enable = "neon")]
-#[allow(clippy::too_many_arguments)]
-pub(super) fn gemm(
-    x: &[f32],
-    xs: usize,
-    rows: usize,
-    w: &PackedMatrix,
-    bias: Option<&[f32]>,
-    y: &mut [f32],
-    ys: usize,
-    accumulate: bool,
-) {
-    let k = w.k;
-    assert_rows_fit(x, xs, rows, k);
-    let full = rows - rows % MR;
-    let xp = x.as_ptr();
-    for p in 0..w.n.div_ceil(NR) {
-        let panel = w.panel(p);
-        let wp = panel.as_ptr();
-        let c0 = p * NR;
-        let width = NR.min(w.n - c0);
-        let mut r = 0;
-        while r < full {
-            let mut a = [[vdupq_n_f32(0.0); 4]; MR];
-            for kk in 0..k {
-                // SAFETY: `kk < k` and `panel.len() == k·NR`: the four 4-float loads cover
-                // `kk·NR .. kk·NR + 16`, inside `panel`.
-                let wv: [float32x4_t; 4] =
-                    std::array::from_fn(|q| unsafe { vld1q_f32(wp.add(kk * NR + 4 * q)) });
-                for i in 0..MR {
-                    // SAFETY: row `r + i < rows`, column `kk < k`: offset
-                    // `(r + i)·xs + kk < (rows − 1)·xs + k ≤ x.len()` (`assert_rows_fit`).
-                    let xv = unsafe { *xp.add((r + i) * xs + kk) };
-                    for q in 0..4 {
-                        a[i][q] = vfmaq_n_f32(a[i][q], wv[q], xv);
-                    }
-                }
-            }
-            for (i, v) in a.iter().enumerate() {
-                let o = (r + i) * ys + c0;
-                write_row(&lanes(v), bias, c0, &mut y[o..o + width], accumulate);
-            }
-            r += MR;
-        }
-        while r < rows {
-            let mut c = [[vdupq_n_f32(0.0); 4]; 4];
-            for kk in 0..k {
-                // SAFETY: `kk < k` and `panel.len() == k·NR`: the four 4-float loads cover
-                // `kk·NR .. kk·NR + 16`, inside `panel`.
-                let wv: [float32x4_t; 4] =
-                    std::array::from_fn(|q| unsafe { vld1q_f32(wp.add(kk * NR + 4 * q)) });
-                // SAFETY: `r < rows`, `kk < k`: offset `r·xs + kk < (rows − 1)·xs + k ≤
-                // x.len()` (`assert_rows_fit`).
-                let xv = unsafe { *xp.add(r * xs + kk) };
-                for q in 0..4 {
-                    c[kk % 4][q] = vfmaq_n_f32(c[kk % 4][q], wv[q], xv);
-                }
-            }
-            let a: [float32x4_t; 4] = std::array::from_fn(|q| {
-                vaddq_f32(vaddq_f32(c[0][q], c[1][q]), vaddq_f32(c[2][q], c[3][q]))
-            });
-            let o = r * ys + c0;
-            write_row(&lanes(&a), bias, c0, &mut y[o..o + width], accumulate);
-            r += 1;
-        }
-    }
+pub(super) fn gemm(a: Args<'_>, y: &mut [f32]) {
+    tile::gemm::<Neon, MR, 1>(Neon(()), a, y)
 }
 
-/// [`fast_exp`](super::fast_exp) on four lanes, the same operations in the same order.
+/// [`fast_exp`](crate::fast_exp) on four lanes, the same operations in the same order.
 #[target_feature(enable = "neon")]
 #[inline]
 pub(super) fn exp4(x: float32x4_t) -> float32x4_t {
@@ -161,7 +139,7 @@ pub(super) fn tanh4(x: float32x4_t) -> float32x4_t {
     vbslq_f32(vdupq_n_u32(0x8000_0000), x, t)
 }
 
-/// The GRU update of [`gru_gates`](super::gru_gates), four hidden units per step, the scalar
+/// The GRU update of [`gru_gates`](crate::gru_gates), four hidden units per step, the scalar
 /// gate math for the last `hidden % 4`.
 #[target_feature(enable = "neon")]
 #[allow(clippy::too_many_arguments)]
