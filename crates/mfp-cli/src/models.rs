@@ -59,15 +59,28 @@ impl Resolved {
     }
 
     pub fn load(&self) -> CliResult<Model> {
-        match self {
+        let model = match self {
             Resolved::File(p) => Model::load(p).map_err(model_error),
             Resolved::Embedded(name, bytes) => Model::from_bytes(bytes).map_err(|e| {
                 CliError(format!(
                     "the bundled model weights/{name}.safetensors is invalid: {e}"
                 ))
             }),
-        }
+        }?;
+        with_env_precision(model)
     }
+}
+
+/// `MFP_WEIGHT_PRECISION=f16|bf16` stores the weight matrices in 16 bits (opt-in, see
+/// docs/model-format.md); unset or `f32`: the model as loaded.
+fn with_env_precision(model: Model) -> CliResult<Model> {
+    let Ok(v) = std::env::var("MFP_WEIGHT_PRECISION") else {
+        return Ok(model);
+    };
+    let p: mfp_core::WeightPrecision = v
+        .parse()
+        .map_err(|e| CliError(format!("MFP_WEIGHT_PRECISION: {e}")))?;
+    model.with_weight_precision(p).map_err(model_error)
 }
 
 /// `arg` → a file or an embedded model (see the module doc); an unknown name fails listing the

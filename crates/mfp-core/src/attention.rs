@@ -84,6 +84,10 @@ impl KeyNet {
     pub fn hidden(&self) -> usize {
         self.bias.len()
     }
+    /// For [`Model::with_weight_precision`](crate::Model::with_weight_precision).
+    pub(crate) fn packed_mut(&mut self) -> [&mut PackedMatrix; 2] {
+        [&mut self.pre, self.out.packed_mut()]
+    }
 }
 
 /// Keys of every edge and their match `ws.atten` against every slot, `[num_slots, edges]`

@@ -61,6 +61,8 @@ pub use config::{
 pub use context::ContextImage;
 pub use error::{MfpError, Result};
 pub use model::{Encoding, Model, Path2, Rollout};
+/// Storage of the weight matrices ([`Model::with_weight_precision`]).
+pub use nn::kernels::Precision as WeightPrecision;
 pub use online::{AgentId, Tracker, TrackerConfig};
 #[cfg(feature = "sampling")]
 pub use planning::{PlanOptions, PlanScore};

@@ -29,6 +29,8 @@ use crate::weights::{read_config, ModelParams, TensorStore};
 use crate::weights::{serialize_model, tensor_layout};
 use crate::workspace::{zeroed, Workspace};
 
+mod precision;
+
 /// Largest distance (model units) between points one agent's point of view must hold in f32:
 /// far beyond any real history or neighbour, small enough that f32 keeps 1 cm resolution.
 pub const MAX_LOCAL_OFFSET: f64 = crate::scene::MAX_NEIGHBOR_DISTANCE;

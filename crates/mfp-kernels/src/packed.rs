@@ -36,6 +36,19 @@ impl Precision {
     }
 }
 
+impl std::str::FromStr for Precision {
+    type Err = String;
+    /// `f32`, `f16` or `bf16` (any case).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "f32" => Ok(Precision::F32),
+            "f16" => Ok(Precision::F16),
+            "bf16" => Ok(Precision::Bf16),
+            _ => Err(format!("weight precision `{s}`: expected f32, f16 or bf16")),
+        }
+    }
+}
+
 /// A weight that cannot be stored in the requested precision.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("weight [{row}, {col}] = {value} does not fit {precision:?} (|w| ≤ 65504 for F16)")]
@@ -346,6 +359,9 @@ mod tests {
             assert_eq!(back.with_precision(prec).unwrap(), h);
         }
         assert_eq!(p.with_precision(Precision::F32).unwrap(), p);
+        assert_eq!("BF16".parse::<Precision>(), Ok(Precision::Bf16));
+        assert_eq!("f16".parse::<Precision>(), Ok(Precision::F16));
+        assert!("f8".parse::<Precision>().is_err());
         let big = PackedMatrix::pack(&[1.0, 7.0e4], 2, 1, 0..1);
         let err = big.with_precision(Precision::F16).unwrap_err();
         assert_eq!((err.row, err.col, err.value), (1, 0, 7.0e4));

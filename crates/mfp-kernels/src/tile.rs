@@ -58,6 +58,9 @@ pub(crate) trait Simd: Copy {
     fn mul_add(self, x: f32, w: Self::V, acc: Self::V) -> Self::V;
     fn add(self, a: Self::V, b: Self::V) -> Self::V;
     fn lanes(self, v: Self::V) -> [f32; NR];
+    /// Hint that the cache line at `p` will be read soon (no access is made: any address).
+    #[inline(always)]
+    fn prefetch(self, _p: *const u8) {}
 }
 
 /// A stored weight type: which [`Simd`] load widens it.
@@ -204,14 +207,19 @@ fn tiles<S: Simd, T: Weight, const R: usize, const P: usize>(
 ) {
     let k = a.w.k;
     let wp: [*const T; P] = std::array::from_fn(|q| panel(data, k, p0 + q).as_ptr());
+    // The first tile also prefetches the panels that follow (the next group's, contiguous
+    // after these), which come from L3 when the weights do not fit L2.
+    let next = data.as_ptr().wrapping_add((p0 + P) * k * NR);
+    let next_end = data.as_ptr().wrapping_add(data.len());
+    let mut ahead = Some((next, next_end));
     let mut r = rs.start;
     while r + R <= rs.end {
-        let acc = tile::<S, T, R, P>(s, a, wp, r);
+        let acc = tile::<S, T, R, P>(s, a, wp, r, ahead.take());
         store(s, a, &acc, p0, r, y);
         r += R;
     }
     while r < rs.end {
-        let acc = tile::<S, T, MR, P>(s, a, wp, r);
+        let acc = tile::<S, T, MR, P>(s, a, wp, r, ahead.take());
         store(s, a, &acc, p0, r, y);
         r += MR;
     }
@@ -225,6 +233,7 @@ fn tile<S: Simd, T: Weight, const RR: usize, const P: usize>(
     a: Args<'_>,
     wp: [*const T; P],
     r: usize,
+    ahead: Option<(*const T, *const T)>,
 ) -> [[S::V; P]; RR] {
     let xp = a.x.as_ptr();
     // SAFETY: `r + i < rows`, so `(r + i)·xs ≤ (rows − 1)·xs ≤ x.len()` (`assert_rows_fit`):
@@ -235,6 +244,16 @@ fn tile<S: Simd, T: Weight, const RR: usize, const P: usize>(
         // SAFETY: `kk < k` and each panel holds exactly `k·NR` values: the 16 from `kk·NR`
         // are inside it.
         let wv: [S::V; P] = std::array::from_fn(|q| unsafe { T::load(s, wp[q].add(kk * NR)) });
+        if let Some((next, end)) = ahead {
+            // Lines of the next panels at the same pace (P of them per step); wrapping
+            // arithmetic, and only below the store's end: a hint, never a read.
+            for q in 0..P {
+                let line = next.wrapping_add((q * a.w.k + kk) * NR);
+                if line < end {
+                    s.prefetch(line.cast());
+                }
+            }
+        }
         for i in 0..RR {
             // SAFETY: row `r + i < rows`, column `kk < k`: offset `(r + i)·xs + kk <
             // (rows − 1)·xs + k ≤ x.len()` (`assert_rows_fit`).

@@ -76,6 +76,12 @@ impl Simd for Avx512 {
         unsafe { _mm512_storeu_ps(out.as_mut_ptr(), v) };
         out
     }
+    #[inline(always)]
+    fn prefetch(self, p: *const u8) {
+        // SAFETY: SSE is available (`self`); a prefetch is a hint that never faults or reads
+        // memory architecturally, whatever the address.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
+    }
 }
 
 /// AVX2, FMA and F16C are available.

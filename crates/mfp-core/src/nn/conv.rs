@@ -84,6 +84,10 @@ impl Conv2d {
         })
     }
 
+    /// For [`Model::with_weight_precision`](crate::Model::with_weight_precision).
+    pub(crate) fn packed_mut(&mut self) -> &mut PackedMatrix {
+        &mut self.weight
+    }
     pub fn in_channels(&self) -> usize {
         self.in_ch
     }

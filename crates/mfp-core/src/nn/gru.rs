@@ -85,6 +85,14 @@ impl Gru {
     pub fn layers(&self) -> usize {
         self.layers.len()
     }
+    /// Every packed weight matrix, for [`Model::with_weight_precision`](crate::Model::with_weight_precision).
+    pub(crate) fn packed_mut(&mut self) -> impl Iterator<Item = &mut PackedMatrix> {
+        self.layers.iter_mut().flat_map(|l| {
+            [&mut l.ih_const, &mut l.ih_dyn]
+                .into_iter()
+                .chain(l.hh.iter_mut())
+        })
+    }
     pub fn directions(&self) -> usize {
         self.directions
     }

@@ -44,6 +44,10 @@ impl Linear {
     pub fn packed(&self) -> &PackedMatrix {
         &self.weight
     }
+    /// For [`Model::with_weight_precision`](crate::Model::with_weight_precision).
+    pub(crate) fn packed_mut(&mut self) -> &mut PackedMatrix {
+        &mut self.weight
+    }
     pub fn bias(&self) -> &[f32] {
         &self.bias
     }

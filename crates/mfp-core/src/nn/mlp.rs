@@ -35,6 +35,9 @@ impl Mlp {
     pub fn layers(&self) -> &[Linear] {
         &self.layers
     }
+    pub(crate) fn layers_mut(&mut self) -> &mut [Linear] {
+        &mut self.layers
+    }
 
     /// Forward `rows` rows; ReLU after every layer but the last.
     pub fn forward(&self, x: &[f32], rows: usize, y: &mut [f32]) {
