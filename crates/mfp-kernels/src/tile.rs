@@ -106,10 +106,10 @@ pub(crate) fn write_row(
     // A full panel row as fixed-size arrays (so it compiles to vector adds); the padded last
     // panel element by element. The same operations either way.
     if let Ok(out) = <&mut [f32; NR]>::try_from(&mut *out) {
-        let b: [f32; NR] = match bias {
-            Some(b) => std::array::from_fn(|j| b[c0 + j]),
-            None => [0.0; NR],
-        };
+        let mut b = [0.0f32; NR];
+        if let Some(bias) = bias {
+            b.copy_from_slice(&bias[c0..c0 + NR]);
+        }
         for j in 0..NR {
             let v = acc[j] + b[j];
             out[j] = if accumulate { out[j] + v } else { v };
