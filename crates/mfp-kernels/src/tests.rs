@@ -75,30 +75,25 @@ fn instantiations() -> Vec<Instantiation> {
 /// classic `gemm` signature: what the shape tests run.
 type BoxedGemm = Box<GemmDyn<'static>>;
 
+/// Instantiation `f` in `gemm`'s signature with row block `block` (`0`: the detected one).
+fn at_block(f: Entry, block: usize) -> BoxedGemm {
+    Box::new(
+        move |x: &[f32], xs, rows, w: &PackedMatrix, b: Option<&[f32]>, y: &mut [f32], ys, acc| {
+            let block = if block == 0 {
+                block_rows(w.cols())
+            } else {
+                block
+            };
+            with_block(f, block, x, xs, rows, w, b, y, ys, acc)
+        },
+    )
+}
+
 fn kernels() -> Vec<(String, BoxedGemm)> {
     let mut all: Vec<(String, BoxedGemm)> = vec![("dispatch".into(), Box::new(gemm as GemmFn))];
     for (name, f, _) in instantiations() {
         for block in [8, 0] {
-            all.push((
-                format!("{name} block {block}"),
-                Box::new(
-                    move |x: &[f32],
-                          xs,
-                          rows,
-                          w: &PackedMatrix,
-                          b: Option<&[f32]>,
-                          y: &mut [f32],
-                          ys,
-                          acc| {
-                        let block = if block == 0 {
-                            block_rows(w.cols())
-                        } else {
-                            block
-                        };
-                        with_block(f, block, x, xs, rows, w, b, y, ys, acc)
-                    },
-                ),
-            ));
+            all.push((format!("{name} block {block}"), at_block(f, block)));
         }
     }
     all
@@ -354,21 +349,7 @@ fn every_instantiation_reproduces_the_previous_kernels_bits() {
     for (name, f, fused) in instantiations() {
         for block in [8, 16, 64, 0] {
             let want = if fused { DIGEST_FUSED } else { DIGEST_PORTABLE };
-            let got = digest(&|x: &[f32],
-                               xs,
-                               rows,
-                               w: &PackedMatrix,
-                               b: Option<&[f32]>,
-                               y: &mut [f32],
-                               ys,
-                               acc| {
-                let block = if block == 0 {
-                    block_rows(w.cols())
-                } else {
-                    block
-                };
-                with_block(f, block, x, xs, rows, w, b, y, ys, acc)
-            });
+            let got = digest(&*at_block(f, block));
             assert_eq!(got, want, "{name}, row block {block}: {got:#018x}");
         }
     }
