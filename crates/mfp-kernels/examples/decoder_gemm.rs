@@ -8,23 +8,22 @@
 
 use mfp_kernels::{gemm, PackedMatrix, Precision};
 
-/// CPU time of this thread in seconds: the machine is shared, so wall time would mostly
-/// measure the other processes.
+/// CPU time of this thread in seconds (`/proc/thread-self/schedstat`, Linux; the wall clock
+/// elsewhere): the machine may be shared, and wall time would mostly measure the others.
 fn thread_seconds() -> f64 {
-    #[repr(C)]
-    struct Timespec {
-        sec: i64,
-        nsec: i64,
-    }
-    extern "C" {
-        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut t = Timespec { sec: 0, nsec: 0 };
-    // SAFETY: `t` is a valid, writable timespec (two 64-bit fields, Linux x86-64/aarch64 ABI).
-    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
-    assert_eq!(rc, 0, "clock_gettime");
-    t.sec as f64 + t.nsec as f64 * 1e-9
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        .map_or_else(
+            || {
+                START
+                    .get_or_init(std::time::Instant::now)
+                    .elapsed()
+                    .as_secs_f64()
+            },
+            |ns| ns as f64 * 1e-9,
+        )
 }
 
 struct Mode {
