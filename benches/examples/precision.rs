@@ -5,27 +5,9 @@
 //! over f32 and its max |mean difference| from f32 after the full horizon:
 //! `cargo run --release -p mfp-benches --example precision -- [--reps R] [N ...]`.
 
+use mfp_benches::cpu_time::thread_seconds;
 use mfp_benches::{reference_model, traffic_scene};
 use mfp_core::{Model, Prediction, Rollout, WeightPrecision, Workspace};
-
-/// This thread's CPU time in ms (`/proc/thread-self/schedstat`, nanoseconds; Linux), or the
-/// wall clock where that file is missing.
-fn cpu_ms() -> f64 {
-    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
-        .map_or_else(
-            || {
-                START
-                    .get_or_init(std::time::Instant::now)
-                    .elapsed()
-                    .as_secs_f64()
-                    * 1e3
-            },
-            |ns| ns as f64 / 1e6,
-        )
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -61,11 +43,11 @@ fn main() {
         let mut times = vec![Vec::new(); models.len()];
         for rep in 0..reps + 2 {
             for (i, (_, m)) in models.iter().enumerate() {
-                let t = cpu_ms();
+                let t = thread_seconds();
                 m.predict_into(&mut ws, &scene, Rollout::Interactive, &mut outs[i])
                     .expect("predict");
                 if rep >= 2 {
-                    times[i].push(cpu_ms() - t);
+                    times[i].push((thread_seconds() - t) * 1e3);
                 }
             }
         }

@@ -3,7 +3,7 @@
 //! A product walks each weight panel (in L1) against the rows of `x`; when `x` is larger than
 //! what L2 keeps next to the weights (the encoder's whole-history products: 16 steps × N rows),
 //! each panel would re-stream `x` from L3. Rows are therefore taken in blocks whose `x` slice
-//! fills about half of this core's L2. Blocking rows changes no result bit (see [`crate::tile`]).
+//! fills about half of this core's L2. Blocking rows changes no result bit (see the `tile` module).
 
 use std::sync::OnceLock;
 

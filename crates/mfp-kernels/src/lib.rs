@@ -15,7 +15,7 @@
 //!   function is dispatched on it. [`Isa::Neon`] needs no detection: the only precondition of
 //!   the `#[target_feature(enable = "neon")]` kernels is NEON, which every aarch64 target
 //!   enables (asserted at compile time).
-//! - The GEMM body ([`tile`], one generic source for every instruction set) checks its own
+//! - The GEMM body (`tile`, one generic source for every instruction set) checks its own
 //!   bounds: once per call that every row of `x` fits (overflow-checked), once per weight panel
 //!   by slicing exactly `k × NR` values; the raw reads and vector loads in the tiles stay inside
 //!   those, and stores go to local arrays or bounds-checked slices. No access depends on a
@@ -27,7 +27,7 @@
 //! than the product itself and breaks the no-allocation rule. Weights are packed once at load
 //! time into panels of [`NR`] output columns (f32, or opt-in 16-bit storage: [`Precision`]);
 //! register tiles of several rows × one or two panels walk the inner dimension. One generic
-//! GEMM body ([`tile`]) is instantiated for the portable baseline and, through
+//! GEMM body (`tile`) is instantiated for the portable baseline and, through
 //! `#[target_feature]` entry points chosen at run time, for AVX2+FMA and AVX-512 (`x86`) and
 //! NEON (`neon`, which also writes the exp/tanh/sigmoid lanes out in intrinsics). Rows are
 //! blocked to the detected L2 size ([`cache`]).

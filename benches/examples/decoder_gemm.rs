@@ -4,27 +4,10 @@
 //! each mode with its own weights, as the interactive rollout runs them on one thread. Prints
 //! GFLOP/s per row count over this thread's CPU time; `--peak G` adds the share of a measured sgemm peak.
 //!
-//!     cargo run --release -p mfp-kernels --example decoder_gemm -- [--rows 1 16 128] [--reps 5] [--peak 145] [--precision f32|f16|bf16]
+//!     cargo run --release -p mfp-benches --example decoder_gemm -- [--rows 1 16 128] [--reps 5] [--peak 145] [--precision f32|f16|bf16]
 
-use mfp_kernels::{gemm, PackedMatrix, Precision};
-
-/// CPU time of this thread in seconds (`/proc/thread-self/schedstat`, Linux; the wall clock
-/// elsewhere): the machine may be shared, and wall time would mostly measure the others.
-fn thread_seconds() -> f64 {
-    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
-        .map_or_else(
-            || {
-                START
-                    .get_or_init(std::time::Instant::now)
-                    .elapsed()
-                    .as_secs_f64()
-            },
-            |ns| ns as f64 * 1e-9,
-        )
-}
+use mfp_benches::cpu_time::thread_seconds;
+use mfp_core::nn::kernels::{self, gemm, PackedMatrix, Precision};
 
 struct Mode {
     dyn_ih: PackedMatrix,
@@ -124,7 +107,7 @@ fn main() {
             "{precision:?} rows {rows:4}: median {:8.3} ms, best {:8.3} ms, {gf:6.1} GFLOP/s{share} [{:?}] checksum {}",
             median * 1e3,
             best * 1e3,
-            mfp_kernels::isa(),
+            kernels::isa(),
             gi.iter().chain(&gh).chain(&out).sum::<f32>()
         );
     }
