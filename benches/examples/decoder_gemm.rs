@@ -6,7 +6,7 @@
 //!
 //!     cargo run --release -p mfp-benches --example decoder_gemm -- [--rows 1 16 128] [--reps 5] [--peak 145] [--precision f32|f16|bf16]
 
-use mfp_benches::cpu_time::thread_seconds;
+use mfp_core::nn::kernels::clock::thread_cpu_seconds as thread_seconds;
 use mfp_core::nn::kernels::{self, gemm, PackedMatrix, Precision};
 
 struct Mode {

@@ -5,8 +5,8 @@
 //! over f32 and its max |mean difference| from f32 after the full horizon:
 //! `cargo run --release -p mfp-benches --example precision -- [--reps R] [N ...]`.
 
-use mfp_benches::cpu_time::thread_seconds;
 use mfp_benches::{reference_model, traffic_scene};
+use mfp_core::nn::kernels::clock::thread_cpu_seconds as thread_seconds;
 use mfp_core::{Model, Prediction, Rollout, WeightPrecision, Workspace};
 
 fn main() {

@@ -2,8 +2,6 @@
 
 use mfp_core::{Agent, Model, ModelConfig, Scene};
 
-pub mod cpu_time;
-
 /// The reference architecture (K modes, decoder 2x128 bidirectional, 16 history, 25 future
 /// steps) with seeded random weights.
 pub fn reference_model(modes: usize) -> Model {

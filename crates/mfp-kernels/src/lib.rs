@@ -42,6 +42,7 @@
 use std::sync::OnceLock;
 
 pub mod cache;
+pub mod clock;
 mod math;
 #[cfg(target_arch = "aarch64")]
 mod neon;
