@@ -26,6 +26,8 @@ use crate::workspace::{zeroed, Workspace};
 
 pub use crate::limits::{MAX_EDGES, MAX_LOCAL_OFFSET};
 
+mod precision;
+
 pub use crate::futures::{Path2, Rollout};
 
 /// Intermediate results of the encoding stage, kept for inspection and parity tests.
