@@ -90,6 +90,15 @@ pub fn encode_histories(p: &EncoderParams, cfg: &ModelConfig, ws: &mut Workspace
         (ws.history[n].row0, ws.history[n].rows) = (r0, per.min(rows - r0));
         n += 1;
     }
+    // The input products run over all `steps × rows` rows of a block at once, and the
+    // kernel's leftover rows (`rows % 4`) sum differently from its tiles. A block of more than
+    // one row leaves the same leftover rows (the last step's last agents) as the whole-scene
+    // call; a trailing block of one agent would put its earlier steps there, so it joins the
+    // block before it.
+    if n >= 2 && ws.history[n - 1].rows == 1 {
+        n -= 1;
+        ws.history[n - 1].rows += 1;
+    }
     ws.history.truncate(n);
     let Workspace {
         threads,

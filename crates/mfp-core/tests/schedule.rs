@@ -30,7 +30,7 @@ fn every_thread_count_gives_the_calling_thread_result_bit_for_bit() {
         let cfg = small_config(modes, PointOfView::Rotate);
         let model = Model::random(&cfg, 11 + modes as u64).unwrap();
         // 1 and 5: too few to split; 8, 13, 16, 40: row blocks (13 and 40 with a short last one).
-        for n in [1, 5, 8, 13, 16, 40] {
+        for n in [1, 5, 8, 9, 13, 16, 17, 25, 40] {
             let scene = walking([10.0, -4.0], n, cfg.hist_steps);
             let fut = futures(n, cfg.fut_steps);
             let given = vec![(n / 2, fut[n / 2].clone())];
