@@ -194,6 +194,38 @@ impl AtomicMcap {
     }
 }
 
+/// Where channels are added and messages written: an [`AtomicMcap`], or the replay's writer
+/// thread in front of one (so the ROS 2 output can go to either).
+pub trait McapSink {
+    /// [`AtomicMcap::add_channel`]: a new channel; returns its id.
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> CliResult<u16>;
+
+    /// [`AtomicMcap::write`], taking the bytes (a writer thread keeps them).
+    fn write_owned(&mut self, channel_id: u16, time: u64, data: Vec<u8>) -> CliResult<()>;
+}
+
+impl McapSink for AtomicMcap {
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> CliResult<u16> {
+        AtomicMcap::add_channel(self, topic, schema, message_encoding, metadata)
+    }
+
+    fn write_owned(&mut self, channel_id: u16, time: u64, data: Vec<u8>) -> CliResult<()> {
+        self.write(channel_id, time, &data)
+    }
+}
+
 impl Drop for AtomicMcap {
     fn drop(&mut self) {
         // Not committed (or the rename failed): remove the partial file.

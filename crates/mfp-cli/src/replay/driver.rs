@@ -12,6 +12,7 @@ use super::slot::Slot;
 use crate::agent_type::AgentType;
 use crate::error::CliResult;
 use crate::mcap_in::Msg;
+use crate::mcap_out::McapSink;
 use crate::messages::AgentState;
 use crate::score::{accumulate, observe, Pending, PendingAgent};
 
@@ -28,9 +29,7 @@ impl Driver<'_, '_> {
     pub fn copy(&mut self, m: Msg) -> CliResult<()> {
         self.collect_ready()?;
         if self.pipe.is_empty() {
-            self.sh
-                .out
-                .copy(&m.channel, m.log_time, m.publish_time, m.sequence, &m.data)
+            self.sh.out.copy(m)
         } else {
             self.pipe.push_copy(m);
             Ok(())
@@ -61,11 +60,7 @@ impl Driver<'_, '_> {
 
     fn write(&mut self, r: Ready) -> CliResult<()> {
         match r {
-            Ready::Copy(m) => {
-                self.sh
-                    .out
-                    .copy(&m.channel, m.log_time, m.publish_time, m.sequence, &m.data)
-            }
+            Ready::Copy(m) => self.sh.out.copy(m),
             Ready::Done(Job::Tick(job)) => self.write_tick(*job),
             Ready::Done(Job::Score(job)) => {
                 let (sh, slot) = (&mut self.sh, &self.slots[job.slot]);
@@ -103,12 +98,12 @@ impl Driver<'_, '_> {
                 sh.predicted.insert(job.at.ids[n].clone());
             }
         }
-        sh.out
-            .write(sh.pred_ch, job.time, job.predictions_json.as_bytes())?;
-        sh.written.predictions += job.predictions_json.len() as u64;
-        if let (Some(scene_ch), Some(sj)) = (sh.scene_ch, &job.scene_json) {
-            sh.out.write(scene_ch, job.time, sj.as_bytes())?;
+        let pj = std::mem::take(&mut job.predictions_json);
+        sh.written.predictions += pj.len() as u64;
+        sh.out.write_owned(sh.pred_ch, job.time, pj.into_bytes())?;
+        if let (Some(scene_ch), Some(sj)) = (sh.scene_ch, job.scene_json.take()) {
             sh.written.scene += sj.len() as u64;
+            sh.out.write_owned(scene_ch, job.time, sj.into_bytes())?;
         }
         if job.ros2 {
             let rows = job.rows();

@@ -4,7 +4,8 @@
 //!
 //! `read` knows the agent-state messages, `driver` the ticks (with `pipeline` running
 //! the predictions and scores of several ticks at once), `metrics` the typed summary, `report` what
-//! is printed, `stop` how a run ends; `args`, `shared` and `slot` hold their data.
+//! is printed, `stop` how a run ends, `writer`
+//! where the output is written; `args`, `shared` and `slot` hold their data.
 
 mod args;
 mod driver;
@@ -16,6 +17,7 @@ mod run;
 mod shared;
 mod slot;
 mod stop;
+mod writer;
 
 use serde_json::Value;
 

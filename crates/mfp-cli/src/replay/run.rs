@@ -18,6 +18,7 @@ use super::read::{from_ros2, is_agent_channel, AGENT_SCHEMA};
 use super::shared::{Shared, Skips};
 use super::slot::Slot;
 use super::stop::{Outcome, Stop};
+use super::writer::Output;
 use crate::agent_type::AgentType;
 use crate::error::CliResult;
 use crate::fail;
@@ -104,7 +105,7 @@ pub fn replay(args: &ReplayArgs<'_>, profile: OutputProfile, stop: &Stop) -> Cli
     let ctx: Vec<TickCtx<'_>> = slots.iter().map(|s| s.ctx(args, profile, multi)).collect();
     let sh = Shared {
         args,
-        out,
+        out: Output::new(out, threads(args) > 1),
         pred_ch,
         scene_ch,
         profile,
@@ -286,7 +287,7 @@ fn read_log(
         meta.insert("interrupted".to_string(), signal.to_string());
     }
     let Driver { sh, .. } = d;
-    let (mut out, written) = (sh.out, sh.written);
+    let (mut out, written) = (sh.out.finish()?, sh.written);
     out.metadata("mfp.replay", meta)?;
     out.commit()?;
     summary.output_size = Some(crate::replay_output::size_json(

@@ -6,8 +6,8 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use mfp_core::{AgentId, HdrSampler};
 
 use super::args::ReplayArgs;
+use super::writer::Output;
 use crate::agent_type::AgentType;
-use crate::mcap_out::AtomicMcap;
 use crate::replay_output::{OutputBytes, OutputProfile};
 use crate::ros2::Ros2;
 use crate::score::Metrics;
@@ -28,7 +28,7 @@ impl Skips {
 /// What every slot shares: the output, the counts, the scores per class.
 pub struct Shared<'a> {
     pub args: &'a ReplayArgs<'a>,
-    pub out: AtomicMcap,
+    pub out: Output,
     pub pred_ch: u16,
     /// `None` with `--no-scene`.
     pub scene_ch: Option<u16>,

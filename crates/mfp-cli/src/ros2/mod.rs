@@ -19,7 +19,7 @@ use mfp_core::AgentId;
 use serde_json::{json, Value};
 
 use crate::error::{CliError, CliResult};
-use crate::mcap_out::AtomicMcap;
+use crate::mcap_out::{AtomicMcap, McapSink};
 use crate::viz::TickView;
 use autoware::{AgentRecord, Kept};
 use cdr::{CdrError, Endian};
@@ -217,7 +217,7 @@ impl Ros2 {
         !self.recognised.is_empty()
     }
 
-    pub fn write_tick(&mut self, out: &mut AtomicMcap, view: &TickView<'_>) -> CliResult<()> {
+    pub fn write_tick(&mut self, out: &mut impl McapSink, view: &TickView<'_>) -> CliResult<()> {
         if self.recognised.is_empty() {
             return Ok(());
         }
@@ -261,7 +261,7 @@ impl Ros2 {
         let data = cdr::encode(&msg, Endian::Little)
             .map_err(|e| CliError(format!("{PREDICTED_OBJECTS_TOPIC}: cannot encode: {e}")))?;
         self.written += 1;
-        out.write(ch, view.time_ns, &data)
+        out.write_owned(ch, view.time_ns, data)
     }
 
     /// `" (ROS 2 channels not read: /t: why; …)"` when some were skipped, for an error line.
@@ -367,7 +367,7 @@ fn qos_metadata() -> BTreeMap<String, String> {
 
 /// A CDR channel of message type `msg` on `topic`, with its full ros2msg schema text and the QoS
 /// metadata rosbag2 writes.
-fn add_ros2_channel(out: &mut AtomicMcap, topic: &str, msg: &str) -> CliResult<u16> {
+fn add_ros2_channel(out: &mut impl McapSink, topic: &str, msg: &str) -> CliResult<u16> {
     let text = schema::concatenated(msg);
     out.add_channel(
         topic,
