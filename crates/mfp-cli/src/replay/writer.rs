@@ -36,7 +36,7 @@ enum Record {
 
 /// The output MCAP, inline or behind its writer thread.
 pub enum Output {
-    Inline(AtomicMcap),
+    Inline(Box<AtomicMcap>),
     Thread(WriterThread),
 }
 
@@ -103,7 +103,7 @@ impl Output {
     /// `out`, on a writer thread of its own when `threaded`.
     pub fn new(out: AtomicMcap, threaded: bool) -> Output {
         if !threaded {
-            return Output::Inline(out);
+            return Output::Inline(Box::new(out));
         }
         let (tx, rx) = sync_channel(QUEUE);
         let handle = std::thread::spawn(move || serve(out, rx));
@@ -126,7 +126,7 @@ impl Output {
     /// Everything is sent: the output, written up to here, to add the metadata to and commit.
     pub fn finish(self) -> CliResult<AtomicMcap> {
         match self {
-            Output::Inline(out) => Ok(out),
+            Output::Inline(out) => Ok(*out),
             Output::Thread(mut t) => t.join(),
         }
     }
