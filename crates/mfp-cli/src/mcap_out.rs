@@ -91,25 +91,6 @@ impl AtomicMcap {
             .map_err(|e| err(&dest, e))
     }
 
-    /// A new channel with any schema and message encoding (e.g. `ros2msg` / `cdr`); returns its
-    /// id. Write on it with [`write`](Self::write).
-    pub fn add_channel(
-        &mut self,
-        topic: &str,
-        schema: (&str, &str, &[u8]),
-        message_encoding: &str,
-        metadata: &BTreeMap<String, String>,
-    ) -> CliResult<u16> {
-        let dest = self.dest.clone();
-        let w = self.w()?;
-        let (name, encoding, data) = schema;
-        let sid = w
-            .add_schema(name, encoding, data)
-            .map_err(|e| err(&dest, e))?;
-        w.add_channel(sid, topic, message_encoding, metadata)
-            .map_err(|e| err(&dest, e))
-    }
-
     /// Copy one input message, registering its channel (and schema) on first sight.
     pub fn copy(
         &mut self,
@@ -197,7 +178,8 @@ impl AtomicMcap {
 /// Where channels are added and messages written: an [`AtomicMcap`], or the replay's writer
 /// thread in front of one (so the ROS 2 output can go to either).
 pub trait McapSink {
-    /// [`AtomicMcap::add_channel`]: a new channel; returns its id.
+    /// A new channel with any schema and message encoding (e.g. `ros2msg` / `cdr`); returns
+    /// its id.
     fn add_channel(
         &mut self,
         topic: &str,
@@ -206,7 +188,8 @@ pub trait McapSink {
         metadata: &BTreeMap<String, String>,
     ) -> CliResult<u16>;
 
-    /// [`AtomicMcap::write`], taking the bytes (a writer thread keeps them).
+    /// [`AtomicMcap::write`] on a channel made by `add_channel`, taking the bytes (a writer
+    /// thread keeps them).
     fn write_owned(&mut self, channel_id: u16, time: u64, data: Vec<u8>) -> CliResult<()>;
 }
 
@@ -218,7 +201,14 @@ impl McapSink for AtomicMcap {
         message_encoding: &str,
         metadata: &BTreeMap<String, String>,
     ) -> CliResult<u16> {
-        AtomicMcap::add_channel(self, topic, schema, message_encoding, metadata)
+        let dest = self.dest.clone();
+        let w = self.w()?;
+        let (name, encoding, data) = schema;
+        let sid = w
+            .add_schema(name, encoding, data)
+            .map_err(|e| err(&dest, e))?;
+        w.add_channel(sid, topic, message_encoding, metadata)
+            .map_err(|e| err(&dest, e))
     }
 
     fn write_owned(&mut self, channel_id: u16, time: u64, data: Vec<u8>) -> CliResult<()> {
