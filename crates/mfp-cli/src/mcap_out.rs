@@ -91,25 +91,6 @@ impl AtomicMcap {
             .map_err(|e| err(&dest, e))
     }
 
-    /// A new channel with any schema and message encoding (e.g. `ros2msg` / `cdr`); returns its
-    /// id. Write on it with [`write`](Self::write).
-    pub fn add_channel(
-        &mut self,
-        topic: &str,
-        schema: (&str, &str, &[u8]),
-        message_encoding: &str,
-        metadata: &BTreeMap<String, String>,
-    ) -> CliResult<u16> {
-        let dest = self.dest.clone();
-        let w = self.w()?;
-        let (name, encoding, data) = schema;
-        let sid = w
-            .add_schema(name, encoding, data)
-            .map_err(|e| err(&dest, e))?;
-        w.add_channel(sid, topic, message_encoding, metadata)
-            .map_err(|e| err(&dest, e))
-    }
-
     /// Copy one input message, registering its channel (and schema) on first sight.
     pub fn copy(
         &mut self,
@@ -191,6 +172,47 @@ impl AtomicMcap {
         file.sync_all().map_err(|e| err(&dest, e))?;
         drop(file);
         std::fs::rename(&self.tmp, &self.dest).map_err(|e| err(&dest, e))
+    }
+}
+
+/// Where channels are added and messages written: an [`AtomicMcap`], or the replay's writer
+/// thread in front of one (so the ROS 2 output can go to either).
+pub trait McapSink {
+    /// A new channel with any schema and message encoding (e.g. `ros2msg` / `cdr`); returns
+    /// its id.
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> CliResult<u16>;
+
+    /// [`AtomicMcap::write`] on a channel made by `add_channel`, taking the bytes (a writer
+    /// thread keeps them).
+    fn write_owned(&mut self, channel_id: u16, time: u64, data: Vec<u8>) -> CliResult<()>;
+}
+
+impl McapSink for AtomicMcap {
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> CliResult<u16> {
+        let dest = self.dest.clone();
+        let w = self.w()?;
+        let (name, encoding, data) = schema;
+        let sid = w
+            .add_schema(name, encoding, data)
+            .map_err(|e| err(&dest, e))?;
+        w.add_channel(sid, topic, message_encoding, metadata)
+            .map_err(|e| err(&dest, e))
+    }
+
+    fn write_owned(&mut self, channel_id: u16, time: u64, data: Vec<u8>) -> CliResult<()> {
+        self.write(channel_id, time, &data)
     }
 }
 
