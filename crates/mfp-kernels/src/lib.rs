@@ -245,7 +245,16 @@ pub mod reference {
         rows: usize,
         hidden: usize,
     ) {
-        super::math::gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden)
+        super::math::gates_generic(super::math::Gates {
+            gi,
+            gis,
+            gh,
+            ghs,
+            h,
+            hs,
+            rows,
+            hidden,
+        })
     }
 }
 
@@ -263,22 +272,32 @@ pub fn gru_gates(
     rows: usize,
     hidden: usize,
 ) {
+    let g = math::Gates {
+        gi,
+        gis,
+        gh,
+        ghs,
+        h,
+        hs,
+        rows,
+        hidden,
+    };
     match isa() {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `isa()` returns `Avx512` only after detecting AVX-512F, AVX2 and FMA at run
         // time, the only precondition of this safe `#[target_feature]` function (all of its
         // accesses are bounds-checked slice indexing).
-        Isa::Avx512 => unsafe { x86::gates_avx512(gi, gis, gh, ghs, h, hs, rows, hidden) },
+        Isa::Avx512 => unsafe { x86::gates_avx512(g) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `isa()` returns `Avx2Fma` only after detecting AVX2 and FMA at run time, the
         // only precondition of this safe `#[target_feature]` function (all of its accesses are
         // bounds-checked slice indexing).
-        Isa::Avx2Fma => unsafe { x86::gates_avx2(gi, gis, gh, ghs, h, hs, rows, hidden) },
+        Isa::Avx2Fma => unsafe { x86::gates_avx2(g) },
         #[cfg(target_arch = "aarch64")]
         // SAFETY: NEON, the only precondition of this safe `#[target_feature]` function, is
         // enabled for every aarch64 target (asserted at compile time in `neon`); its accesses
         // are bounds-checked slices.
-        Isa::Neon => unsafe { neon::gates(gi, gis, gh, ghs, h, hs, rows, hidden) },
-        _ => math::gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden),
+        Isa::Neon => unsafe { neon::gates(g) },
+        _ => math::gates_generic(g),
     }
 }

@@ -41,32 +41,73 @@ pub fn fast_tanh(x: f32) -> f32 {
     t.copysign(x)
 }
 
-/// The GRU update of [`gru_gates`](crate::gru_gates), scalar source for every tier.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn gates_generic(
-    gi: &[f32],
-    gis: usize,
-    gh: &[f32],
-    ghs: usize,
-    h: &mut [f32],
-    hs: usize,
-    rows: usize,
-    hidden: usize,
-) {
-    for r in 0..rows {
-        let gi = &gi[r * gis..r * gis + 3 * hidden];
-        let gh = &gh[r * ghs..r * ghs + 3 * hidden];
-        let h = &mut h[r * hs..r * hs + hidden];
-        let (gir, rest) = gi.split_at(hidden);
-        let (giz, gin) = rest.split_at(hidden);
-        let (ghr, rest) = gh.split_at(hidden);
-        let (ghz, ghn) = rest.split_at(hidden);
-        for j in 0..hidden {
-            let rg = fast_sigmoid(gir[j] + ghr[j]);
-            let zg = fast_sigmoid(giz[j] + ghz[j]);
-            let ng = fast_tanh(gin[j] + rg * ghn[j]);
-            h[j] = (1.0 - zg) * ng + zg * h[j];
+/// The operands of one GRU gate update ([`gru_gates`](crate::gru_gates)): `rows` rows of
+/// input-side (`gi`, row stride `gis`) and hidden-side (`gh`, stride `ghs`) pre-activations
+/// `[r | z | n]` of `hidden` units each, and the hidden state `h` (stride `hs`), updated in place.
+pub(crate) struct Gates<'a> {
+    pub gi: &'a [f32],
+    pub gis: usize,
+    pub gh: &'a [f32],
+    pub ghs: usize,
+    pub h: &'a mut [f32],
+    pub hs: usize,
+    pub rows: usize,
+    pub hidden: usize,
+}
+
+/// One row of [`Gates`]: its six gate slices and its hidden state, each `hidden` long.
+pub(crate) struct GateRow<'a> {
+    pub ir: &'a [f32],
+    pub iz: &'a [f32],
+    pub inn: &'a [f32],
+    pub hr: &'a [f32],
+    pub hz: &'a [f32],
+    pub hn: &'a [f32],
+    pub h: &'a mut [f32],
+}
+
+impl Gates<'_> {
+    /// `f` on every row, in order (each tier vectorises within a row).
+    #[inline(always)]
+    pub(crate) fn for_each_row(self, mut f: impl FnMut(GateRow<'_>)) {
+        let hid = self.hidden;
+        for r in 0..self.rows {
+            let gi = &self.gi[r * self.gis..r * self.gis + 3 * hid];
+            let gh = &self.gh[r * self.ghs..r * self.ghs + 3 * hid];
+            let (ir, rest) = gi.split_at(hid);
+            let (iz, inn) = rest.split_at(hid);
+            let (hr, rest) = gh.split_at(hid);
+            let (hz, hn) = rest.split_at(hid);
+            let h = &mut self.h[r * self.hs..r * self.hs + hid];
+            f(GateRow {
+                ir,
+                iz,
+                inn,
+                hr,
+                hz,
+                hn,
+                h,
+            });
         }
     }
+}
+
+impl GateRow<'_> {
+    /// The scalar update of units `from..`: the source every vector tier matches bit for bit.
+    #[inline(always)]
+    pub(crate) fn update_scalar(&mut self, from: usize) {
+        for j in from..self.h.len() {
+            let rg = fast_sigmoid(self.ir[j] + self.hr[j]);
+            let zg = fast_sigmoid(self.iz[j] + self.hz[j]);
+            let ng = fast_tanh(self.inn[j] + rg * self.hn[j]);
+            self.h[j] = (1.0 - zg) * ng + zg * self.h[j];
+        }
+    }
+}
+
+/// The GRU update of [`gru_gates`](crate::gru_gates), scalar source for every tier (the x86
+/// tiers compile it again with their instruction sets enabled).
+#[inline(always)]
+pub(crate) fn gates_generic(g: Gates<'_>) {
+    g.for_each_row(|mut row| row.update_scalar(0));
 }

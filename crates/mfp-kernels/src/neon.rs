@@ -15,7 +15,7 @@
 
 use std::arch::aarch64::*;
 
-use crate::math::{fast_sigmoid, fast_tanh};
+use crate::math::Gates;
 use crate::packed::{Bf16, F16};
 use crate::tile::{self, Args, Simd, MR};
 use crate::NR;
@@ -142,27 +142,11 @@ pub(super) fn tanh4(x: float32x4_t) -> float32x4_t {
 /// The GRU update of [`gru_gates`](crate::gru_gates), four hidden units per step, the scalar
 /// gate math for the last `hidden % 4`.
 #[target_feature(enable = "neon")]
-#[allow(clippy::too_many_arguments)]
-pub(super) fn gates(
-    gi: &[f32],
-    gis: usize,
-    gh: &[f32],
-    ghs: usize,
-    h: &mut [f32],
-    hs: usize,
-    rows: usize,
-    hidden: usize,
-) {
-    for r in 0..rows {
-        let gi = &gi[r * gis..r * gis + 3 * hidden];
-        let gh = &gh[r * ghs..r * ghs + 3 * hidden];
-        let h = &mut h[r * hs..r * hs + hidden];
-        let (gir, rest) = gi.split_at(hidden);
-        let (giz, gin) = rest.split_at(hidden);
-        let (ghr, rest) = gh.split_at(hidden);
-        let (ghz, ghn) = rest.split_at(hidden);
-        let body = hidden - hidden % 4;
-        let one = vdupq_n_f32(1.0);
+pub(super) fn gates(g: Gates<'_>) {
+    let hidden = g.hidden;
+    let body = hidden - hidden % 4;
+    let one = vdupq_n_f32(1.0);
+    g.for_each_row(|mut row| {
         for j in (0..body).step_by(4) {
             // Bounds-checked 4-float windows; `load` reads exactly the window.
             let load = |s: &[f32]| {
@@ -170,19 +154,17 @@ pub(super) fn gates(
                 // SAFETY: `s` is a slice of exactly 4 f32, what the 4-float load reads.
                 unsafe { vld1q_f32(s.as_ptr()) }
             };
-            let rg = sigmoid4(vaddq_f32(load(gir), load(ghr)));
-            let zg = sigmoid4(vaddq_f32(load(giz), load(ghz)));
-            let ng = tanh4(vaddq_f32(load(gin), vmulq_f32(rg, load(ghn))));
-            let hv = vaddq_f32(vmulq_f32(vsubq_f32(one, zg), ng), vmulq_f32(zg, load(h)));
-            let out = &mut h[j..j + 4];
+            let rg = sigmoid4(vaddq_f32(load(row.ir), load(row.hr)));
+            let zg = sigmoid4(vaddq_f32(load(row.iz), load(row.hz)));
+            let ng = tanh4(vaddq_f32(load(row.inn), vmulq_f32(rg, load(row.hn))));
+            let hv = vaddq_f32(
+                vmulq_f32(vsubq_f32(one, zg), ng),
+                vmulq_f32(zg, load(row.h)),
+            );
+            let out = &mut row.h[j..j + 4];
             // SAFETY: `out` is a mutable slice of exactly 4 f32, what the 4-float store writes.
             unsafe { vst1q_f32(out.as_mut_ptr(), hv) };
         }
-        for j in body..hidden {
-            let rg = fast_sigmoid(gir[j] + ghr[j]);
-            let zg = fast_sigmoid(giz[j] + ghz[j]);
-            let ng = fast_tanh(gin[j] + rg * ghn[j]);
-            h[j] = (1.0 - zg) * ng + zg * h[j];
-        }
-    }
+        row.update_scalar(body);
+    });
 }

@@ -144,27 +144,27 @@ fn neon_gates_equal_the_portable_ones_bitwise() {
     let (mut a, mut b) = (h0.clone(), h0);
     // SAFETY: NEON is enabled for every aarch64 target (asserted at compile time in `neon`).
     unsafe {
-        crate::neon::gates(
-            &gi,
-            3 * hidden,
-            &gh,
-            3 * hidden,
-            &mut a,
-            hidden,
+        crate::neon::gates(crate::math::Gates {
+            gi: &gi,
+            gis: 3 * hidden,
+            gh: &gh,
+            ghs: 3 * hidden,
+            h: &mut a,
+            hs: hidden,
             rows,
             hidden,
-        )
+        })
     };
-    crate::math::gates_generic(
-        &gi,
-        3 * hidden,
-        &gh,
-        3 * hidden,
-        &mut b,
-        hidden,
+    crate::math::gates_generic(crate::math::Gates {
+        gi: &gi,
+        gis: 3 * hidden,
+        gh: &gh,
+        ghs: 3 * hidden,
+        h: &mut b,
+        hs: hidden,
         rows,
         hidden,
-    );
+    });
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a), bits(&b));
 }

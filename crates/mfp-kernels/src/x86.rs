@@ -10,7 +10,7 @@
 
 use std::arch::x86_64::*;
 
-use crate::math::gates_generic;
+use crate::math::{gates_generic, Gates};
 use crate::packed::{Bf16, F16};
 use crate::tile::{self, Args, Simd, MR};
 use crate::NR;
@@ -181,32 +181,12 @@ pub(crate) fn gemm_avx2(a: Args<'_>, y: &mut [f32]) {
 
 /// [`gates_generic`] compiled for AVX2+FMA.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn gates_avx2(
-    gi: &[f32],
-    gis: usize,
-    gh: &[f32],
-    ghs: usize,
-    h: &mut [f32],
-    hs: usize,
-    rows: usize,
-    hidden: usize,
-) {
-    gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden)
+pub(crate) fn gates_avx2(g: Gates<'_>) {
+    gates_generic(g)
 }
 
 /// [`gates_generic`] compiled for AVX-512.
 #[target_feature(enable = "avx512f,avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn gates_avx512(
-    gi: &[f32],
-    gis: usize,
-    gh: &[f32],
-    ghs: usize,
-    h: &mut [f32],
-    hs: usize,
-    rows: usize,
-    hidden: usize,
-) {
-    gates_generic(gi, gis, gh, ghs, h, hs, rows, hidden)
+pub(crate) fn gates_avx512(g: Gates<'_>) {
+    gates_generic(g)
 }

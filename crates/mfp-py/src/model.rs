@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyByteArray, PyBytes, PyList};
 use rayon::prelude::*;
 
-use mfp_core::{Likelihood, MfpError, Model};
+use mfp_core::{Likelihood, MfpError, Model, WeightPrecision};
 
 use crate::bundled::default_model;
 use crate::config::config_dict;
@@ -462,13 +462,51 @@ impl PyModel {
     // ---- travel (issue 16): pickled as its model file, copied as itself ----
 
     /// Pickle support: the model is rebuilt from its model file (`Model.from_bytes`), so it
-    /// travels to multiprocessing, DataLoader and Ray workers with the same hash.
-    fn __reduce__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
-        let from_bytes = py.get_type::<PyModel>().getattr("from_bytes")?;
-        Ok((from_bytes, (PyBytes::new(py, self.inner.to_bytes()),)))
+    /// travels to multiprocessing, DataLoader and Ray workers with the same hash; a model with
+    /// 16-bit weights is rebuilt from the file and converted again (`Model._restore`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let file = PyBytes::new(py, self.inner.to_bytes());
+        let ty = py.get_type::<PyModel>();
+        Ok(match self.inner.weight_precision() {
+            WeightPrecision::F32 => (
+                ty.getattr("from_bytes")?,
+                (file,).into_pyobject(py)?.into_any(),
+            ),
+            p => (
+                ty.getattr("_restore")?,
+                (file, precision_name(p)).into_pyobject(py)?.into_any(),
+            ),
+        })
+    }
+
+    /// `Model.from_bytes(data).with_weight_precision(precision)`, for unpickling.
+    #[staticmethod]
+    fn _restore(py: Python<'_>, data: &Bound<'_, PyAny>, precision: &str) -> PyResult<PyModel> {
+        Self::from_bytes(py, data)?.with_weight_precision(py, precision)
+    }
+
+    // ---- opt-in 16-bit weight storage (issue 15) ----
+
+    /// This model with its weight matrices stored as `"f16"` or `"bf16"` (f32 arithmetic;
+    /// about half the weight bytes each product reads) or `"f32"`. A new model; this one is
+    /// unchanged. f16 moves the shipped models' means by under 1e-3 m (docs/model-format.md).
+    fn with_weight_precision(&self, py: Python<'_>, precision: &str) -> PyResult<PyModel> {
+        let p: WeightPrecision = precision
+            .parse()
+            .map_err(|e: String| value_error(format!("precision: {e}")))?;
+        let model = (*self.inner).clone();
+        let converted = py
+            .detach(|| model.with_weight_precision(p))
+            .map_err(|e| model_error(&format!("model {:?}", self.inner.name()), e))?;
+        Ok(PyModel {
+            inner: Arc::new(converted),
+        })
+    }
+
+    /// How the weight matrices are stored: `"f32"` (as loaded), `"f16"` or `"bf16"`.
+    #[getter]
+    fn weight_precision(&self) -> &'static str {
+        precision_name(self.inner.weight_precision())
     }
     /// Models are immutable: a copy is the model itself.
     fn __copy__(slf: Py<Self>) -> Py<Self> {
@@ -489,5 +527,14 @@ impl PyModel {
             m.config().dt,
             &m.hash()[..m.hash().len().min(12)]
         )
+    }
+}
+
+/// The name `with_weight_precision` takes for a precision.
+fn precision_name(p: WeightPrecision) -> &'static str {
+    match p {
+        WeightPrecision::F32 => "f32",
+        WeightPrecision::F16 => "f16",
+        WeightPrecision::Bf16 => "bf16",
     }
 }

@@ -90,6 +90,13 @@ class Model:
     def name(self) -> str: ...
     @property
     def hash(self) -> str: ...
+    def with_weight_precision(self, precision: str) -> "Model":
+        """A new model whose weight matrices are stored as "f16" or "bf16" (f32 arithmetic;
+        about half the weight bytes each product reads; faster where weight traffic bounds the
+        time, e.g. one agent) or "f32"; ValueError for another name."""
+    @property
+    def weight_precision(self) -> str:
+        """How the weight matrices are stored: "f32" (as loaded), "f16" or "bf16"."""
     @property
     def modes(self) -> int: ...
     @property
