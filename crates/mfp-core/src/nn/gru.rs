@@ -160,19 +160,10 @@ impl Gru {
     /// Input gates of layer `l` for full input rows `x` (stride `xs`) into `gi`
     /// (`rows × gates_width`), bias included.
     pub fn input_gates(&self, l: usize, x: &[f32], xs: usize, rows: usize, gi: &mut [f32]) {
+        self.layer_const_gates(l, x, xs, rows, gi);
         let layer = &self.layers[l];
-        let gw = self.gates_width();
-        gemm(
-            x,
-            xs,
-            rows,
-            &layer.ih_const,
-            Some(&layer.ih_bias),
-            gi,
-            gw,
-            false,
-        );
         if layer.split < layer.input {
+            let gw = self.gates_width();
             gemm(
                 &x[layer.split..],
                 xs,
@@ -188,7 +179,12 @@ impl Gru {
 
     /// First-layer gates of the constant columns only (bias included).
     pub fn const_gates(&self, x: &[f32], xs: usize, rows: usize, gi: &mut [f32]) {
-        let layer = &self.layers[0];
+        self.layer_const_gates(0, x, xs, rows, gi);
+    }
+
+    /// Layer `l`'s gates of its constant columns, bias included (overwrites `gi`).
+    fn layer_const_gates(&self, l: usize, x: &[f32], xs: usize, rows: usize, gi: &mut [f32]) {
+        let (layer, gw) = (&self.layers[l], self.gates_width());
         gemm(
             x,
             xs,
@@ -196,7 +192,7 @@ impl Gru {
             &layer.ih_const,
             Some(&layer.ih_bias),
             gi,
-            self.gates_width(),
+            gw,
             false,
         );
     }
