@@ -52,7 +52,7 @@ pub const COMMANDS: &str =
 impl Command {
     /// Run the command.
     pub fn run(&self) -> CliResult<Outcome> {
-        let done = |r: CliResult<()>| r.map(|()| Outcome::Done);
+        let done = |r: CliResult<()>| r.map(|()| Outcome::Completed);
         match self {
             Command::Replay(a) => commands::replay::run(a),
             Command::Convert(a) => done(commands::convert::run(a)),

@@ -12,7 +12,6 @@ use std::process::ExitCode;
 use clap::Parser;
 
 use mfp_cli::cli::{Cli, COMMANDS};
-use mfp_cli::commands::Outcome;
 
 /// clap's error as one line: its first paragraph (the error and any indented details).
 fn usage_error(e: &clap::Error) -> String {
@@ -59,11 +58,9 @@ fn main() -> ExitCode {
         }
     };
     match std::panic::catch_unwind(|| cli.command.run()) {
-        Ok(Ok(Outcome::Done)) => ExitCode::SUCCESS,
-        // An interrupted replay wrote a complete output, but did not process the whole log.
-        Ok(Ok(Outcome::Interrupted(signal))) => {
-            ExitCode::from(u8::try_from(128 + signal).unwrap_or(1))
-        }
+        // An interrupted replay wrote a complete output, but did not process the whole log:
+        // 128 + the signal's number, as shells report a signal.
+        Ok(Ok(outcome)) => ExitCode::from(outcome.exit_status()),
         Ok(Err(e)) => {
             eprintln!("mfp-cli: error: {e}");
             ExitCode::FAILURE

@@ -47,13 +47,9 @@ impl ModelScene {
     }
 }
 
-/// How a command ended when it did not fail.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Outcome {
-    Done,
-    /// Stopped early by this signal, with a complete output of what came before it.
-    Interrupted(i32),
-}
+/// How a command ended when it did not fail: completed, or (a replay) stopped early by a
+/// signal with a complete output of what came before it.
+pub use crate::replay::Outcome;
 
 /// `println!` that ignores a closed stdout (`mfp-cli … | head` must not panic).
 pub fn say(line: &str) {

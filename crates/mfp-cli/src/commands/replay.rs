@@ -1,5 +1,5 @@
-//! `mfp-cli replay`: the flags, the models per agent class, and the signals that stop a replay
-//! early; the replay itself is `crate::replay`.
+//! `mfp-cli replay`: the flags and the models per agent class; the replay itself (and the
+//! signals that stop it early) is `crate::replay`.
 
 use clap::Args as ClapArgs;
 use mfp_core::Model;
@@ -86,12 +86,7 @@ pub fn run(a: &Args) -> CliResult<Outcome> {
         frame_id: &a.frame_id,
         hdr_samples: a.hdr_samples,
     };
-    Ok(
-        match replay::run_with(&args, profile, &replay::Stop::on_signals())? {
-            replay::Outcome::Completed => Outcome::Done,
-            replay::Outcome::Interrupted { signal } => Outcome::Interrupted(signal),
-        },
-    )
+    replay::run_with(&args, profile, &replay::Stop::on_signals())
 }
 
 /// Where a class's model comes from.
