@@ -396,7 +396,9 @@ pub fn run_at(
     let last = rows.iter().map(|r| r.time_ns).max().unwrap_or(0);
     // The text formats count from their first row; an MCAP input keeps its log times.
     let relative = a.format != Format::Mcap;
-    let shift = crate::convert_time::shift(start, relative, first, last)?;
+    // The overflow is this file's times plus the argument: the error names both.
+    let shift = crate::convert_time::shift(start, relative, first, last)
+        .map_err(|e| CliError(format!("{}: {}", a.input, e.0)))?;
     for r in &mut rows {
         // In range: `shift` checked the last time, and the first one is >= 0 after it.
         r.time_ns = u64::try_from(i128::from(r.time_ns) + shift).unwrap_or(r.time_ns);
