@@ -13,15 +13,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
+from mfp_train.ablation import run_variants  # noqa: E402
 from mfp_train.eth_ucy import OBS, constant_velocity, default_data_dir, split_sets  # noqa: E402
 
 # (name, what it changes, extra train_eth_ucy.py arguments); each row adds one choice to the one above.
@@ -53,6 +52,13 @@ VARIANTS = [
      ["--reverse-aug"]),
     ("+scale 1.25", "shipped recipe, each training scene scaled by a factor log-uniform in [0.8, 1.25] (`--scale-aug 1.25`)",
      ["--scale-aug", "1.25"]),
+    ("means by distance", "shipped recipe, the NLL trains spreads and mode head only (`--no-nll-means --spread-grad 0`), "
+     "means from WTA 5 on the most likely mode + 5 on the posterior's (`--wta-posterior 5`)",
+     ["--no-nll-means", "--spread-grad", "0", "--wta-posterior", "5"]),
+    ("+spread gradient 0.005", "as above, the spreads pass 0.005 of their gradient to the decoder (`--spread-grad 0.005`)",
+     ["--no-nll-means", "--spread-grad", "0.005", "--wta-posterior", "5"]),
+    ("+stage 2", "\"means by distance\", then 2 epochs at lr 3e-4 with the spreads' full gradient (`--init`)",
+     ["--no-nll-means", "--wta-posterior", "5", "--init", "{runs}/{split}_v20.pth", "--int-epochs", "2", "--lr", "3e-4"]),
 ]
 
 
@@ -68,19 +74,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     os.makedirs(args.runs, exist_ok=True)
 
-    def run(i_v):
-        i, (name, _, extra) = i_v
-        out = os.path.join(args.runs, f"{args.split}_v{i}.safetensors")
-        cmd = [sys.executable, os.path.join(HERE, "train_eth_ucy.py"), "--split", args.split,
-               "--data", args.data, "--out", out, "--ckpt-dir", args.runs, "--pre-epochs", "0",
-               "--int-epochs", str(args.epochs), "--max-train-scenes", str(args.train_scenes)] + extra
-        with open(out.replace(".safetensors", ".log"), "w") as log:
-            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT)
-        return i
+    def command(i):
+        return [sys.executable, os.path.join(HERE, "train_eth_ucy.py"), "--split", args.split,
+                "--data", args.data, "--out", os.path.join(args.runs, f"{args.split}_v{i}.safetensors"),
+                "--ckpt-dir", args.runs, "--pre-epochs", "0", "--int-epochs", str(args.epochs),
+                "--max-train-scenes", str(args.train_scenes)]
 
-    todo = [(i, v) for i, v in enumerate(VARIANTS) if args.only is None or str(i) in args.only]
-    with ThreadPoolExecutor(args.jobs) as ex:
-        list(ex.map(run, todo))
+    run_variants(VARIANTS, command, lambda i: os.path.join(args.runs, f"{args.split}_v{i}.log"), args.jobs,
+                 args.only, runs=args.runs, split=args.split)
 
     _, va, _ = split_sets(args.data, args.split)
     e = [np.linalg.norm(constant_velocity(w[:, :OBS]) - w[:, OBS:], axis=-1) for w in va]

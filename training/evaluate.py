@@ -533,8 +533,8 @@ README_BEGIN = "<!-- evaluate.py: begin -->"
 README_END = "<!-- evaluate.py: end -->"
 
 
-def recipe_line(info):
-    a = info.get("args", {})
+def stage_line(a):
+    """One training run's recipe from its arguments (train_*.py `vars(args)`)."""
     parts = [f"EM, {a.get('pre_epochs', '?')} epochs independent + {a.get('int_epochs', '?')} interactive"]
     if a:
         parts.append(f"lr {a.get('lr')} {a.get('schedule', 'step')}")
@@ -542,10 +542,26 @@ def recipe_line(info):
             parts.append("mirror augmentation")
         if a.get("wta"):
             parts.append(f"WTA {a.get('wta')} ({a.get('wta_mode')})")
+        if a.get("wta_posterior"):
+            parts.append(f"WTA {a.get('wta_posterior')} (posterior)")
+        if a.get("nll_means") is False:
+            parts.append("no NLL gradient on the means")
+        if a.get("spread_grad", 1.0) != 1.0:
+            parts.append(f"spread gradient x{a.get('spread_grad')}")
         parts.append(f"selected on validation {'NLL' if a.get('select', 'nll') == 'nll' else 'ML ADE+FDE'}")
         parts.append(f"seed {a.get('seed')}")
-    parts.append(f"{info.get('train_minutes', '?')} min on 1 CPU thread (torch {info.get('torch', '?')})")
     return ", ".join(parts)
+
+
+def recipe_line(info):
+    stages = info.get("stages") or [{"args": info.get("args", {}), "train_minutes": info.get("train_minutes", "?")}]
+    lines = [stage_line(st["args"]) for st in stages]
+    if len(lines) == 1:
+        text, minutes = lines[0], stages[0].get("train_minutes", "?")
+    else:
+        text = "; ".join(f"stage {i + 1}: {t}" for i, t in enumerate(lines)) + "; in all"
+        minutes = round(sum(float(st.get("train_minutes") or 0) for st in stages), 2)
+    return f"{text}, {minutes} min on 1 CPU thread (torch {info.get('torch', '?')})"
 
 
 def write_readme(args, results, table, seconds, veh=None):

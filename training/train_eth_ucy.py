@@ -90,6 +90,8 @@ def main(argv=None):
     ap.add_argument("--classmates-frac", type=float, default=0.0)
     ap.add_argument("--max-train-scenes", type=int, default=0, help="debug: subsample training scenes")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--init", default=None,
+                    help="start from this checkpoint (a .pth this script wrote, same architecture): a second stage")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -114,6 +116,12 @@ def main(argv=None):
         params.update(displacement_mean=mean, displacement_std=std)
         print(f"displacement inputs: mean {mean}, std {std}", flush=True)
     net = MFPNet(params)
+    stages = []
+    if args.init:
+        init = torch.load(args.init, weights_only=False)
+        net.load_state_dict(init["state_dict"])
+        stages = init.get("stages", [])
+        print(f"initialised from {args.init}", flush=True)
     y_mean = em.compute_y_mean(train_scenes, args.point_of_view == "rotate")
     n_params = sum(p.numel() for p in net.parameters())
     print(f"model: {n_params} parameters; y_mean[-1] = {y_mean[-1].tolist()}", flush=True)
@@ -122,19 +130,21 @@ def main(argv=None):
                              pre_epochs=args.pre_epochs, int_epochs=args.int_epochs,
                              agents_per_batch=args.batch_agents, lr=args.lr, min_lr=args.min_lr,
                              classmates_frac=args.classmates_frac, milestone_frac=args.milestone,
-                             log=lambda m: print(m, flush=True), **recipe_kwargs(args))
+                             log=lambda m: print(m, flush=True),
+                             **dict(recipe_kwargs(args), **({"zero_init": False} if args.init else {})))
     train_minutes = (time.time() - t1) / 60
+    stages = stages + [{"args": vars(args), "history": history, "train_minutes": round(train_minutes, 2)}]
     net.load_state_dict(best)
     os.makedirs(args.ckpt_dir, exist_ok=True)
     stem = os.path.basename(args.out).split(".")[0]
-    torch.save({"state_dict": best, "y_mean": y_mean, "params": params, "history": history},
+    torch.save({"state_dict": best, "y_mean": y_mean, "params": params, "history": history, "stages": stages},
                os.path.join(args.ckpt_dir, stem + ".pth"))
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     export_model(net, params, y_mean, args.out, params["name"])
     info = {"split": args.split, "args": vars(args), "params": params, "n_params": n_params,
             "train_minutes": round(train_minutes, 2), "train_agents": sum(s['hist'].shape[0] for s in train_scenes),
             "val_agents": sum(s['hist'].shape[0] for s in val_scenes), "history": history,
-            "torch": torch.__version__}
+            "torch": torch.__version__, "stages": stages}
     with open(os.path.join(os.path.dirname(os.path.abspath(args.out)), stem + ".train.json"), "w") as f:
         json.dump(info, f, indent=1)
     print(f"wrote {args.out}; training {train_minutes:.1f} min", flush=True)

@@ -67,10 +67,10 @@ def model_params(args, name):
     }
 
 
-def check_rescale(params, sd_u, ym_u, sd_m, ym_m, scenes, scale):
+def check_rescale(params, params_m, sd_u, ym_u, sd_m, ym_m, scenes, scale):
     """The metre model on metres == scale x the trained model on scaled positions."""
     from mfp_train.reference import world_gaussians
-    nu, nm = MFPNet(params), MFPNet(params)
+    nu, nm = MFPNet(params), MFPNet(params_m)
     nu.load_state_dict(sd_u); nm.load_state_dict(sd_m)
     worst = 0.0
     with torch.no_grad():
@@ -86,9 +86,11 @@ def check_rescale(params, sd_u, ym_u, sd_m, ym_m, scenes, scale):
                     ref = (mean * f, cov * f * f, s["mode_probs"])
                 else:
                     got = (mean, cov, s["mode_probs"])
-            worst = max(worst, max(float((a - b).abs().max()) for a, b in zip(ref, got)))
-    print(f"rescale check: max deviation {worst:.2e}", flush=True)
-    if worst > 1e-6 * scale * 100:
+            # Relative to each value's size: a wide mode's covariance (1e4 m² and more) carries the f32
+            # rounding of its weights at that size.
+            worst = max(worst, max(float(((a - b).abs() / (1.0 + b.abs())).max()) for a, b in zip(ref, got)))
+    print(f"rescale check: max relative deviation {worst:.2e}", flush=True)
+    if worst > 1e-4:
         raise SystemExit("rescaling is not exact")
 
 
@@ -124,11 +126,11 @@ def main(argv=None):
                     help="model selection on the nuScenes VAL scenes (real) or the simulated val seeds")
     ap.add_argument("--no-headings", dest="headings", action="store_false",
                     help="estimate headings from the history instead of using the tracked ones")
+    ap.add_argument("--init", default=None,
+                    help="start from this checkpoint (a .pth this script wrote, same architecture) instead of "
+                         "a fresh network: a second training stage")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
-    if args.history_input != "position":
-        # The metre rescaling of the exported model would have to rescale the statistics too.
-        ap.error("--history-input displacement is only supported by train_eth_ucy.py")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise, args.headings)
@@ -149,7 +151,17 @@ def main(argv=None):
         sc["fut"] = sc["fut"] / args.scale
     name = args.name or os.path.basename(args.out).split(".")[0]
     params = model_params(args, name)
+    if args.history_input == "displacement":
+        mean, std = em.compute_displacement_stats(tr, True)
+        params.update(history_input="displacement", displacement_mean=mean, displacement_std=std)
+        print(f"displacement inputs (model units): mean {mean}, std {std}", flush=True)
     net = MFPNet(params)
+    if args.init:
+        # The checkpoint is in metres: back to the training unit (the same exact rescaling, by 1 / scale).
+        init = torch.load(args.init, weights_only=False)
+        net.load_state_dict(em.rescale_state_dict(init["state_dict"], 1.0 / args.scale, args.modes,
+                                                  history_input=args.history_input))
+        print(f"initialised from {args.init}", flush=True)
     y_mean = em.compute_y_mean(tr, True)
     if not params["remove_y_mean"]:
         y_mean = np.zeros_like(y_mean)
@@ -160,19 +172,27 @@ def main(argv=None):
     best, history = em.train(net, tr, va, y_mean, seed=args.seed, pre_epochs=args.pre_epochs,
                              int_epochs=args.int_epochs, agents_per_batch=args.batch_agents,
                              lr=args.lr, min_lr=args.min_lr, milestone_frac=args.milestone,
-                             log=lambda m: print(m, flush=True), **recipe_kwargs(args))
+                             log=lambda m: print(m, flush=True),
+                             **dict(recipe_kwargs(args), **({"zero_init": False} if args.init else {})))
     minutes = (time.time() - t1) / 60
-    sd_m = em.rescale_state_dict(best, args.scale, args.modes)
+    sd_m = em.rescale_state_dict(best, args.scale, args.modes, history_input=args.history_input)
+    params_m = em.rescale_params(params, args.scale)
     y_mean_m = y_mean * args.scale
-    check_rescale(params, best, y_mean, sd_m, y_mean_m, va[:5], args.scale)
+    check_rescale(params, params_m, best, y_mean, sd_m, y_mean_m, va[:5], args.scale)
+    params = params_m
+    net = MFPNet(params)
     net.load_state_dict(sd_m)
     os.makedirs(args.ckpt_dir, exist_ok=True)
+    stages = []
+    if args.init:
+        stages = init.get("stages", [])
+    stages = stages + [{"args": vars(args), "history": history, "train_minutes": round(minutes, 2)}]
     torch.save({"state_dict": sd_m, "y_mean": y_mean_m, "params": params, "history": history,
-                "trained_scale": args.scale}, os.path.join(args.ckpt_dir, name + ".pth"))
+                "trained_scale": args.scale, "stages": stages}, os.path.join(args.ckpt_dir, name + ".pth"))
     export_model(net, params, y_mean_m if params["remove_y_mean"] else None, args.out, name)
     info = {"args": vars(args), "params": params, "n_params": n_params, "train_minutes": round(minutes, 2),
             "train_agents": sum(len(s["hist"]) for s in tr), "val_agents": sum(len(s["hist"]) for s in va),
-            "history": history, "torch": torch.__version__}
+            "history": history, "torch": torch.__version__, "stages": stages}
     with open(args.out.replace(".safetensors", ".train.json"), "w") as f:
         json.dump(info, f, indent=1)
     print(f"wrote {args.out}; training {minutes:.1f} min", flush=True)

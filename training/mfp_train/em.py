@@ -62,8 +62,14 @@ def encode(net: MFPNet, b: Batch, y_mean: torch.Tensor):
     return s
 
 
-def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None) -> torch.Tensor:
+def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None,
+            spread_grad: float = 1.0) -> torch.Tensor:
     """params [K, T, N, 5]. kind: independent | interactive | classmates_causal.
+
+    ``spread_grad`` < 1 computes the same values but scales the gradient that the spread outputs
+    (the inverse stds and the correlation, rows 2..5 of each op.k) pass to the decoder state and
+    the layers below it (0: their own rows only); their own rows get the full gradient. It applies
+    to the step-by-step kinds (interactive, classmates_causal), not to ``independent``.
 
     classmates_causal: neighbours feed their true residual future of the previous step (0 at
     t = 0), the agent its own previous mean (the paper's classmates forcing, causal indexing).
@@ -89,7 +95,12 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None) -> to
             pos = net.pos_encoding(s, q) * s.mask
             x = torch.cat([enc, pos, prev], 1).unsqueeze(0)
             o, hidden = net.dec_lstm[k](x, hidden)
-            g = net.gaussian(net.op[k](o[0]))
+            raw = net.op[k](o[0])
+            if spread_grad != 1.0:
+                h = o[0].detach() + spread_grad * (o[0] - o[0].detach())
+                w, b = net.op[k].weight, net.op[k].bias
+                raw = torch.cat([raw[:, :2], torch.nn.functional.linear(h, w[2:], b[2:])], 1)
+            g = net.gaussian(raw)
             prev = s.feed_prediction(g[:, :2], t)
             steps.append(g)
         out.append(torch.stack(steps, 0))
@@ -97,30 +108,53 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None) -> to
 
 
 def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float = 0.0,
-            wta_mode: str = "posterior"):
+            wta_mode: str = "posterior", beta_nll: float = 0.0, nll_means: bool = True,
+            wta_posterior: float = 0.0):
     """(loss, traj_nll per agent [N], step loglik [K,T,N]) for rollout params [K,T,N,5].
 
     ``wta`` > 0 adds a winner-takes-all distance term: wta x the mean Euclidean error (model
     units) of one mode's mean path per agent, the mode being the posterior's argmax
     (``wta_mode = "posterior"``) or the prior's argmax (``"prior"``, the mode a user reads as the
     most likely one), so that the mode the head ranks first is also an accurate path.
+
+    ``beta_nll`` > 0 weights each step's log density in the M-step by the step's predicted
+    (sigma_x sigma_y)^beta, detached and normalised to mean 1 (beta-NLL, Seitzer et al., ICLR 2022):
+    plain NLL scales the gradient on a mean by 1 / sigma^2, so the agents predicted most sharply
+    (parked cars, standing pedestrians) swamp what the means could learn from the moving ones.
+    The E-step posterior and the reported NLL stay exact.
+
+    ``nll_means = False`` stops the M-step NLL's gradient at the means: the likelihood then trains
+    the spreads, correlations and the mode head around the means, and the means learn from the
+    distance terms alone. ``wta_posterior`` > 0 adds the distance term once more for the
+    posterior's pick with that weight (e.g. the prior's pick for the ranked-first mode, the
+    posterior's for the others' diversity).
     """
     target = s.residual(fut.to(params.dtype))
     ll = exact_step_loglik(params, target, net.p["sigma"])            # [K, T, N]
+    ll_m = ll if nll_means else exact_step_loglik(
+        torch.cat([params[..., :2].detach(), params[..., 2:]], -1), target, net.p["sigma"])
     L = ll.sum(1).t()                                                  # [N, K]
     logp = s["log_prior"]
     joint = logp + L
     post = torch.softmax(joint, dim=1).detach()
     T = params.shape[1]
-    nll_term = -(post * L).sum(1) / T
+    if beta_nll > 0:
+        ix, iy = (params[..., 2], params[..., 3]) if net.p["sigma"] == "inverse_std" \
+            else (1.0 / params[..., 2], 1.0 / params[..., 3])
+        w = (1.0 / (ix * iy)).detach() ** beta_nll                       # [K, T, N]
+        w = w / w.mean()
+        nll_term = -(post * (w * ll_m).sum(1).t()).sum(1) / T
+    else:
+        nll_term = -(post * ll_m.sum(1).t()).sum(1) / T
     kl = (post * (torch.log(post.clamp_min(1e-12)) - logp)).sum(1)
     loss = (nll_term + kl / T).mean()
-    if wta > 0:
-        pick = (post if wta_mode == "posterior" else logp.detach()).argmax(1)     # [N]
-        mu = params[..., :2].permute(2, 0, 1, 3)                                  # [N, K, T, 2]
-        chosen = mu[torch.arange(mu.shape[0]), pick]                              # [N, T, 2]
-        err = torch.sqrt(((chosen - target) ** 2).sum(-1) + 1e-9).mean(1)        # [N]
-        loss = loss + wta * err.mean()
+    mu = params[..., :2].permute(2, 0, 1, 3)                                      # [N, K, T, 2]
+    terms = [(wta, post if wta_mode == "posterior" else logp.detach()), (wta_posterior, post)]
+    for weight, scores in terms:
+        if weight > 0:
+            chosen = mu[torch.arange(mu.shape[0]), scores.argmax(1)]               # [N, T, 2]
+            err = torch.sqrt(((chosen - target) ** 2).sum(-1) + 1e-9).mean(1)    # [N]
+            loss = loss + weight * err.mean()
     traj_nll = -torch.logsumexp(joint, dim=1)
     return loss, traj_nll.detach(), ll.detach()
 
@@ -250,16 +284,19 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
           schedule: str = "step", rotate_aug: bool = False, mirror_aug: bool = False,
           scale_aug: float = 1.0,
           wta: float = 0.0, wta_mode: str = "posterior", select: str = "nll",
-          zero_init: bool = False):
+          zero_init: bool = False, beta_nll: float = 0.0, nll_means: bool = True,
+          spread_grad: float = 1.0, wta_posterior: float = 0.0):
     """EM training: `pre_epochs` with independent rollouts, then `int_epochs` interactive.
 
     Adam with gradient-norm clip; ``schedule = "step"``: lr x0.1 at `milestone_frac` of all
     updates, ``"cosine"``: cosine decay from lr to min_lr over all updates. In interactive epochs a
     fraction `classmates_frac` of the batches uses classmates forcing. ``rotate_aug`` /
-    ``mirror_aug`` / ``scale_aug`` transform every training scene anew each epoch (:func:`augment`); ``wta`` see
-    :func:`em_loss`; ``zero_init`` starts from zero mean outputs (:func:`zero_mean_outputs`).
+    ``mirror_aug`` / ``scale_aug`` transform every training scene anew each epoch (:func:`augment`);
+    ``wta``, ``wta_mode``, ``wta_posterior``, ``beta_nll``, ``nll_means`` see :func:`em_loss`,
+    ``spread_grad`` :func:`rollout`; ``zero_init`` starts from zero mean outputs (:func:`zero_mean_outputs`).
     Keeps the state with the best validation score of the final (interactive) rollout kind:
-    ``select = "nll"`` (trajectory NLL) or ``"ml"`` (ADE + FDE of the most likely mode).
+    ``select = "nll"`` (trajectory NLL) or ``"ml"`` (ADE + FDE of the most likely mode), or the
+    last epoch's state (``"last"``).
     Returns (best_state_dict, history).
     """
     torch.manual_seed(seed)
@@ -289,8 +326,9 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
             kind = phase
             if phase == "interactive" and classmates_frac > 0 and rng.random() < classmates_frac:
                 kind = "classmates_causal"
-            params = rollout(net, s, kind, b.fut)
-            loss, nll, _ = em_loss(net, s, params, b.fut, wta, wta_mode)
+            params = rollout(net, s, kind, b.fut, spread_grad)
+            loss, nll, _ = em_loss(net, s, params, b.fut, wta, wta_mode, beta_nll, nll_means,
+                                   wta_posterior)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
@@ -306,7 +344,7 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
             f"minFDE {v['minfde']:.3f} mlADE {v['mlade']:.3f} mlFDE {v['mlfde']:.3f} | "
             f"{rec['minutes']:.1f} min")
         # Model selection on the final rollout kind only (interactive phase; independent if none).
-        score = v["nll"] if select == "nll" else v["mlade"] + v["mlfde"]
+        score = {"nll": v["nll"], "ml": v["mlade"] + v["mlfde"], "last": -epoch}[select]
         if (phase == "interactive" or int_epochs == 0) and score < best:
             best = score
             best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
@@ -319,18 +357,22 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
 
 
 def rescale_state_dict(sd: Dict[str, torch.Tensor], scale: float, modes: int,
-                       bidirectional: bool = False) -> Dict[str, torch.Tensor]:
+                       bidirectional: bool = False, history_input: str = "position") -> Dict[str, torch.Tensor]:
     """Convert a network trained on positions divided by `scale` into one that takes metres.
 
     Exact: every position input column is divided by `scale` (ip_emb, the relative-position
     columns of sec_key_net.0, all of sec_pos_net.0, the ego columns of each decoder's first
     layer), the mean rows of each op.k are multiplied by it and the log inverse-std biases are
     shifted by -log(scale). y_mean must be multiplied by `scale` separately. (Only the heading
-    estimate's 1e-3 stationarity threshold is not rescaled.)
+    estimate's 1e-3 stationarity threshold is not rescaled.) With ``history_input =
+    'displacement'`` ip_emb takes standardised displacements, which do not change with the unit:
+    it stays as it is and the config's displacement_mean / displacement_std are multiplied by
+    `scale` instead (:func:`rescale_params`).
     """
     out = {k: v.detach().clone() for k, v in sd.items()}
     s = float(scale)
-    out["ip_emb.weight"] = out["ip_emb.weight"] / s
+    if history_input == "position":
+        out["ip_emb.weight"] = out["ip_emb.weight"] / s
     w = out["sec_key_net.0.weight"]; w[:, -2:] = w[:, -2:] / s
     out["sec_pos_net.0.weight"] = out["sec_pos_net.0.weight"] / s
     for k in range(modes):
@@ -339,4 +381,14 @@ def rescale_state_dict(sd: Dict[str, torch.Tensor], scale: float, modes: int,
         w, b = out[f"op.{k}.weight"], out[f"op.{k}.bias"]
         w[:2] = w[:2] * s; b[:2] = b[:2] * s
         b[2:4] = b[2:4] - math.log(s)
+    return out
+
+
+def rescale_params(params: dict, scale: float) -> dict:
+    """The module parameters of the metre model of :func:`rescale_state_dict`: the displacement
+    statistics (used with ``history_input = 'displacement'``) in metres."""
+    out = dict(params)
+    if out.get("history_input", "position") == "displacement":
+        out["displacement_mean"] = [float(v) * scale for v in out["displacement_mean"]]
+        out["displacement_std"] = [float(v) * scale for v in out["displacement_std"]]
     return out

@@ -27,16 +27,25 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--wta", type=float, default=5.0,
                     help="weight of the winner-takes-all distance term (0: none)")
     ap.add_argument("--wta-mode", choices=["posterior", "prior"], default="prior")
-    ap.add_argument("--select", choices=["nll", "ml"], default="ml",
+    ap.add_argument("--wta-posterior", type=float, default=0.0,
+                    help="weight of a second distance term on the posterior's pick (0: none)")
+    ap.add_argument("--no-nll-means", dest="nll_means", action="store_false",
+                    help="the M-step NLL trains spreads and mode head only; the means learn from the WTA term")
+    ap.add_argument("--beta-nll", type=float, default=0.0,
+                    help="beta-NLL: weight each step's density by its detached (sigma_x sigma_y)^beta (0: plain NLL)")
+    ap.add_argument("--select", choices=["nll", "ml", "last"], default="ml",
                     help="validation score for model selection: trajectory NLL, or ADE+FDE of the most likely mode")
     ap.add_argument("--history-input", choices=["position", "displacement"], default="position",
                     help="encoder input per history step: the point-of-view position (reference), or "
                          "the standardised displacement (mean/std from the training data)")
+    ap.add_argument("--spread-grad", type=float, default=1.0,
+                    help="scale of the gradient the spread outputs pass to the decoder below them (0: none)")
+    ap.add_argument("--clip", type=float, default=10.0, help="gradient-norm clip of each update")
     ap.add_argument("--max-minutes", type=float, default=None)
 
 
 def recipe_kwargs(args) -> dict:
     return dict(schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
                 scale_aug=args.scale_aug,
-                wta=args.wta, wta_mode=args.wta_mode, select=args.select,
-                zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes)
+                wta=args.wta, wta_mode=args.wta_mode, select=args.select, beta_nll=args.beta_nll, nll_means=args.nll_means, spread_grad=args.spread_grad, wta_posterior=args.wta_posterior,
+                zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes, clip=args.clip)

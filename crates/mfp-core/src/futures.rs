@@ -24,7 +24,7 @@ pub enum Rollout<'a> {
     /// Reference classmates forcing: others' given futures, the agent's own predictions.
     Classmates(&'a [Path2]),
     /// Causal teacher forcing: the given futures one step late, so the per-step Gaussians
-    /// factorise the joint density; this is what [`Model::log_likelihood`] evaluates under.
+    /// factorise the joint density; this is what [`Model::log_likelihood`](crate::Model::log_likelihood) evaluates under.
     Causal(&'a [Path2]),
     /// Hypothetical (paper Sec. 3.2): the listed agents follow their plans, fed back one step
     /// late like predictions; everyone else reacts.

@@ -1,4 +1,4 @@
-//! Online use: feed timestamped agent states as they arrive, ask for a model-ready [`Scene`] at
+//! Online use: feed timestamped agent states as they arrive, ask for a model-ready [`Scene`](crate::Scene) at
 //! any time.
 //!
 //! A [`Tracker`] keeps, per agent, a bounded ring buffer of positions resampled onto the model's

@@ -12,7 +12,7 @@
 //!
 //! What is fed back as positions is by default each agent's own raw network mean of the
 //! previous step (the reference feeds the residual after `y_mean` was removed back as if it
-//! were a position; reproduced because trained weights expect it), or what [`FeedBuffers`] fix.
+//! were a position; reproduced because trained weights expect it), or what `FeedBuffers` (workspace.rs) fix.
 //! With a prior, the predicted position in the agent's point of view, `base + mean` (see
 //! [`crate::prior`]), is fed back instead.
 

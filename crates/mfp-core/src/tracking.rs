@@ -6,7 +6,7 @@ use crate::agent_id::AgentId;
 use crate::config::ModelConfig;
 use crate::scene::Scene;
 
-/// How a [`Tracker`] resamples and forgets.
+/// How a [`Tracker`](crate::online::Tracker) resamples and forgets.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerConfig {
     /// Model step in seconds; ticks are the multiples of `dt` since time 0 of the clock.
@@ -21,7 +21,7 @@ pub struct TrackerConfig {
     pub timeout: f64,
     /// Repeat the oldest position for agents with a shorter history instead of skipping them.
     pub pad: bool,
-    /// Seconds past an agent's latest observation that [`Tracker::scene_at`] may extrapolate
+    /// Seconds past an agent's latest observation that [`Tracker::scene_at`](crate::online::Tracker::scene_at) may extrapolate
     /// (constant velocity) its current position; beyond that the agent is stale and skipped.
     pub max_extrapolation: f64,
 }
@@ -82,7 +82,7 @@ pub struct Skipped {
     pub stale: usize,
 }
 
-/// What [`Tracker::scene_at`] returns: the scene, the id of each of its agents, and who was left
+/// What [`Tracker::scene_at`](crate::online::Tracker::scene_at) returns: the scene, the id of each of its agents, and who was left
 /// out.
 #[derive(Debug, Clone, Default)]
 pub struct SceneAt {

@@ -3,7 +3,7 @@
 //!
 //! Reading is as tolerant as replay has always been: bare `NaN` / `Infinity` tokens read as
 //! missing values, a missing or null position or heading is `None`, an id that breaks the
-//! [`agent_id`](super::agent_id) rule is `None` (the agent is skipped, the message kept); a
+//! [`agent_id`] rule is `None` (the agent is skipped, the message kept); a
 //! message without `agents`, an agent without `id`, or a field of the wrong type (a string `x`,
 //! a numeric `type`) makes the whole message unreadable.
 

@@ -2,7 +2,7 @@
 //! (alpha by probability), 2-sigma ellipses, and the true future when the log has it.
 //!
 //! [`tick`] reads (the tick, the true futures), [`view`] decides what is shown where, [`frame`]
-//! draws with [`clip`]ped lines, the [`legend`] and the [`style`]'s fonts and colours; [`run`]
+//! draws with [`clip`]ped lines, the [`legend`] and the [`style`]'s fonts and colours; [`run`](mod@run)
 //! puts the steps together.
 
 pub mod clip;

@@ -82,7 +82,7 @@ pub struct Summary {
     pub predict_seconds: f64,
     pub ticks_per_second: f64,
     pub agents_per_tick: f64,
-    /// Pooled over the classes (see [`scores`]).
+    /// Pooled over the classes (see `scores`).
     pub metrics: Value,
     pub metrics_by_type: Value,
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -1,0 +1,136 @@
+"""The training loss's recipe options (mfp_train/em.py): what each one lets through to which layer.
+
+Needs torch (training/requirements.txt); skips with the reason without it. Run from the repository
+root: ``python -m pytest -q training/tests``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+try:
+    import numpy as np
+    import torch
+except ImportError as e:            # collected and skipped one by one, so the run still passes
+    np = torch = None
+    MISSING = f"the training code needs numpy and torch (training/requirements.txt): {e}"
+else:
+    MISSING = None
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from mfp_train import em
+    from mfp_train.reference import MFPNet
+
+pytestmark = pytest.mark.skipif(MISSING is not None, reason=MISSING or "")
+
+PARAMS = dict(name="t", modes=3, encoder_size=8, decoder_size=12, hist_len_orig_hz=7, fut_len_orig_hz=10,
+              subsampling=1, dt=0.2, dyn_embedding_size=6, input_embedding_size=5,
+              nbr_atten_embedding_size=7, dec_nbr_enc_size=4, bi_direc=False, use_gru=True,
+              use_context=False, remove_y_mean=False, rbf_kernel="l2", rbf_scale=1.0,
+              point_of_view="rotate", sigma="inverse_std",
+              neighbors={"policy": "radius", "radius": 30.0}, prior="constant_velocity", prior_fit_steps=2)
+
+
+def scene(seed: int, n: int = 5) -> dict:
+    rng = np.random.default_rng(seed)
+    v = rng.normal(0, 1, (n, 1, 2))
+    hist = rng.normal(0, 3, (n, 1, 2)) + v * np.arange(8)[None, :, None] + rng.normal(0, 0.05, (n, 8, 2))
+    fut = hist[:, -1:] + v * np.arange(1, 11)[None, :, None] + rng.normal(0, 0.3, (n, 10, 2))
+    return dict(hist=hist, fut=fut, nbrs=[[j for j in range(n) if j != i] for i in range(n)], headings=None)
+
+
+def net_and_batch(seed: int = 0):
+    torch.manual_seed(seed)
+    net = MFPNet(PARAMS)
+    with torch.no_grad():                 # move the mean rows off zero so every term has a gradient
+        for op in net.op:
+            op.weight.normal_(0, 0.3)
+    return net, em.Batch([scene(seed), scene(seed + 1, 4)])
+
+
+def grads(net, b, spread_grad=1.0, **loss_kw):
+    net.zero_grad()
+    s = em.encode(net, b, torch.zeros(10, 2))
+    params = em.rollout(net, s, "interactive", b.fut, spread_grad)
+    loss, nll, _ = em.em_loss(net, s, params, b.fut, **loss_kw)
+    loss.backward()
+    g = {k: (None if p.grad is None else p.grad.detach().clone()) for k, p in net.named_parameters()}
+    return loss.detach(), nll, params.detach(), g
+
+
+def norm(g, prefix):
+    return sum(float(v.abs().sum()) for k, v in g.items() if k.startswith(prefix) and v is not None)
+
+
+def test_options_change_gradients_not_values():
+    net, b = net_and_batch()
+    loss0, nll0, p0, _ = grads(net, b)
+    loss1, nll1, p1, _ = grads(net, b, spread_grad=0.0, nll_means=False)
+    # The spread rows go through their own product when their gradient is scaled: rounding only.
+    assert torch.allclose(p0, p1, rtol=1e-6, atol=1e-6)
+    assert torch.allclose(nll0, nll1, rtol=1e-6, atol=1e-5)
+    assert torch.allclose(loss0, loss1, rtol=1e-6, atol=1e-6)
+
+
+def test_without_mean_gradient_and_spread_gradient_the_likelihood_leaves_the_decoder_alone():
+    net, b = net_and_batch()
+    *_, g = grads(net, b, spread_grad=0.0, nll_means=False)
+    assert norm(g, "dec_lstm") == 0.0                      # only the distance terms may train it
+    for k in range(3):
+        assert float(g[f"op.{k}.weight"][:2].abs().sum()) == 0.0       # mean rows: no NLL gradient
+        assert float(g[f"op.{k}.weight"][2:].abs().sum()) > 0.0        # spread rows: the NLL trains them
+    assert norm(g, "op_modes") > 0.0                                     # the mode head: the KL
+    # Plain EM trains the decoder from the likelihood.
+    *_, g_plain = grads(net, b)
+    assert norm(g_plain, "dec_lstm") > 0.0
+
+
+def test_spread_gradient_scale_is_linear():
+    net, b = net_and_batch()
+    *_, g0 = grads(net, b, spread_grad=0.0, nll_means=False)
+    *_, g1 = grads(net, b, spread_grad=1.0, nll_means=False)
+    *_, gh = grads(net, b, spread_grad=0.25, nll_means=False)
+    for k in g1:
+        if k.startswith("dec_lstm"):
+            assert torch.allclose(gh[k], g0[k] + 0.25 * (g1[k] - g0[k]), rtol=1e-4, atol=1e-6), k
+
+
+def test_distance_terms_add_the_chosen_modes_mean_error():
+    net, b = net_and_batch()
+    base, *_ = grads(net, b)
+    s = em.encode(net, b, torch.zeros(10, 2))
+    with torch.no_grad():
+        params = em.rollout(net, s, "interactive", b.fut)
+        target = s.residual(b.fut)
+        ll = em.exact_step_loglik(params, target, "inverse_std").sum(1).t()
+        post = torch.softmax(s["log_prior"] + ll, 1)
+        err = torch.linalg.norm(params[..., :2].permute(2, 0, 1, 3) - target[:, None], dim=-1).mean(2)  # [N, K]
+        n = torch.arange(b.n)
+        e_prior = err[n, s["log_prior"].argmax(1)].mean()
+        e_post = err[n, post.argmax(1)].mean()
+    with_prior, *_ = grads(net, b, wta=2.0, wta_mode="prior")
+    with_both, *_ = grads(net, b, wta=2.0, wta_mode="prior", wta_posterior=3.0)
+    assert torch.allclose(with_prior - base, 2.0 * e_prior, rtol=1e-4, atol=1e-6)
+    assert torch.allclose(with_both - base, 2.0 * e_prior + 3.0 * e_post, rtol=1e-4, atol=1e-6)
+
+
+def test_beta_nll_weights_by_the_predicted_spread():
+    net, b = net_and_batch()
+    s = em.encode(net, b, torch.zeros(10, 2))
+    params = em.rollout(net, s, "interactive", b.fut)
+    plain, nll_p, _ = em.em_loss(net, s, params, b.fut)
+    weighted, nll_w, ll = em.em_loss(net, s, params, b.fut, beta_nll=1.0)
+    assert torch.equal(nll_p, nll_w)                        # the reported NLL stays exact
+    with torch.no_grad():
+        w = 1.0 / (params[..., 2] * params[..., 3])
+        w = w / w.mean()
+        L = ll.sum(1).t()
+        post = torch.softmax(s["log_prior"] + L, 1)
+        T = params.shape[1]
+        nll_term = -(post * (w * ll).sum(1).t()).sum(1) / T
+        kl = (post * (torch.log(post.clamp_min(1e-12)) - s["log_prior"])).sum(1)
+        want = (nll_term + kl / T).mean()
+    assert torch.allclose(weighted, want, rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(weighted, plain)
