@@ -34,7 +34,8 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--beta-nll", type=float, default=0.0,
                     help="beta-NLL: weight each step's density by its detached (sigma_x sigma_y)^beta (0: plain NLL)")
     ap.add_argument("--select", choices=["nll", "ml", "last"], default="ml",
-                    help="validation score for model selection: trajectory NLL, or ADE+FDE of the most likely mode")
+                    help="validation score for model selection: trajectory NLL, ADE+FDE of the most likely "
+                         "mode, or none (keep the last epoch)")
     ap.add_argument("--history-input", choices=["position", "displacement"], default="position",
                     help="encoder input per history step: the point-of-view position (reference), or "
                          "the standardised displacement (mean/std from the training data)")
@@ -47,5 +48,7 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
 def recipe_kwargs(args) -> dict:
     return dict(schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
                 scale_aug=args.scale_aug,
-                wta=args.wta, wta_mode=args.wta_mode, select=args.select, beta_nll=args.beta_nll, nll_means=args.nll_means, spread_grad=args.spread_grad, wta_posterior=args.wta_posterior,
-                zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes, clip=args.clip)
+                wta=args.wta, wta_mode=args.wta_mode, wta_posterior=args.wta_posterior, select=args.select,
+                beta_nll=args.beta_nll, nll_means=args.nll_means, spread_grad=args.spread_grad,
+                zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes,
+                clip=args.clip)
