@@ -21,6 +21,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from mfp_train.ablation import run_variants  # noqa: E402
+from evaluate import eth_pairs, fit_cv_sigma  # noqa: E402
 from mfp_train.eth_ucy import OBS, constant_velocity, default_data_dir, split_sets  # noqa: E402
 
 # (name, what it changes, extra train_eth_ucy.py arguments); each row adds one choice to the one above.
@@ -59,6 +60,18 @@ VARIANTS = [
      ["--no-nll-means", "--spread-grad", "0.005", "--wta-posterior", "5"]),
     ("+stage 2", "\"means by distance\", then 2 epochs at lr 3e-4 with the spreads' full gradient (`--init`)",
      ["--no-nll-means", "--wta-posterior", "5", "--init", "{runs}/{split}_v20.pth", "--int-epochs", "2", "--lr", "3e-4"]),
+    ("+WTA posterior 5", "shipped recipe (the NLL trains the means too), plus WTA 5 on the posterior's pick (`--wta-posterior 5`)",
+     ["--wta-posterior", "5"]),
+    ("+spread gradient 0.05", "as above, the spreads pass 0.05 of their gradient to the decoder (`--spread-grad 0.05`)",
+     ["--wta-posterior", "5", "--spread-grad", "0.05"]),
+    ("K = 8", "as \"+WTA posterior 5\", eight modes instead of five", ["--wta-posterior", "5", "--modes", "8"]),
+    ("stage 2 × 4", "\"means by distance\", then 4 epochs at lr 3e-4, spreads' gradient 0.05 (`--init`)",
+     ["--no-nll-means", "--wta-posterior", "5", "--init", "{runs}/{split}_v20.pth", "--int-epochs", "4", "--lr", "3e-4",
+      "--spread-grad", "0.05"]),
+    ("WTA posterior 10", "shipped recipe plus WTA 10 on the posterior's pick (`--wta-posterior 10`)",
+     ["--wta-posterior", "10"]),
+    ("spread gradient 0.2", "\"+WTA posterior 5\", the spreads pass 0.2 of their gradient to the decoder",
+     ["--wta-posterior", "5", "--spread-grad", "0.2"]),
 ]
 
 
@@ -83,12 +96,15 @@ def main(argv=None):
     run_variants(VARIANTS, command, lambda i: os.path.join(args.runs, f"{args.split}_v{i}.log"), args.jobs,
                  args.only, runs=args.runs, split=args.split)
 
-    _, va, _ = split_sets(args.data, args.split)
-    e = [np.linalg.norm(constant_velocity(w[:, :OBS]) - w[:, OBS:], axis=-1) for w in va]
-    e = np.concatenate(e)
+    tr, va, _ = split_sets(args.data, args.split)
+    d = np.concatenate([constant_velocity(w[:, :OBS]) - w[:, OBS:] for w in va])    # [N, T, 2]
+    e = np.linalg.norm(d, axis=-1)
+    # CV's NLL: the isotropic Gaussian of evaluate.py, its variance per horizon fitted on training windows.
+    var = fit_cv_sigma(eth_pairs(tr))
+    cv_nll = (np.log(2 * np.pi * var) + (d ** 2).sum(-1) / (2 * var)).sum(1).mean()
     rows = ["| variant | change | val ML ADE | val ML FDE | val minADE_K | val NLL |", "|---|---|---|---|---|---|",
-            f"| constant velocity | last displacement | {e.mean(1).mean():.3f} | {e[:, -1].mean():.3f} | "
-            f"{e.mean(1).mean():.3f} | |"]
+            f"| constant velocity | last displacement (NLL: isotropic Gaussian, as in evaluate.py) | "
+            f"{e.mean(1).mean():.3f} | {e[:, -1].mean():.3f} | {e.mean(1).mean():.3f} | {cv_nll:.2f} |"]
     for i, (name, what, _) in enumerate(VARIANTS):
         path = os.path.join(args.runs, f"{args.split}_v{i}.train.json")
         if not os.path.exists(path):

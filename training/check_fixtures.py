@@ -15,8 +15,9 @@
    order); step-by-step (sequence length 1, hidden carried) vs whole sequence for a forward GRU;
    the teacher rollout of a no-neighbour unidirectional model with futures equal to ref + y_mean
    (residual inputs zero) reproduces the independent rollout.
-6. Constant-velocity prior: with a zero output layer (mean rows and biases) and no y_mean, every
-   mode's world mean is the constant-velocity extrapolation (np.polyfit of the world history), in
+6. Priors: with a zero output layer (mean rows and biases) and no y_mean, every mode's world mean
+   is the constant-velocity extrapolation (np.polyfit of the world history), or for the
+   constant-turn-rate prior the last displacement turned by its turn rate every step, in
    the interactive, independent and hypothetical rollouts, far from the origin, both points of view.
 7. Displacement inputs (history_input = displacement): the naive encoder feeds the H - 1
    standardised world displacements rotated into the point of view, (R^T (p_t - p_{t-1}) - mean) / std;
@@ -57,6 +58,8 @@ CONFIG_KEYS = {
 CONTEXT_CONFIG_KEYS = {"context_height", "context_width"}
 # Written only by models with a prior.
 PRIOR_CONFIG_KEYS = {"prior", "prior_fit_steps"}
+# Written only by models with the constant-turn-rate prior.
+TURN_CONFIG_KEYS = {"prior_turn_steps"}
 # Written only by models with displacement inputs.
 DISP_CONFIG_KEYS = {"history_input", "displacement_mean", "displacement_std"}
 
@@ -118,6 +121,7 @@ class NaiveMFP:
         self.dirs = 2 if config["bidirectional"] else 1
         self.prior = config.get("prior", "none")
         self.fit = int(config.get("prior_fit_steps", 2))
+        self.turn_steps = int(config.get("prior_turn_steps", 2))
         self.hist_input = config.get("history_input", "position")
         self.d_mean = np.array(config.get("displacement_mean", [0.0, 0.0]), dtype=np.float64)
         self.d_std = np.array(config.get("displacement_std", [1.0, 1.0]), dtype=np.float64)
@@ -211,14 +215,31 @@ class NaiveMFP:
         # last `fit` history points (np.polyfit of world positions, rotated into n's view).
         T = c["fut_steps"]
         self.vel = np.zeros((N, 2))
-        if self.prior == "constant_velocity":
+        self.turn = np.zeros(N)
+        if self.prior in ("constant_velocity", "constant_turn_rate"):
             steps = np.arange(self.fit, dtype=np.float64)
             for n in range(N):
                 world_v = np.array([np.polyfit(steps, hist[n, -self.fit:, d], 1)[0] for d in range(2)])
                 self.vel[n] = self.R[n].T @ world_v
         elif self.prior != "none":
             raise ValueError(self.prior)
-        self.base = self.ym[None, :, :] + np.arange(1, T + 1)[None, :, None] * self.vel[:, None, :]
+        if self.prior == "constant_turn_rate":
+            # The turn rate from the world displacements' headings (the point of view only rotates
+            # them), wrapped to (-pi, pi]; the path steps one turned velocity at a time.
+            k = self.turn_steps
+            for n in range(N):
+                d1, d0 = hist[n, -1] - hist[n, -2], hist[n, -1 - k] - hist[n, -2 - k]
+                if min(np.hypot(*d1), np.hypot(*d0)) >= 1e-3:
+                    dth = math.atan2(d1[1], d1[0]) - math.atan2(d0[1], d0[0])
+                    self.turn[n] = (dth + math.pi) % (2 * math.pi) - math.pi
+                    self.turn[n] = (math.pi if self.turn[n] == -math.pi else self.turn[n]) / k
+        self.base = np.zeros((N, T, 2)) + self.ym[None]
+        for n in range(N):
+            p = np.zeros(2)
+            for t in range(T):
+                a = (t + 1) * self.turn[n]
+                p = p + np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ self.vel[n]
+                self.base[n, t] += p
         raw = []
         for n in range(N):
             if self.hist_input == "displacement":
@@ -388,6 +409,7 @@ def check_case(case_path, fdir):
     keys = CONFIG_KEYS | (CONTEXT_CONFIG_KEYS if config.get("use_context") else set())
     has_prior = config.get("prior", "none") != "none"
     keys |= PRIOR_CONFIG_KEYS if has_prior else set()
+    keys |= TURN_CONFIG_KEYS if config.get("prior") == "constant_turn_rate" else set()
     has_disp = config.get("history_input", "position") != "position"
     keys |= DISP_CONFIG_KEYS if has_disp else set()
     if has_disp:
@@ -419,6 +441,8 @@ def check_case(case_path, fdir):
         expect["headings" if "headings" in t else "headings_est"] = (N,)
     if has_prior:
         expect["prior_velocity"] = (N, 2)
+        if config.get("prior") == "constant_turn_rate":
+            expect["prior_turn_rate"] = (N,)
     kinds = [k for k in ROLLOUT_KINDS if k != "hypothetical" or meta["given"]]
     for r in kinds:
         expect[f"{r}.params"] = (K, T, N, 5)
@@ -469,6 +493,8 @@ def check_case(case_path, fdir):
                 cmp("headings_est", enc.headings)
             if has_prior:
                 cmp("prior_velocity", enc.prior_vel)
+                if "prior_turn_rate" in t:
+                    cmp("prior_turn_rate", enc.prior_turn)
             for r in kinds:
                 out = enc.rollout(r, fut=fut64.to(dtype), given=meta["given"])
                 cmp(f"{r}.params", out["params"])
@@ -497,6 +523,8 @@ def check_case(case_path, fdir):
         close(f"{name} naive headings_est", nv.headings, t["headings_est"], 1e-6)
     if has_prior:
         close(f"{name} naive prior_velocity", nv.vel, t["prior_velocity"], 1e-6)
+        if "prior_turn_rate" in t:
+            close(f"{name} naive prior_turn_rate", nv.turn, t["prior_turn_rate"], 1e-6)
     for r in kinds:
         par, pos = nv.rollout(r, fut64.numpy(), meta["given"])
         close(f"{name} naive {r}.params", par, t[f"{r}.params"], 2e-5)
@@ -592,17 +620,17 @@ def teacher_equals_independent(fdir):
 
 def zero_output_is_constant_velocity():
     """A prior model whose output layer gives zero means predicts the constant-velocity path."""
-    print("constant-velocity prior, zero output layer")
+    print("priors (constant velocity, turn rate), zero output layer")
     rng = np.random.default_rng(12)
     H, T, N = 8, 6, 4
     worst = 0.0
     for pov in ("translate", "rotate"):
-        for fit in (2, 4):
+        for prior, fit in (("constant_velocity", 2), ("constant_velocity", 4), ("constant_turn_rate", 2)):
             params = dict(modes=3, encoder_size=8, decoder_size=8, hist_len_orig_hz=H - 1,
                           fut_len_orig_hz=T, subsampling=1, dyn_embedding_size=4,
                           input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
                           bi_direc=pov == "rotate", remove_y_mean=False, point_of_view=pov,
-                          prior="constant_velocity", prior_fit_steps=fit)
+                          prior=prior, prior_fit_steps=fit, prior_turn_steps=3)
             torch.manual_seed(3)
             net = MFPNet(params).double()
             with torch.no_grad():
@@ -620,6 +648,12 @@ def zero_output_is_constant_velocity():
                 rel = hist[n, -fit:] - hist[n, -1]
                 v = np.array([np.polyfit(np.arange(fit), rel[:, d], 1)[0] for d in range(2)])
                 want[n] = hist[n, -1] + np.arange(1, T + 1)[:, None] * v
+                if prior == "constant_turn_rate":
+                    # complex numbers: the last displacement turned by the turn rate every step
+                    z = complex(*(hist[n, -1] - hist[n, -2]))
+                    w = np.angle(z / complex(*(hist[n, -4] - hist[n, -5]))) / 3
+                    path = np.cumsum(z * np.exp(1j * w * np.arange(1, T + 1)))
+                    want[n] = hist[n, -1] + np.stack([path.real, path.imag], -1)
             nbrs = [[m for m in range(N) if m != n] for n in range(N)]
             h = torch.from_numpy(hist)
             plan = torch.from_numpy(want + 1.0)
@@ -628,10 +662,10 @@ def zero_output_is_constant_velocity():
                 for kind in ("interactive", "independent", "hypothetical"):
                     out = enc.rollout(kind, fut=plan, given=[0])
                     mean, _ = world_gaussians(out["params"], enc.ref, enc.rot, enc.base)
-                    err = close(f"zero output {pov} fit {fit} {kind}: mean == constant velocity",
+                    err = close(f"zero output {pov} {prior} fit {fit} {kind}: mean == the prior path",
                                 mean, np.broadcast_to(want[:, None], mean.shape), 1e-8, 0.0)
                     worst = max(worst, err)
-    print(f"   every mode's mean is the constant-velocity path (max err {worst:.1e} m at 4e6 m)")
+    print(f"   every mode's mean is the prior's path, constant velocity or turn rate (max err {worst:.1e} m at 4e6 m)")
 
 
 def displacement_inputs_are_translation_invariant(fdir):

@@ -71,6 +71,8 @@ def make_config(params: dict, name: str) -> dict:
         # Written only with a prior, so files of prior-free models stay byte-identical.
         config["prior"] = str(p["prior"])
         config["prior_fit_steps"] = int(p["prior_fit_steps"])
+    if p["prior"] == "constant_turn_rate":
+        config["prior_turn_steps"] = int(p["prior_turn_steps"])
     if p["history_input"] != "position":
         # Written only with displacement inputs, so files of position-input models stay byte-identical.
         config["history_input"] = str(p["history_input"])

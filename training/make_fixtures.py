@@ -232,6 +232,17 @@ def case_specs():
              description="small sizes, K=2, bidirectional, translate point of view, constant-velocity "
                          "prior fitted by least squares to the last 4 history points, remove_y_mean "
                          "with a non-zero y_mean, partial lists (agent 1 has none)"),
+        # Constant-turn-rate prior: the velocity turns by the history's last turn rate every step.
+        dict(name="small_k3_bi_rotate_ctr2", seed=211, sizes=SMALL_SIZES, modes=3, bi=True, n=6,
+             nbrs="radius40_drop2", given=[2], y_mean=None, heading_spread=None, headings="estimated",
+             special={1: "stationary", 4: "stopped"}, speeds=(3.0, 12.0), yaw_rate_std=0.3,
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="constant_turn_rate",
+                        prior_fit_steps=2, prior_turn_steps=2),
+             description="small sizes, K=3, bidirectional, rotate point of view with estimated "
+                         "headings, constant-turn-rate prior (last displacement turned by the "
+                         "turn rate over the last 2 steps), remove_y_mean false; agent 1 stationary "
+                         "and agent 4 stopped (zero turn rate); prior_velocity and prior_turn_rate "
+                         "hold the fitted values"),
         # Standardised displacement inputs (issue 12): the encoder runs over the H - 1 displacements.
         dict(name="small_k3_bi_rotate_disp_cv2", seed=209, sizes=SMALL_SIZES, modes=3, bi=True, n=6,
              nbrs="radius40_drop2", given=[4], y_mean=None, heading_spread=None, headings="estimated",
@@ -335,6 +346,8 @@ def make_case(spec, out_dir, verbose=True):
                 tensors[key] = f32(enc[key])
         if p["prior"] != "none":
             tensors["prior_velocity"] = f32(enc.prior_vel)
+        if p["prior"] == "constant_turn_rate":
+            tensors["prior_turn_rate"] = f32(enc.prior_turn)
         stats = {}
         for kind in ROLLOUT_KINDS:
             if kind == "hypothetical" and not spec["given"]:

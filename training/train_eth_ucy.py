@@ -26,7 +26,7 @@ sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
 from mfp_train import em  # noqa: E402
-from mfp_train.recipe import add_recipe_args, recipe_kwargs  # noqa: E402
+from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import OBS, DT, default_data_dir, radius_neighbours, split_sets  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 
@@ -59,8 +59,7 @@ def model_params(args) -> dict:
         "point_of_view": args.point_of_view,
         "sigma": "inverse_std",
         "neighbors": {"policy": "radius", "radius": args.radius},
-        "prior": "constant_velocity" if args.prior_cv else "none",
-        "prior_fit_steps": args.prior_fit_steps,
+        **prior_params(args),
         "history_input": args.history_input,
     }
 

@@ -24,7 +24,7 @@ sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
 from mfp_train import em, nuscenes  # noqa: E402
-from mfp_train.recipe import add_recipe_args, recipe_kwargs  # noqa: E402
+from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 
@@ -62,8 +62,7 @@ def model_params(args, name):
         "remove_y_mean": not args.prior_cv if args.remove_y_mean is None else args.remove_y_mean,
         "rbf_kernel": "l2", "rbf_scale": 1.0, "point_of_view": "rotate", "sigma": "inverse_std",
         "neighbors": {"policy": "radius", "radius": args.radius},
-        "prior": "constant_velocity" if args.prior_cv else "none",
-        "prior_fit_steps": args.prior_fit_steps,
+        **prior_params(args),
     }
 
 
@@ -71,6 +70,7 @@ def check_rescale(params, params_m, sd_u, ym_u, sd_m, ym_m, scenes, scale):
     """The metre model on metres == scale x the trained model on scaled positions."""
     from mfp_train.reference import world_gaussians
     nu, nm = MFPNet(params), MFPNet(params_m)
+    nu.length_unit = scale
     nu.load_state_dict(sd_u); nm.load_state_dict(sd_m)
     worst = 0.0
     with torch.no_grad():
@@ -156,6 +156,7 @@ def main(argv=None):
         params.update(history_input="displacement", displacement_mean=mean, displacement_std=std)
         print(f"displacement inputs (model units): mean {mean}, std {std}", flush=True)
     net = MFPNet(params)
+    net.length_unit = args.scale
     if args.init:
         # The checkpoint is in metres: back to the training unit (the same exact rescaling, by 1 / scale).
         init = torch.load(args.init, weights_only=False)
@@ -178,17 +179,19 @@ def main(argv=None):
     sd_m = em.rescale_state_dict(best, args.scale, args.modes, history_input=args.history_input)
     params_m = em.rescale_params(params, args.scale)
     y_mean_m = y_mean * args.scale
-    check_rescale(params, params_m, best, y_mean, sd_m, y_mean_m, va[:5], args.scale)
-    params = params_m
-    net = MFPNet(params)
-    net.load_state_dict(sd_m)
-    os.makedirs(args.ckpt_dir, exist_ok=True)
     stages = []
     if args.init:
         stages = init.get("stages", [])
     stages = stages + [{"args": vars(args), "history": history, "train_minutes": round(minutes, 2)}]
-    torch.save({"state_dict": sd_m, "y_mean": y_mean_m, "params": params, "history": history,
-                "trained_scale": args.scale, "stages": stages}, os.path.join(args.ckpt_dir, name + ".pth"))
+    # Saved before the check, so a failed check keeps the run (the trained-unit weights too).
+    os.makedirs(args.ckpt_dir, exist_ok=True)
+    torch.save({"state_dict": sd_m, "y_mean": y_mean_m, "params": params_m, "history": history,
+                "trained_scale": args.scale, "trained_state_dict": best, "stages": stages},
+               os.path.join(args.ckpt_dir, name + ".pth"))
+    check_rescale(params, params_m, best, y_mean, sd_m, y_mean_m, va[:5], args.scale)
+    params = params_m
+    net = MFPNet(params)
+    net.load_state_dict(sd_m)
     export_model(net, params, y_mean_m if params["remove_y_mean"] else None, args.out, name)
     info = {"args": vars(args), "params": params, "n_params": n_params, "train_minutes": round(minutes, 2),
             "train_agents": sum(len(s["hist"]) for s in tr), "val_agents": sum(len(s["hist"]) for s in va),

@@ -4,7 +4,8 @@
 
 On the simulator's validation seeds and the nuScenes TRAIN and VAL scenes (never TEST): constant
 velocity (last displacement), zero velocity for parked vehicles (moved < 0.5 m over the history),
-a speed damping of 0.98 per step for moving ones, and a least-squares linear map from the 16
+a speed damping of 0.98 per step for moving ones, the constant-turn-rate prior's path (the last
+displacement turned every step by the turn rate over the last 2 steps), and a least-squares linear map from the 16
 point-of-view history positions (heading-rotated, current position at the origin) to the 25 future
 offsets from constant velocity, fitted on the simulated training windows. weights/README.md quotes
 it ("Learning the means"): if these beat constant velocity, a network that does not has not learned
@@ -23,7 +24,10 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
+import torch  # noqa: E402
+
 from mfp_train import nuscenes  # noqa: E402
+from mfp_train.reference import prior_path, prior_turn_rate  # noqa: E402
 
 T = 25
 
@@ -51,8 +55,16 @@ def cv_path(lh):
     return (lh[:, -1] - lh[:, -2])[:, None, :] * np.arange(1, T + 1)[None, :, None]
 
 
+def turn_rate_path(lh, k=2):
+    """The constant-turn-rate prior's path (mfp_train/reference.py, turn rate over the last k steps)."""
+    h = torch.as_tensor(lh, dtype=torch.float64)
+    vel = h[:, -1] - h[:, -2]
+    return prior_path(vel, prior_turn_rate(h, k), T).numpy()
+
+
 def report(name, lh, lf, w):
     cv = cv_path(lh)
+    ctr = turn_rate_path(lh)
     parked = np.linalg.norm(lh[:, -1] - lh[:, 0], axis=-1) < nuscenes.PARKED_M
     damp = (lh[:, -1] - lh[:, -2])[:, None, :] * np.cumsum(0.98 ** np.arange(1, T + 1))[None, :, None]
     rules = np.where(parked[:, None, None], 0.0, damp)
@@ -61,8 +73,8 @@ def report(name, lh, lf, w):
     def err(p, m=slice(None)):
         e = np.linalg.norm(p - lf, axis=-1)[m]
         return f"{e.mean():.3f} / {e[:, -1].mean():.3f}"
-    print(f"| {name} | {len(lh)} | {parked.mean():.0%} | {err(cv)} | {err(rules)} | {err(linear)} | "
-          f"{err(cv, ~parked)} | {err(linear, ~parked)} |")
+    print(f"| {name} | {len(lh)} | {parked.mean():.0%} | {err(cv)} | {err(ctr)} | {err(rules)} | {err(linear)} | "
+          f"{err(cv, ~parked)} | {err(ctr, ~parked)} | {err(linear, ~parked)} |")
 
 
 def main(argv=None):
@@ -76,8 +88,8 @@ def main(argv=None):
     w = np.linalg.lstsq(features(lh), (lf - cv_path(lh)).reshape(len(lh), -1), rcond=None)[0]
     print("ADE / FDE in metres; rules: zero velocity if parked, else speed x0.98 per step; "
           "linear: fitted on the simulated training windows\n")
-    print("| windows | agents | parked | CV | rules | linear | CV, moving | linear, moving |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| windows | agents | parked | CV | turn rate | rules | linear | CV, moving | turn rate, moving | linear, moving |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     report("simulated validation seeds", *point_of_view(d["windows"]["val"]), w)
     for split in ("train", "val"):
         report(f"nuScenes {split.upper()}", *point_of_view(nuscenes.load_windows(split, args.real_data)), w)

@@ -13,6 +13,9 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
                     help="no constant-velocity prior (the reference network)")
     ap.add_argument("--prior-fit-steps", type=int, default=2,
                     help="history points of the prior's velocity fit (2 = last displacement)")
+    ap.add_argument("--turn-rate", type=int, default=0, metavar="K",
+                    help="constant-turn-rate prior: the velocity turns every step by the history's turn "
+                         "rate over its last K steps (0: constant velocity)")
     ap.add_argument("--remove-y-mean", dest="remove_y_mean", action="store_true", default=None,
                     help="subtract y_mean (default: only without the prior)")
     ap.add_argument("--keep-y-mean", dest="remove_y_mean", action="store_false")
@@ -43,6 +46,15 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
                     help="scale of the gradient the spread outputs pass to the decoder below them (0: none)")
     ap.add_argument("--clip", type=float, default=10.0, help="gradient-norm clip of each update")
     ap.add_argument("--max-minutes", type=float, default=None)
+
+
+def prior_params(args) -> dict:
+    """The model config's prior keys for these options."""
+    if not args.prior_cv:
+        return dict(prior="none", prior_fit_steps=args.prior_fit_steps)
+    if args.turn_rate:
+        return dict(prior="constant_turn_rate", prior_fit_steps=args.prior_fit_steps, prior_turn_steps=args.turn_rate)
+    return dict(prior="constant_velocity", prior_fit_steps=args.prior_fit_steps)
 
 
 def recipe_kwargs(args) -> dict:

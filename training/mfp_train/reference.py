@@ -44,12 +44,13 @@ _DEFAULTS = {
     "context_width": 60,
     "prior": "none",
     "prior_fit_steps": 2,
+    "prior_turn_steps": 2,
     "history_input": "position",
     "displacement_mean": (0.0, 0.0),
     "displacement_std": (1.0, 1.0),
 }
 
-PRIORS = ("none", "constant_velocity")
+PRIORS = ("none", "constant_velocity", "constant_turn_rate")
 HISTORY_INPUTS = ("position", "displacement")
 
 # Raster context (use_context): feature width and the channels of every convolution.
@@ -100,6 +101,9 @@ def resolve_params(params: dict) -> dict:
     fit = int(p["prior_fit_steps"])
     if p["prior"] != "none" and not 2 <= fit <= p["hist_steps"]:
         raise ValueError(f"prior_fit_steps must be in 2..hist_steps = {p['hist_steps']}, got {fit}")
+    turn = int(p["prior_turn_steps"])
+    if p["prior"] == "constant_turn_rate" and not 1 <= turn <= p["hist_steps"] - 2:
+        raise ValueError(f"prior_turn_steps must be in 1..hist_steps - 2 = {p['hist_steps'] - 2}, got {turn}")
     if p["history_input"] not in HISTORY_INPUTS:
         raise ValueError(f"history_input must be one of {HISTORY_INPUTS}, got {p['history_input']!r}")
     if p["history_input"] == "displacement":
@@ -177,6 +181,35 @@ def prior_velocity(local_hist: torch.Tensor, fit_steps: int) -> torch.Tensor:
     return (x[None, :, None] * centred).sum(1) / (x * x).sum()
 
 
+def prior_turn_rate(local_hist: torch.Tensor, turn_steps: int, eps: float = HEADING_EPS) -> torch.Tensor:
+    """Constant-turn-rate prior: turn per step [N] (radians) of the motion direction.
+
+    The angle from the displacement ``turn_steps`` steps before the last one to the last one,
+    divided by ``turn_steps``; 0 where either displacement is shorter than ``eps`` (HEADING_EPS
+    metres: a standing agent has no direction to turn) or the history is too short.
+    """
+    n, h = local_hist.shape[0], local_hist.shape[1]
+    k = int(turn_steps)
+    if h < k + 2:
+        return torch.zeros(n, dtype=local_hist.dtype)
+    d1 = local_hist[:, -1] - local_hist[:, -2]
+    d0 = local_hist[:, -1 - k] - local_hist[:, -2 - k]
+    cross = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+    dot = (d0 * d1).sum(-1)
+    moving = (torch.linalg.norm(d1, dim=-1) >= eps) & (torch.linalg.norm(d0, dim=-1) >= eps)
+    return torch.where(moving, torch.atan2(cross, dot) / k, torch.zeros_like(dot))
+
+
+def prior_path(vel: torch.Tensor, turn: torch.Tensor, fut_steps: int) -> torch.Tensor:
+    """[N, T, 2]: sum over s = 1..t+1 of the velocity turned by s * turn (turn = 0: (t + 1) * vel)."""
+    s = torch.arange(1, fut_steps + 1, dtype=vel.dtype)
+    a = s[None, :] * turn[:, None]                                       # [N, T]
+    c, si = torch.cos(a), torch.sin(a)
+    step = torch.stack([c * vel[:, None, 0] - si * vel[:, None, 1],
+                        si * vel[:, None, 0] + c * vel[:, None, 1]], -1)  # [N, T, 2]
+    return torch.cumsum(step, 1)
+
+
 def neighbours_to_csr(nbrs: Sequence[Sequence[int]]):
     """CSR (nbr_index [E], nbr_offsets [N+1]) of neighbour lists, as int64 tensors."""
     offsets = [0]
@@ -198,6 +231,9 @@ class MFPNet(nn.Module):
         super().__init__()
         p = resolve_params(params)
         self.p = p
+        # Metres per length unit of the inputs: a trainer that feeds positions / scale sets it to
+        # scale, so the turn-rate threshold (HEADING_EPS metres) means what it means in the engine.
+        self.length_unit = 1.0
         self.modes = int(p["modes"])
         self.enc_size = int(p["encoder_size"])
         self.dec_size = int(p["decoder_size"])
@@ -343,17 +379,23 @@ class MFPNet(nn.Module):
             y_mean = torch.zeros(self.fut_steps, 2, dtype=dtype)
         y_mean = y_mean.to(dtype)
         steps = torch.arange(1, self.fut_steps + 1, dtype=dtype)
-        if self.p["prior"] == "constant_velocity":
+        if self.p["prior"] != "none":
             prior_vel = prior_velocity(local, int(self.p["prior_fit_steps"]))
         else:
             prior_vel = torch.zeros(n, 2, dtype=dtype)
+        prior_turn = torch.zeros(n, dtype=dtype)
+        if self.p["prior"] == "constant_turn_rate":
+            prior_turn = prior_turn_rate(local, int(self.p["prior_turn_steps"]), HEADING_EPS / self.length_unit)
         # base[n, t]: what a zero network output means, in n's point of view (y_mean + prior).
-        base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
+        if self.p["prior"] == "constant_turn_rate":
+            base = y_mean[None, :, :] + prior_path(prior_vel, prior_turn, self.fut_steps)
+        else:
+            base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
         return SceneEncoding(
             self, dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nbr_atten_enc,
                        enc=enc, mode_probs=mode_probs, **extra),
             ref=ref, rot=rot, headings=headings, owner=owner, nbr_index=nbr_index,
-            nbr_offsets=nbr_offsets, y_mean=y_mean, prior_vel=prior_vel, base=base,
+            nbr_offsets=nbr_offsets, y_mean=y_mean, prior_vel=prior_vel, prior_turn=prior_turn, base=base,
             feeds_positions=self.p["prior"] != "none",
         )
 
@@ -543,6 +585,7 @@ def params_from_config(config: dict) -> dict:
         "name": config["name"],
         "prior": config.get("prior", "none"),
         "prior_fit_steps": config.get("prior_fit_steps", 2),
+        "prior_turn_steps": config.get("prior_turn_steps", 2),
         "history_input": config.get("history_input", "position"),
         "displacement_mean": config.get("displacement_mean", [0.0, 0.0]),
         "displacement_std": config.get("displacement_std", [1.0, 1.0]),

@@ -152,6 +152,9 @@ pub struct InfoDoc<'a> {
     /// History points of the prior's velocity fit (only with a prior).
     #[serde(skip_serializing_if = "Option::is_none")]
     prior_fit_steps: Option<usize>,
+    /// Steps of the turn-rate measurement (only with `constant_turn_rate`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prior_turn_steps: Option<usize>,
     /// The encoder's per-step input, shown even when `position` (the config omits it then).
     history_input: HistoryInput,
     /// Standardisation of displacement inputs (only with them).
@@ -172,6 +175,8 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
         prior: model.config().prior,
         prior_fit_steps: (model.config().prior != Prior::None)
             .then(|| model.config().prior_fit_steps()),
+        prior_turn_steps: (model.config().prior == Prior::ConstantTurnRate)
+            .then(|| model.config().prior_turn_steps()),
         history_input: model.config().history_input,
         displacement_mean: model.config().displacement_mean,
         displacement_std: model.config().displacement_std,

@@ -779,8 +779,30 @@ fn import_takes_the_prior_and_info_shows_it() {
         (&json!("constant_velocity"), &json!(3))
     );
     assert_eq!(doc["config"]["prior_fit_steps"], 3);
+    assert!(doc.get("prior_turn_steps").is_none());
     let model = Model::load(&out).unwrap();
     assert_eq!(model.config().prior_fit_steps(), 3);
+    // The turn-rate prior adds its steps (1..=hist_steps - 2), in the file and in info.
+    let mut ctr = p.clone();
+    ctr["prior"] = json!("constant_turn_rate");
+    ctr["prior_turn_steps"] = json!(2);
+    let (out, o) = fx.import(&sd, &ctr, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(
+        (
+            &doc["prior"],
+            &doc["prior_fit_steps"],
+            &doc["prior_turn_steps"]
+        ),
+        (&json!("constant_turn_rate"), &json!(3), &json!(2))
+    );
+    assert_eq!(doc["config"]["prior_turn_steps"], 2);
+    ctr["prior_turn_steps"] = json!(3);
+    assert_fails(
+        &fx.import(&sd, &ctr, &[]).1,
+        &["prior_turn_steps = 3", "hist_steps - 2 (= 2)"],
+    );
     // The fit must lie in 2..=hist_steps (4 here); an unknown prior is named.
     p["prior_fit_steps"] = json!(5);
     assert_fails(

@@ -14,6 +14,7 @@ use crate::limits::{
 pub use crate::variants::{
     HistoryInput, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention,
     DEFAULT_DISPLACEMENT_MEAN, DEFAULT_DISPLACEMENT_STD, DEFAULT_PRIOR_FIT_STEPS,
+    DEFAULT_PRIOR_TURN_STEPS,
 };
 
 /// Current version of the on-disk config.
@@ -126,6 +127,12 @@ pub struct ModelConfig {
     /// it then and fills it in with a prior, so a parsed config writes it exactly with a prior.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prior_fit_steps: Option<usize>,
+    /// Steps k between the two displacements of the turn rate (the last one and the one k
+    /// steps earlier), 1..=hist_steps−2; `None` means [`DEFAULT_PRIOR_TURN_STEPS`]. Like
+    /// `prior_fit_steps`, but kept only with `constant_turn_rate`, so the files of the other
+    /// priors are unchanged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_turn_steps: Option<usize>,
     /// Written only when not `position`, so configs of position-input models stay as they were.
     #[serde(default, skip_serializing_if = "HistoryInput::is_position")]
     pub history_input: HistoryInput,
@@ -177,6 +184,7 @@ impl ModelConfig {
             neighbors: NeighborPolicy::All,
             prior: Prior::None,
             prior_fit_steps: None,
+            prior_turn_steps: None,
             history_input: HistoryInput::Position,
             displacement_mean: None,
             displacement_std: None,
@@ -213,10 +221,25 @@ impl ModelConfig {
         self.prior_fit_steps.unwrap_or(DEFAULT_PRIOR_FIT_STEPS)
     }
 
+    /// Steps between the two displacements the prior's turn rate is measured from.
+    pub fn prior_turn_steps(&self) -> usize {
+        self.prior_turn_steps.unwrap_or(DEFAULT_PRIOR_TURN_STEPS)
+    }
+
     /// This config with the constant-velocity prior fitted to `fit_steps` history points.
     pub fn with_constant_velocity(mut self, fit_steps: usize) -> Self {
         self.prior = Prior::ConstantVelocity;
         self.prior_fit_steps = Some(fit_steps);
+        self.prior_turn_steps = None;
+        self
+    }
+
+    /// This config with the constant-turn-rate prior: the velocity fitted to `fit_steps`
+    /// history points, turning at the rate measured over `turn_steps` steps.
+    pub fn with_constant_turn_rate(mut self, fit_steps: usize, turn_steps: usize) -> Self {
+        self.prior = Prior::ConstantTurnRate;
+        self.prior_fit_steps = Some(fit_steps);
+        self.prior_turn_steps = Some(turn_steps);
         self
     }
 
@@ -227,7 +250,11 @@ impl ModelConfig {
         config.validate()?;
         config.prior_fit_steps = match config.prior {
             Prior::None => None,
-            Prior::ConstantVelocity => Some(config.prior_fit_steps()),
+            Prior::ConstantVelocity | Prior::ConstantTurnRate => Some(config.prior_fit_steps()),
+        };
+        config.prior_turn_steps = match config.prior {
+            Prior::None | Prior::ConstantVelocity => None,
+            Prior::ConstantTurnRate => Some(config.prior_turn_steps()),
         };
         (config.displacement_mean, config.displacement_std) = match config.history_input {
             HistoryInput::Position => (None, None),
@@ -292,6 +319,16 @@ impl ModelConfig {
             return Err(MfpError::config(format!(
                 "prior_fit_steps = {fit} is outside 2..=hist_steps (= {})",
                 self.hist_steps
+            )));
+        }
+        // The turn rate compares the last displacement with one k steps earlier: k + 2 points.
+        let turn = self.prior_turn_steps();
+        if self.prior == Prior::ConstantTurnRate
+            && (turn < 1 || turn > self.hist_steps.saturating_sub(2))
+        {
+            return Err(MfpError::config(format!(
+                "prior_turn_steps = {turn} is outside 1..=hist_steps - 2 (= {})",
+                self.hist_steps.saturating_sub(2)
             )));
         }
         if self.history_input == HistoryInput::Displacement {
@@ -408,165 +445,4 @@ impl ModelConfig {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn reference_round_trips_through_json() {
-        let c = ModelConfig::reference(3);
-        let back = ModelConfig::from_json(&c.to_json()).unwrap();
-        assert_eq!(c, back);
-        assert_eq!(c.dec_input_size(), 122);
-        assert_eq!(c.enc_size(), 112);
-        let mut c = ModelConfig::reference(3);
-        c.use_context = true;
-        let back = ModelConfig::from_json(&c.to_json()).unwrap();
-        assert_eq!(back.enc_size(), 176);
-        assert_eq!(back.dec_input_size(), 186);
-        assert_eq!(back.context_shape().unwrap().flat_size(), 960);
-    }
-
-    #[test]
-    fn context_crop_sizes_are_checked() {
-        let mut c = ModelConfig::reference(2);
-        c.use_context = true;
-        c.context_height = 20;
-        assert!(c.validate().unwrap_err().to_string().contains("too small"));
-        c.context_height = 100_000;
-        assert!(c.validate().unwrap_err().to_string().contains("too large"));
-        // Without context the crop size is not looked at.
-        c.use_context = false;
-        assert!(c.validate().is_ok());
-    }
-
-    #[test]
-    fn absurd_sizes_are_refused() {
-        let mut c = ModelConfig::reference(3);
-        c.decoder_size = 1 << 40;
-        let err = ModelConfig::from_json(&c.to_json()).unwrap_err();
-        assert!(err.to_string().contains("decoder_size"), "{err}");
-        let mut c = ModelConfig::reference(0);
-        c.name = "x".into();
-        assert!(c.validate().unwrap_err().to_string().contains("modes"));
-    }
-
-    #[test]
-    fn prior_fields_are_written_only_with_a_prior() {
-        let old = ModelConfig::reference(2).to_json();
-        assert!(!old.contains("prior"), "{old}");
-        let back = ModelConfig::from_json(&old).unwrap();
-        assert_eq!(back.prior, Prior::None);
-        assert_eq!(back.to_json(), old);
-        // Without a prior a fit is ignored and dropped.
-        let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
-        v["prior"] = "none".into();
-        v["prior_fit_steps"] = 3.into();
-        assert_eq!(
-            ModelConfig::from_json(&v.to_string()).unwrap().to_json(),
-            old
-        );
-        // With one both are written, the fit filled in when absent.
-        v["prior"] = "constant_velocity".into();
-        v.as_object_mut().unwrap().remove("prior_fit_steps");
-        let c = ModelConfig::from_json(&v.to_string()).unwrap();
-        assert_eq!(
-            (c.prior, c.prior_fit_steps),
-            (Prior::ConstantVelocity, Some(2))
-        );
-        let json = c.to_json();
-        assert!(json.contains(r#""prior":"constant_velocity","prior_fit_steps":2"#));
-        assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
-        let c = ModelConfig::reference(2).with_constant_velocity(16);
-        assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
-    }
-
-    #[test]
-    fn prior_fit_steps_and_kind_are_checked() {
-        for fit in [0, 1, 17] {
-            let c = ModelConfig::reference(2).with_constant_velocity(fit);
-            let err = ModelConfig::from_json(&c.to_json())
-                .unwrap_err()
-                .to_string();
-            assert!(
-                err.contains("prior_fit_steps") && err.contains("2..=hist_steps (= 16)"),
-                "{err}"
-            );
-        }
-        let mut v: serde_json::Value =
-            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
-        v["prior"] = "constant_acceleration".into();
-        let err = ModelConfig::from_json(&v.to_string())
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("constant_acceleration"), "{err}");
-        v["prior"] = "constant_velocity".into();
-        v["prior_fit_steps"] = (-1).into();
-        assert!(ModelConfig::from_json(&v.to_string()).is_err());
-    }
-
-    #[test]
-    fn displacement_fields_are_written_only_with_displacement_inputs() {
-        let old = ModelConfig::reference(2).to_json();
-        assert!(!old.contains("history_input") && !old.contains("displacement"));
-        // Position inputs: the statistics are ignored and dropped.
-        let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
-        v["history_input"] = "position".into();
-        v["displacement_std"] = serde_json::json!([2.0, 3.0]);
-        let c = ModelConfig::from_json(&v.to_string()).unwrap();
-        assert_eq!((c.encoder_steps(), c.to_json()), (16, old.clone()));
-        // Displacement inputs: both written, the identity filled in when absent.
-        v["history_input"] = "displacement".into();
-        v.as_object_mut().unwrap().remove("displacement_std");
-        let c = ModelConfig::from_json(&v.to_string()).unwrap();
-        assert_eq!(c.encoder_steps(), 15);
-        assert_eq!(c.displacement_stats(), ([0.0, 0.0], [1.0, 1.0]));
-        let json = c.to_json();
-        assert!(
-            json.contains(r#""history_input":"displacement","displacement_mean":[0.0,0.0],"displacement_std":[1.0,1.0]"#),
-            "{json}"
-        );
-        assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
-        let c = ModelConfig::reference(2).with_displacement_inputs([0.25, -0.01], [0.2, 0.07]);
-        assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
-    }
-
-    #[test]
-    fn displacement_statistics_and_history_length_are_checked() {
-        for (mean, std, what) in [
-            ([0.0, f64::NAN], [1.0, 1.0], "displacement_mean"),
-            ([0.0, 0.0], [1.0, 0.0], "displacement_std"),
-            ([0.0, 0.0], [-1.0, 1.0], "displacement_std"),
-            ([0.0, 0.0], [1.0, f64::INFINITY], "displacement_std"),
-        ] {
-            let c = ModelConfig::reference(2).with_displacement_inputs(mean, std);
-            let err = c.validate().unwrap_err().to_string();
-            assert!(err.contains(what), "{err}");
-        }
-        let mut c = ModelConfig::reference(2).with_displacement_inputs([0.0; 2], [1.0; 2]);
-        c.hist_steps = 1;
-        let err = c.validate().unwrap_err().to_string();
-        assert!(err.contains("hist_steps >= 2"), "{err}");
-        let mut v: serde_json::Value =
-            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
-        v["history_input"] = "velocity".into();
-        let err = ModelConfig::from_json(&v.to_string())
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("velocity"), "{err}");
-        v["history_input"] = "displacement".into();
-        v["displacement_mean"] = serde_json::json!([0.0]);
-        assert!(ModelConfig::from_json(&v.to_string()).is_err());
-    }
-
-    #[test]
-    fn unknown_keys_and_bad_variants_are_refused() {
-        let mut v: serde_json::Value =
-            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
-        v["rbf_kernel"] = "cosine".into();
-        assert!(ModelConfig::from_json(&v.to_string()).is_err());
-        let mut v: serde_json::Value =
-            serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
-        v["bogus"] = 1.into();
-        assert!(ModelConfig::from_json(&v.to_string()).is_err());
-    }
-}
+mod tests;

@@ -45,6 +45,7 @@ const USED: &[&str] = &[
     "units",
     "prior",
     "prior_fit_steps",
+    "prior_turn_steps",
     "history_input",
     "displacement_mean",
     "displacement_std",
@@ -192,9 +193,17 @@ pub fn config_from_params(
     // As training/export.py: dt defaults to 0.1 s per original step, rounded to 1e-9 s.
     let default_dt = (0.1 * subsampling as f64 * 1e9).round() / 1e9;
     let reference = ModelConfig::reference(1);
-    let prior = p.typed("prior", Prior::None, "\"none\" or \"constant_velocity\"")?;
+    let prior = p.typed(
+        "prior",
+        Prior::None,
+        "\"none\", \"constant_velocity\" or \"constant_turn_rate\"",
+    )?;
     let fit = match p.get("prior_fit_steps") {
         Some(_) => Some(p.size("prior_fit_steps")?),
+        None => None,
+    };
+    let turn = match p.get("prior_turn_steps") {
+        Some(_) => Some(p.size("prior_turn_steps")?),
         None => None,
     };
     // Written exactly when there is a prior, as training/export.py does.
@@ -205,7 +214,22 @@ pub fn config_from_params(
             }
             None
         }
-        Prior::ConstantVelocity => Some(fit.unwrap_or(crate::config::DEFAULT_PRIOR_FIT_STEPS)),
+        Prior::ConstantVelocity | Prior::ConstantTurnRate => {
+            Some(fit.unwrap_or(crate::config::DEFAULT_PRIOR_FIT_STEPS))
+        }
+    };
+    // Written exactly with the turn-rate prior.
+    let prior_turn_steps = match prior {
+        Prior::None | Prior::ConstantVelocity => {
+            if turn.is_some() {
+                warnings.push(format!(
+                    "prior is {}, prior_turn_steps ignored",
+                    serde_json::to_string(&prior).unwrap_or_default()
+                ));
+            }
+            None
+        }
+        Prior::ConstantTurnRate => Some(turn.unwrap_or(crate::config::DEFAULT_PRIOR_TURN_STEPS)),
     };
     let history_input = p.typed(
         "history_input",
@@ -272,6 +296,7 @@ pub fn config_from_params(
         )?,
         prior,
         prior_fit_steps,
+        prior_turn_steps,
         history_input,
         displacement_mean,
         displacement_std,
@@ -462,5 +487,37 @@ mod tests {
         assert_eq!(e.to_string(), "missing hyper-parameter `modes`");
         let e = y_mean_from_params(&params(serde_json::json!({"y_mean": [[0, 1]]})), 25);
         assert!(matches!(e, Err(MfpError::Hyperparameter { key, .. }) if key == "y_mean"));
+    }
+    #[test]
+    fn the_turn_rate_prior_takes_prior_turn_steps_and_the_others_ignore_it() {
+        use serde_json::json;
+        let p = params(json!({"prior": "constant_turn_rate"}));
+        let (c, warnings) = config_from_params(&p, "m".into()).unwrap();
+        assert_eq!(
+            (c.prior, c.prior_fit_steps, c.prior_turn_steps),
+            (Prior::ConstantTurnRate, Some(2), Some(2))
+        );
+        assert!(warnings.is_empty(), "{warnings:?}");
+        let p = params(json!({"prior": "constant_turn_rate", "prior_turn_steps": 5}));
+        let (c, _) = config_from_params(&p, "m".into()).unwrap();
+        assert_eq!(c.prior_turn_steps, Some(5));
+        for (prior, warning) in [
+            ("none", "prior is \"none\", prior_turn_steps ignored"),
+            (
+                "constant_velocity",
+                "prior is \"constant_velocity\", prior_turn_steps ignored",
+            ),
+        ] {
+            let p = params(json!({"prior": prior, "prior_turn_steps": 5}));
+            let (c, warnings) = config_from_params(&p, "m".into()).unwrap();
+            assert_eq!(
+                (c.prior_turn_steps, warnings),
+                (None, vec![warning.to_string()])
+            );
+        }
+        // 16 history points: k ≤ 14.
+        let p = params(json!({"prior": "constant_turn_rate", "prior_turn_steps": 15}));
+        let e = config_from_params(&p, "m".into()).unwrap_err().to_string();
+        assert!(e.contains("prior_turn_steps = 15"), "{e}");
     }
 }

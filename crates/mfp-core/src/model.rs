@@ -16,7 +16,7 @@ use crate::futures::{check_futures, check_path, feed};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
-use crate::prior::{base, prior_velocity};
+use crate::prior::{base_paths_into, prior_turn_rate, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 #[cfg(feature = "random-model")]
@@ -36,9 +36,11 @@ pub struct Encoding {
     pub frames: Vec<Frame>,
     /// Headings actually used by a rotating point of view (given or estimated).
     pub headings: Vec<f64>,
-    /// Per agent the constant-velocity prior's velocity per step, in its point of view (zeros
-    /// without a prior).
+    /// Per agent the prior's velocity per step, in its point of view (zeros without a prior).
     pub prior_velocity: Vec<[f64; 2]>,
+    /// Per agent the constant-turn-rate prior's turn per step (radians, counter-clockwise;
+    /// zeros with any other prior).
+    pub prior_turn_rate: Vec<f64>,
     /// `[N, layers·encoder_size]`.
     pub raw_enc: Vec<f32>,
     /// `[N, dyn_embedding_size]`.
@@ -157,6 +159,7 @@ impl Model {
             frames: ws.frames,
             headings: ws.headings,
             prior_velocity: ws.prior_velocity,
+            prior_turn_rate: ws.prior_turn_rate,
             raw_enc: ws.raw_enc,
             hist_enc: ws.hist_enc,
             neighbors: ws.neighbors,
@@ -236,6 +239,7 @@ impl Model {
         ws.frames.clone_from(&enc.frames);
         ws.headings.clone_from(&enc.headings);
         ws.prior_velocity.clone_from(&enc.prior_velocity);
+        ws.prior_turn_rate.clone_from(&enc.prior_turn_rate);
         ws.raw_enc.clone_from(&enc.raw_enc);
         ws.hist_enc.clone_from(&enc.hist_enc);
         ws.neighbors.clone_from(&enc.neighbors);
@@ -276,11 +280,19 @@ impl Model {
             });
         }
         ws.prior_velocity.clear();
+        ws.prior_turn_rate.clear();
         for (a, f) in scene.agents.iter().zip(&ws.frames) {
-            ws.prior_velocity.push(match cfg.prior {
-                Prior::None => [0.0; 2],
-                Prior::ConstantVelocity => prior_velocity(f, &a.history, cfg.prior_fit_steps()),
-            });
+            let fit = cfg.prior_fit_steps();
+            let (v, w) = match cfg.prior {
+                Prior::None => ([0.0; 2], 0.0),
+                Prior::ConstantVelocity => (prior_velocity(f, &a.history, fit), 0.0),
+                Prior::ConstantTurnRate => (
+                    prior_velocity(f, &a.history, fit),
+                    prior_turn_rate(f, &a.history, cfg.prior_turn_steps()),
+                ),
+            };
+            ws.prior_velocity.push(v);
+            ws.prior_turn_rate.push(w);
         }
         // Time-major encoder inputs, [encoder_steps, N, 2]: local positions or displacements.
         zeroed(&mut ws.local, cfg.encoder_steps() * rows * 2);
@@ -420,6 +432,13 @@ impl Model {
                 true
             }
         };
+        base_paths_into(
+            cfg.prior,
+            &self.params.y_mean,
+            &ws.prior_velocity,
+            &ws.prior_turn_rate,
+            &mut ws.prior_base,
+        );
         rollout::run(&self.params, cfg, ws, rows, stepwise);
         self.assemble(ws, stepwise, out);
         Ok(())
@@ -491,11 +510,9 @@ impl Model {
                     let raw = &out.raw[i..i + 5];
                     out.gaussians.push(match cfg.prior {
                         Prior::None => LocalGaussian::from_raw(raw, ym, cfg.sigma),
-                        Prior::ConstantVelocity => LocalGaussian::from_raw_base(
-                            raw,
-                            base(ym, ws.prior_velocity[n], t),
-                            cfg.sigma,
-                        ),
+                        Prior::ConstantVelocity | Prior::ConstantTurnRate => {
+                            LocalGaussian::from_raw_base(raw, ws.prior_base[n * t_n + t], cfg.sigma)
+                        }
                     });
                 }
             }

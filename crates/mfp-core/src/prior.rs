@@ -1,13 +1,16 @@
-//! The constant-velocity prior (`prior = "constant_velocity"`): the network's means are
-//! deviations from each agent's constant-velocity extrapolation, so a zero output layer predicts
+//! The motion priors (`prior = "constant_velocity"` or `"constant_turn_rate"`): the network's
+//! means are deviations from each agent's extrapolated path, so a zero output layer predicts
 //! exactly that path. All geometry in f64, in the agent's point of view.
 //!
-//! `base[n, t] = y_mean[t] + (t + 1) · v[n]` is what a zero network mean stands for at future
-//! step t (0-based); without a prior it is `y_mean[t]`.
+//! `base[n, t] = y_mean[t] + Σ_{s=1}^{t+1} Rot(s·w[n]) v[n]` is what a zero network mean stands
+//! for at future step t (0-based), `Rot(a)` the counter-clockwise turn by a: the velocity `v`
+//! turns by the turn rate `w` every step, its length unchanged. The constant-velocity prior is `w = 0`, `base[n, t] = y_mean[t] + (t + 1) · v[n]`;
+//! without a prior it is `y_mean[t]`.
 
 use nalgebra::Vector2;
 
-use crate::pov::Frame;
+use crate::pov::{Frame, MIN_HEADING_DISPLACEMENT};
+use crate::variants::Prior;
 
 /// Velocity per step of agent `history` (oldest first) in `frame`'s point of view: the
 /// least-squares slope of position against step index over the last `fit_steps` points
@@ -31,14 +34,87 @@ pub fn prior_velocity(frame: &Frame, history: &[Vector2<f64>], fit_steps: usize)
     [num.x / den, num.y / den]
 }
 
-/// `base[n, t]` of an agent with prior velocity `v` at future step `t` (0-based).
+/// Turn rate per step (radians, counter-clockwise positive) of agent `history` (oldest first):
+/// the signed angle from the displacement `turn_steps` = k steps before the last one to the last
+/// one, divided by k. Measured on the local points (as the velocity is) so nothing is lost far
+/// from the world origin.
+///
+/// Zero when the history has fewer than k + 2 points, or when either displacement is shorter
+/// than [`MIN_HEADING_DISPLACEMENT`] (a standing agent has no heading to turn, the same
+/// threshold as the heading estimate).
+pub fn prior_turn_rate(frame: &Frame, history: &[Vector2<f64>], turn_steps: usize) -> f64 {
+    let (h, k) = (history.len(), turn_steps);
+    if k == 0 || h < k + 2 {
+        return 0.0;
+    }
+    let loc = |i: usize| frame.to_local(history[i]);
+    let d1 = loc(h - 1) - loc(h - 2);
+    let d0 = loc(h - 1 - k) - loc(h - 2 - k);
+    if d1.norm() < MIN_HEADING_DISPLACEMENT || d0.norm() < MIN_HEADING_DISPLACEMENT {
+        return 0.0;
+    }
+    let cross = d0.x * d1.y - d0.y * d1.x;
+    cross.atan2(d0.dot(&d1)) / k as f64
+}
+
+/// `base[n, t]` of an agent with prior velocity `v` and no turn at future step `t` (0-based).
 pub fn base(y_mean: [f32; 2], v: [f64; 2], t: usize) -> [f64; 2] {
     let s = (t + 1) as f64;
     [y_mean[0] as f64 + s * v[0], y_mean[1] as f64 + s * v[1]]
 }
 
+/// `out[t] = base[n, t]` for every future step (`y_mean.len()`, as many as `out` holds) of an
+/// agent with prior velocity `v` turning by `w` per step. `w = 0` is [`base`] itself, bit for
+/// bit: summing `v` t + 1 times would round differently from `(t + 1) · v`.
+pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, out: &mut [[f64; 2]]) {
+    if w == 0.0 {
+        for (t, (ym, b)) in y_mean.iter().zip(out).enumerate() {
+            *b = base(*ym, v, t);
+        }
+        return;
+    }
+    // The running sum of the turned velocities; each Rot(s·w) from its own angle, so rounding
+    // does not accumulate in the rotation.
+    let mut d = [0.0f64; 2];
+    for (t, (ym, b)) in y_mean.iter().zip(out).enumerate() {
+        let (sin, cos) = ((t + 1) as f64 * w).sin_cos();
+        d[0] += cos * v[0] - sin * v[1];
+        d[1] += sin * v[0] + cos * v[1];
+        *b = [ym[0] as f64 + d[0], ym[1] as f64 + d[1]];
+    }
+}
+
+/// Every agent's base path, `[N, fut_steps]` row-major into `out`, once per prediction, so the
+/// rollout's feedback and the assembled means read it instead of summing rotations per step.
+/// Empty without a prior (the means are then relative to `y_mean` alone). Reuses `out`'s
+/// buffer: no allocation once it has seen a scene of this size.
+pub(crate) fn base_paths_into(
+    prior: Prior,
+    y_mean: &[[f32; 2]],
+    velocity: &[[f64; 2]],
+    turn_rate: &[f64],
+    out: &mut Vec<[f64; 2]>,
+) {
+    out.clear();
+    let steps = y_mean.len();
+    if prior == Prior::None || steps == 0 {
+        return;
+    }
+    out.resize(velocity.len() * steps, [0.0; 2]);
+    for (n, (v, path)) in velocity.iter().zip(out.chunks_exact_mut(steps)).enumerate() {
+        let w = match prior {
+            Prior::None | Prior::ConstantVelocity => 0.0,
+            // An encoding built by hand may lack the rates: no turn then.
+            Prior::ConstantTurnRate => turn_rate.get(n).copied().unwrap_or(0.0),
+        };
+        base_path(y_mean, *v, w, path);
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use std::f64::consts::{FRAC_PI_2, PI};
+
     use super::*;
 
     #[test]
@@ -65,5 +141,179 @@ mod tests {
         // 3 points: x = [1.9, 3.9, 6.1] → slope (6.1 − 1.9) / 2.
         let v = prior_velocity(&Frame::translate(h[3]), &h, 3);
         assert!((v[0] - 2.1).abs() < 1e-12, "{v:?}");
+    }
+
+    /// `n` points on the circle of radius `r` about `c` (far from the origin), `ds` of arc
+    /// apart, counter-clockwise for `ds > 0`: every chord turns by `ds / r` from the last.
+    fn arc(c: [f64; 2], r: f64, ds: f64, n: usize) -> Vec<Vector2<f64>> {
+        (0..n)
+            .map(|i| {
+                let a = 0.3 + i as f64 * ds / r;
+                Vector2::new(c[0] + r * a.cos(), c[1] + r * a.sin())
+            })
+            .collect()
+    }
+
+    fn frames(h: &[Vector2<f64>]) -> [Frame; 2] {
+        let now = h[h.len() - 1];
+        [Frame::translate(now), Frame::rotate(now, 2.1)]
+    }
+
+    #[test]
+    fn a_circle_turns_at_its_curvature_times_the_step() {
+        // 12.5 m radius, 1.5 m per step: w = 0.12 rad per step, whatever k and the view.
+        for ds in [1.5, -1.5] {
+            let h = arc([4.2e6, -3.1e6], 12.5, ds, 8);
+            for f in frames(&h) {
+                for k in 1..=6 {
+                    let w = prior_turn_rate(&f, &h, k);
+                    // Positions round to 1 nm at 4e6 m: angles to about 1e-9.
+                    assert!((w - ds / 12.5).abs() < 1e-8, "ds {ds} k {k}: {w}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn left_turns_are_positive_and_right_turns_negative() {
+        // East, then north-east (left, +45°) or south-east (right, −45°), k = 1.
+        let left = [[0.0, 0.0], [1.0, 0.0], [2.0, 1.0]];
+        let right = [[0.0, 0.0], [1.0, 0.0], [2.0, -1.0]];
+        for (pts, want) in [(left, PI / 4.0), (right, -PI / 4.0)] {
+            let h: Vec<_> = pts.iter().map(|p| Vector2::new(p[0], p[1])).collect();
+            for f in frames(&h) {
+                let w = prior_turn_rate(&f, &h, 1);
+                assert!((w - want).abs() < 1e-12, "{w} vs {want}");
+            }
+        }
+        // A sharp left of 150° is +150°, not a right turn of 210°; halved over k = 2.
+        let a = 150f64.to_radians();
+        let sharp: Vec<_> = [[0.0, 0.0], [1.0, 0.0], [1.0 + a.cos(), a.sin()]]
+            .iter()
+            .map(|p| Vector2::new(p[0], p[1]))
+            .collect();
+        let w = prior_turn_rate(&Frame::translate(sharp[2]), &sharp, 1);
+        assert!((w - a).abs() < 1e-12, "{w}");
+        let mut longer = vec![Vector2::new(-1.0, 0.0)];
+        longer.extend(&sharp);
+        let w = prior_turn_rate(&Frame::translate(longer[3]), &longer, 2);
+        assert!((w - a / 2.0).abs() < 1e-12, "{w}");
+    }
+
+    #[test]
+    fn straight_lines_short_histories_and_standing_agents_do_not_turn() {
+        let line: Vec<_> = (0..6)
+            .map(|i| Vector2::new(4.2e6 + 1.3 * i as f64, -3.1e6))
+            .collect();
+        for k in 1..=4 {
+            assert_eq!(prior_turn_rate(&Frame::translate(line[5]), &line, k), 0.0);
+        }
+        let diagonal: Vec<_> = (0..6)
+            .map(|i| Vector2::new(4.2e6 + 0.7 * i as f64, -3.1e6 - 1.1 * i as f64))
+            .collect();
+        for f in frames(&diagonal) {
+            assert!(prior_turn_rate(&f, &diagonal, 3).abs() < 1e-8);
+        }
+        // k + 2 points are needed; k = 0 measures nothing.
+        let h = arc([5.0, 5.0], 3.0, 1.0, 4);
+        let f = Frame::translate(h[3]);
+        assert_ne!(prior_turn_rate(&f, &h, 2), 0.0);
+        assert_eq!(prior_turn_rate(&f, &h, 3), 0.0);
+        assert_eq!(prior_turn_rate(&f, &h[..3], 2), 0.0);
+        assert_eq!(prior_turn_rate(&f, &h, 0), 0.0);
+        // A displacement under 1 mm carries no heading: stopped now, or stopped k steps ago.
+        let mut stopped = h.clone();
+        stopped[3] = stopped[2] + Vector2::new(0.0, 0.9e-3);
+        assert_eq!(
+            prior_turn_rate(&Frame::translate(stopped[3]), &stopped, 2),
+            0.0
+        );
+        let mut started = h.clone();
+        started[0] = started[1] + Vector2::new(-0.6e-3, 0.6e-3);
+        assert_eq!(prior_turn_rate(&f, &started, 2), 0.0);
+        assert_ne!(prior_turn_rate(&f, &started, 1), 0.0);
+    }
+
+    #[test]
+    fn no_turn_is_the_constant_velocity_path_bit_for_bit() {
+        let y_mean = [
+            [0.25, -0.5],
+            [0.1, 0.3],
+            [-0.7, 0.05],
+            [0.0, 0.0],
+            [1.5, -2.5],
+        ];
+        let v = [0.1, 1.0 / 3.0];
+        let mut path = [[f64::NAN; 2]; 5];
+        base_path(&y_mean, v, 0.0, &mut path);
+        for (t, b) in path.iter().enumerate() {
+            assert_eq!(*b, base(y_mean[t], v, t), "step {t}");
+        }
+    }
+
+    #[test]
+    fn the_turning_path_is_a_regular_polygon_on_its_circle() {
+        // A quarter turn over T steps: Σ_{s=1}^{m} e^{i s w} = e^{i (m+1) w/2} sin(m w/2) / sin(w/2)
+        // and every vertex lies on the circle of radius |v| / (2 sin(w/2)) about
+        // c = −v e^{iw} / (e^{iw} − 1) = v (−1/2 + i/2 · cot(w/2)).
+        const T: usize = 12;
+        let w = FRAC_PI_2 / T as f64;
+        let v = [0.8, -0.6];
+        let y_mean = [[0.0f32; 2]; T];
+        let mut path = [[0.0; 2]; T];
+        base_path(&y_mean, v, w, &mut path);
+        let rot = |a: f64, x: [f64; 2]| {
+            let (s, c) = a.sin_cos();
+            [c * x[0] - s * x[1], s * x[0] + c * x[1]]
+        };
+        let half_cot = 0.5 / (w / 2.0).tan();
+        let centre = [-0.5 * v[0] - half_cot * v[1], -0.5 * v[1] + half_cot * v[0]];
+        let radius = 1.0 / (2.0 * (w / 2.0).sin());
+        for (t, b) in path.iter().enumerate() {
+            let m = (t + 1) as f64;
+            let g = (m * w / 2.0).sin() / (w / 2.0).sin();
+            let r = rot((m + 1.0) * w / 2.0, v);
+            let want = [g * r[0], g * r[1]];
+            assert!(
+                (b[0] - want[0]).abs() < 1e-12 && (b[1] - want[1]).abs() < 1e-12,
+                "step {t}: {b:?} vs {want:?}"
+            );
+            let d = (b[0] - centre[0]).hypot(b[1] - centre[1]);
+            assert!(
+                (d - radius).abs() < 1e-9,
+                "step {t}: {d} from the centre, not {radius}"
+            );
+        }
+        // After T steps the velocity points a quarter turn round: the last chord is R(π/2) v.
+        let last = [
+            path[T - 1][0] - path[T - 2][0],
+            path[T - 1][1] - path[T - 2][1],
+        ];
+        let quarter = rot(FRAC_PI_2, v);
+        assert!((last[0] - quarter[0]).abs() < 1e-12 && (last[1] - quarter[1]).abs() < 1e-12);
+        // y_mean is added on top, per step.
+        let y_mean: Vec<[f32; 2]> = (0..T).map(|t| [t as f32 * 0.5, -1.0]).collect();
+        let mut shifted = [[0.0; 2]; T];
+        base_path(&y_mean, v, w, &mut shifted);
+        for (t, (s, p)) in shifted.iter().zip(&path).enumerate() {
+            assert_eq!(*s, [p[0] + t as f64 * 0.5, p[1] - 1.0]);
+        }
+    }
+
+    #[test]
+    fn base_paths_follow_the_prior() {
+        let y_mean = [[0.5, 0.25]; 3];
+        let (v, w) = ([[1.0, 0.0], [0.0, 2.0]], [0.0, 0.4]);
+        let mut out = vec![[9.0; 2]; 1];
+        base_paths_into(Prior::None, &y_mean, &v, &w, &mut out);
+        assert!(out.is_empty());
+        // The constant-velocity prior ignores any turn rate.
+        base_paths_into(Prior::ConstantVelocity, &y_mean, &v, &w, &mut out);
+        assert_eq!(out.len(), 6);
+        assert_eq!(out[5], base(y_mean[2], v[1], 2));
+        base_paths_into(Prior::ConstantTurnRate, &y_mean, &v, &w, &mut out);
+        let mut one = [[0.0; 2]; 3];
+        base_path(&y_mean, v[1], w[1], &mut one);
+        assert_eq!((out[2], &out[3..]), (base(y_mean[2], v[0], 2), &one[..]));
     }
 }

@@ -13,12 +13,11 @@
 //! What is fed back as positions is by default each agent's own raw network mean of the
 //! previous step (the reference feeds the residual after `y_mean` was removed back as if it
 //! were a position; reproduced because trained weights expect it), or what `FeedBuffers` (workspace.rs) fix.
-//! With a prior, the predicted position in the agent's point of view, `base + mean` (see
-//! [`crate::prior`]), is fed back instead.
+//! With a prior (either), the predicted position in the agent's point of view, `base + mean`
+//! (see [`crate::prior`]; `base` precomputed per prediction), is fed back instead.
 
 use crate::attention::{position_feature, PositionInputs};
 use crate::config::{ModelConfig, Prior};
-use crate::prior::base;
 use crate::weights::ModelParams;
 use crate::workspace::{zeroed, FeedBuffers, Task, Threads, Workspace};
 
@@ -28,23 +27,17 @@ struct Shared<'a> {
     enc: &'a [f32],
     pos: PositionInputs<'a>,
     feeds: &'a FeedBuffers,
-    /// For models with a prior.
-    prior: Option<PriorPath<'a>>,
-}
-
-/// What `base[n, t]` is made of: every agent's prior velocity and `y_mean`.
-struct PriorPath<'a> {
-    velocity: &'a [[f64; 2]],
-    y_mean: &'a [[f32; 2]],
+    /// For models with a prior: `base[n, t]` at `n * fut_steps + t`.
+    prior_base: Option<&'a [[f64; 2]]>,
 }
 
 impl Shared<'_> {
     /// What the interactive rollout feeds back for agent n after `step` from its raw outputs.
     fn fed_back(&self, n: usize, step: usize, raw: &[f32]) -> [f32; 2] {
-        match &self.prior {
+        match self.prior_base {
             None => [raw[0], raw[1]],
-            Some(p) => {
-                let b = base(p.y_mean[step], p.velocity[n], step);
+            Some(base) => {
+                let b = base[n * self.cfg.fut_steps + step];
                 [(b[0] + raw[0] as f64) as f32, (b[1] + raw[1] as f64) as f32]
             }
         }
@@ -245,7 +238,7 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
         geometry,
         feeds,
         prev,
-        prior_velocity,
+        prior_base,
         ..
     } = ws;
     prev.clear();
@@ -260,12 +253,9 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
             geometry,
         },
         feeds,
-        prior: match cfg.prior {
+        prior_base: match cfg.prior {
             Prior::None => None,
-            Prior::ConstantVelocity => Some(PriorPath {
-                velocity: prior_velocity,
-                y_mean: &p.y_mean,
-            }),
+            Prior::ConstantVelocity | Prior::ConstantTurnRate => Some(prior_base),
         },
     };
     let threads: &Threads = threads;

@@ -44,6 +44,10 @@ pub enum Prior {
     /// The network predicts the deviation from constant-velocity extrapolation, the velocity
     /// being the least-squares slope of the last `prior_fit_steps` history points.
     ConstantVelocity,
+    /// As `ConstantVelocity`, but the velocity turns by the history's turn rate every future
+    /// step (the heading change between the last displacement and the one `prior_turn_steps`
+    /// earlier, per step): a curving agent's zero-network path keeps curving.
+    ConstantTurnRate,
 }
 
 impl Prior {
@@ -54,6 +58,10 @@ impl Prior {
 
 /// History points of the constant-velocity fit when the config gives none (last displacement).
 pub const DEFAULT_PRIOR_FIT_STEPS: usize = 2;
+
+/// Steps between the two displacements the turn rate is measured from when the config gives
+/// none.
+pub const DEFAULT_PRIOR_TURN_STEPS: usize = 2;
 
 /// What the history encoder is fed per step (docs/model-format.md, "history_input").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

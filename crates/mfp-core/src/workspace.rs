@@ -129,6 +129,11 @@ pub struct Workspace {
     /// Per agent the constant-velocity prior's velocity per step in its point of view (zeros
     /// without a prior).
     pub(crate) prior_velocity: Vec<[f64; 2]>,
+    /// Per agent the constant-turn-rate prior's turn per step (zeros with any other prior).
+    pub(crate) prior_turn_rate: Vec<f64>,
+    /// `[N, fut_steps]` every agent's `base` path (empty without a prior), filled once per
+    /// prediction for the rollout's feedback and the means.
+    pub(crate) prior_base: Vec<[f64; 2]>,
     pub(crate) local: Vec<f32>,
     /// History encoder blocks (one per thread).
     pub(crate) history: Vec<HistoryBlock>,
@@ -185,6 +190,8 @@ impl Workspace {
             frames: Vec::new(),
             headings: Vec::new(),
             prior_velocity: Vec::new(),
+            prior_turn_rate: Vec::new(),
+            prior_base: Vec::new(),
             local: Vec::new(),
             history: Vec::new(),
             raw_enc: Vec::new(),
@@ -266,6 +273,8 @@ impl Workspace {
             + self.frames.capacity() * std::mem::size_of::<Frame>()
             + self.prev.capacity() * 8
             + self.prior_velocity.capacity() * 16
+            + self.prior_turn_rate.capacity() * 8
+            + self.prior_base.capacity() * 16
             + self.feeds.q.capacity() * 16
     }
 

@@ -105,16 +105,21 @@ fn fixtures_are_present() {
     );
 }
 
-/// The constant-velocity prior cases (issue 12) run through every check of this file; here their
-/// presence and the fitted velocities (`base = y_mean + (t + 1) v`, in the point of view).
+/// The prior cases (issue 12; the turn rate after) run through every check of this file; here
+/// their presence and the fitted velocities and turn rates (`base = y_mean + Σ_{s≤t+1} Rot(s w) v`,
+/// in the point of view; `w = 0` at constant velocity).
 #[test]
 fn prior_cases_are_present_and_their_velocities_match() {
     let names = case_names();
-    for want in ["small_k3_uni_rotate_cv2", "small_k2_bi_translate_cv4"] {
+    for (want, prior) in [
+        ("small_k3_uni_rotate_cv2", Prior::ConstantVelocity),
+        ("small_k2_bi_translate_cv4", Prior::ConstantVelocity),
+        ("small_k3_bi_rotate_ctr2", Prior::ConstantTurnRate),
+    ] {
         assert!(names.iter().any(|n| n == want), "missing fixture {want}");
         let case = Case::load(want);
         let model = case.model();
-        assert_eq!(model.config().prior, Prior::ConstantVelocity);
+        assert_eq!(model.config().prior, prior);
         let enc = model.encode(&case.scene()).expect("encode");
         let v: Vec<f64> = enc.prior_velocity.iter().flatten().copied().collect();
         check(
@@ -124,6 +129,17 @@ fn prior_cases_are_present_and_their_velocities_match() {
             &case.f64s("prior_velocity"),
             ENC_TOL,
         );
+        if prior == Prior::ConstantTurnRate {
+            check(
+                &case,
+                "prior_turn_rate",
+                &enc.prior_turn_rate,
+                &case.f64s("prior_turn_rate"),
+                ENC_TOL,
+            );
+        } else {
+            assert!(enc.prior_turn_rate.iter().all(|w| *w == 0.0));
+        }
     }
 }
 

@@ -1,7 +1,9 @@
-//! The constant-velocity prior: a network whose output layer gives zero means predicts exactly
-//! the constant-velocity extrapolation of each agent's history, in every rollout, both points of
-//! view, far from the origin. The extrapolation is computed here from the world history by the
-//! normal equations of the line fit, independently of the engine's centred least squares.
+//! The motion priors: a network whose output layer gives zero means predicts exactly the
+//! constant-velocity (or constant-turn-rate) extrapolation of each agent's history, in every
+//! rollout, both points of view, far from the origin. The extrapolation is computed here from the
+//! world history by the normal equations of the line fit, independently of the engine's centred
+//! least squares, and for the turn rate from the world displacements (the angle between two
+//! displacements does not depend on the point of view).
 
 use mfp_core::weights::{serialize_model, tensor_layout};
 use mfp_core::{Agent, Model, ModelConfig, PointOfView, Prediction, Rollout, Scene, Workspace};
@@ -86,9 +88,9 @@ fn scene() -> Scene {
     Scene::new(agents)
 }
 
-/// World-frame constant-velocity path of `history` fitted to its last `fit` points: the slope
-/// of the line through (i, p_i − p_now) by the normal equations, extrapolated from p_now.
-fn expected(history: &[[f64; 2]], fit: usize) -> Vec<[f64; 2]> {
+/// World-frame velocity of `history` fitted to its last `fit` points: the slope of the line
+/// through (i, p_i − p_now) by the normal equations.
+fn velocity(history: &[[f64; 2]], fit: usize) -> [f64; 2] {
     let now = history[history.len() - 1];
     let pts = &history[history.len() - fit..];
     let n = fit as f64;
@@ -103,9 +105,42 @@ fn expected(history: &[[f64; 2]], fit: usize) -> Vec<[f64; 2]> {
             .sum();
         (n * sxy - sx * sy) / (n * sxx - sx * sx)
     };
-    let v = [slope(0), slope(1)];
+    [slope(0), slope(1)]
+}
+
+/// World-frame constant-velocity path of `history`: [`velocity`] extrapolated from p_now.
+fn expected(history: &[[f64; 2]], fit: usize) -> Vec<[f64; 2]> {
+    let now = history[history.len() - 1];
+    let v = velocity(history, fit);
     (1..=T)
         .map(|s| [now[0] + s as f64 * v[0], now[1] + s as f64 * v[1]])
+        .collect()
+}
+
+/// World-frame constant-turn-rate path (docs/model-format.md): the [`velocity`] turned by `w` every step, `w` the angle from the displacement `k` steps before the last to
+/// the last, over k (0 when either is under 1 mm).
+fn expected_turning(history: &[[f64; 2]], fit: usize, k: usize) -> Vec<[f64; 2]> {
+    let now = history[history.len() - 1];
+    let v = velocity(history, fit);
+    let disp = |i: usize| {
+        let (a, b) = (history[i - 1], history[i]);
+        [b[0] - a[0], b[1] - a[1]]
+    };
+    let (d1, d0) = (disp(H - 1), disp(H - 1 - k));
+    let long = |d: [f64; 2]| d[0].hypot(d[1]) >= 1e-3;
+    let w = if long(d0) && long(d1) {
+        (d0[0] * d1[1] - d0[1] * d1[0]).atan2(d0[0] * d1[0] + d0[1] * d1[1]) / k as f64
+    } else {
+        0.0
+    };
+    let mut off = [0.0, 0.0];
+    (1..=T)
+        .map(|s| {
+            let (sin, cos) = (s as f64 * w).sin_cos();
+            off[0] += cos * v[0] - sin * v[1];
+            off[1] += sin * v[0] + cos * v[1];
+            [now[0] + off[0], now[1] + off[1]]
+        })
         .collect()
 }
 
@@ -123,6 +158,25 @@ fn max_err(pred: &Prediction, want: &[Vec<[f64; 2]>]) -> f64 {
         }
     }
     worst
+}
+
+/// The interactive, independent and hypothetical predictions, the last with agent 0 driving a
+/// plan 1 m beside `path` (its own prior path), so the others see a plan that is not their prior.
+fn three_rollouts(
+    model: &Model,
+    scene: &Scene,
+    path: &[[f64; 2]],
+) -> Vec<(&'static str, Prediction)> {
+    let plan: Vec<[f64; 2]> = path.iter().map(|p| [p[0] + 1.0, p[1]]).collect();
+    let given = [(0usize, plan)];
+    [
+        ("interactive", Rollout::Interactive),
+        ("independent", Rollout::Independent),
+        ("hypothetical", Rollout::Hypothetical(&given)),
+    ]
+    .into_iter()
+    .map(|(what, rollout)| (what, model.predict(scene, rollout).expect("predict")))
+    .collect()
 }
 
 #[test]
@@ -143,14 +197,7 @@ fn zero_output_layer_predicts_constant_velocity_exactly() {
                 let d = [h[H - 1][0] - h[H - 2][0], h[H - 1][1] - h[H - 2][1]];
                 assert!((want[3][2][0] - (h[H - 1][0] + 3.0 * d[0])).abs() < 1e-9);
             }
-            let plan: Vec<[f64; 2]> = want[0].iter().map(|p| [p[0] + 1.0, p[1]]).collect();
-            let given = [(0usize, plan)];
-            for (what, rollout) in [
-                ("interactive", Rollout::Interactive),
-                ("independent", Rollout::Independent),
-                ("hypothetical", Rollout::Hypothetical(&given)),
-            ] {
-                let pred = model.predict(&scene, rollout).expect("predict");
+            for (what, pred) in three_rollouts(&model, &scene, &want[0]) {
                 let err = max_err(&pred, &want);
                 println!("{pov:?} fit {fit} {what}: max |mean - cv| {err:.2e} m");
                 assert!(
@@ -162,13 +209,51 @@ fn zero_output_layer_predicts_constant_velocity_exactly() {
     }
 }
 
+#[test]
+fn zero_output_layer_predicts_the_constant_turn_rate_path_exactly() {
+    let scene = scene();
+    let hist: Vec<Vec<[f64; 2]>> = scene
+        .agents
+        .iter()
+        .map(|a| a.history.iter().map(|p| [p.x, p.y]).collect())
+        .collect();
+    for pov in [PointOfView::Translate, PointOfView::Rotate] {
+        for (fit, k) in [(2, 1), (2, 2), (4, 3)] {
+            let c = config(pov, fit).with_constant_turn_rate(fit, k);
+            let model = model(&c, true);
+            let want: Vec<_> = hist.iter().map(|h| expected_turning(h, fit, k)).collect();
+            let cv: Vec<_> = hist.iter().map(|h| expected(h, fit)).collect();
+            for (what, pred) in three_rollouts(&model, &scene, &want[0]) {
+                let err = max_err(&pred, &want);
+                println!("{pov:?} fit {fit} k {k} {what}: max |mean - ctr| {err:.2e} m");
+                assert!(
+                    err <= TOL,
+                    "{pov:?} fit {fit} k {k} {what}: {err:e} m off the turning path"
+                );
+                // The paths curve (0.08 rad per step): the turn is no rounding matter.
+                assert!(max_err(&pred, &cv) > 0.05, "{pov:?} fit {fit} k {k} {what}");
+            }
+        }
+    }
+}
+
 /// Row-block tasks (several threads, N ≥ 8) feed back the same prior positions as one task per
 /// mode: identical results, bit for bit.
 #[test]
 fn prior_feedback_is_the_same_on_any_thread_count() {
     let scene = scene();
-    for pov in [PointOfView::Translate, PointOfView::Rotate] {
-        let model = model(&config(pov, 3), false);
+    for (pov, turn) in [
+        (PointOfView::Translate, false),
+        (PointOfView::Rotate, false),
+        (PointOfView::Rotate, true),
+    ] {
+        let c = config(pov, 3);
+        let c = if turn {
+            c.with_constant_turn_rate(3, 2)
+        } else {
+            c
+        };
+        let model = model(&c, false);
         let (mut one, mut four) = (Workspace::with_threads(1), Workspace::with_threads(4));
         let (mut a, mut b) = (Prediction::default(), Prediction::default());
         model

@@ -68,12 +68,14 @@ fn allocations_of(f: impl FnOnce()) -> usize {
     ALLOCS.load(Ordering::SeqCst)
 }
 
-/// One test, so no other test allocates while counting; also for a constant-velocity prior model
-/// (its per-agent velocities live in the workspace) and a displacement-input model.
+/// One test, so no other test allocates while counting; also for the prior models (their
+/// per-agent velocities, turn rates and base paths live in the workspace) and a
+/// displacement-input model.
 #[test]
 fn steady_state_predictions_allocate_nothing_and_thread_count_changes_no_bit() {
     check(&model());
     check(&Model::random(&config().with_constant_velocity(4), 3).unwrap());
+    check(&Model::random(&config().with_constant_turn_rate(4, 2), 3).unwrap());
     let disp = config().with_displacement_inputs([0.3, -0.1], [0.8, 0.4]);
     check(&Model::random(&disp, 3).unwrap());
 }

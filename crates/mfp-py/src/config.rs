@@ -10,7 +10,7 @@ use mfp_core::{HistoryInput, ModelConfig, Prior};
 use crate::errors::value_error;
 
 /// Config as a Python dict (via the JSON format of `docs/model-format.md`), with `prior`,
-/// `prior_fit_steps`, `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
+/// `prior_fit_steps`, `prior_turn_steps`, `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
 /// to `Model.random` still writes the same file, since a fit without a prior is dropped).
 pub fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py, PyAny>> {
     let d = py
@@ -19,9 +19,14 @@ pub fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound
     let prior = match config.prior {
         Prior::None => "none",
         Prior::ConstantVelocity => "constant_velocity",
+        Prior::ConstantTurnRate => "constant_turn_rate",
     };
     d.call_method1("setdefault", ("prior", prior))?;
     d.call_method1("setdefault", ("prior_fit_steps", config.prior_fit_steps()))?;
+    d.call_method1(
+        "setdefault",
+        ("prior_turn_steps", config.prior_turn_steps()),
+    )?;
     // Likewise `history_input` and its standardisation (dropped again for position inputs).
     let input = match config.history_input {
         HistoryInput::Position => "position",

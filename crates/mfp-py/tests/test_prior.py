@@ -1,4 +1,5 @@
-"""The constant-velocity prior (config `prior`, `prior_fit_steps`) through the Python API."""
+"""The motion priors (config `prior`, `prior_fit_steps`, `prior_turn_steps`) through the Python
+API."""
 
 import json
 
@@ -78,3 +79,17 @@ def test_zero_output_layer_predicts_constant_velocity(pov, fit):
     pred = model.predict(hist, given={0: want[0] + 1.0})
     free = pred.means[1:]
     np.testing.assert_allclose(free, np.broadcast_to(want[1:, None], free.shape), rtol=0, atol=2e-9)
+
+
+def test_the_turn_rate_prior_and_its_steps_are_in_the_config():
+    ctr = dict(CV, name="small-ctr", prior="constant_turn_rate", prior_turn_steps=3)
+    model = mfp.Model.random(ctr, seed=1)
+    assert (model.config["prior"], model.config["prior_turn_steps"]) == ("constant_turn_rate", 3)
+    stored = metadata_config(mfp.random_model_bytes(ctr, seed=1))
+    assert (stored["prior_fit_steps"], stored["prior_turn_steps"]) == (4, 3)
+    assert mfp.Model.random(model.config, seed=1).hash == model.hash
+    # Only the turn-rate prior writes the key: the other dicts rebuild their files unchanged.
+    assert "prior_turn_steps" not in metadata_config(mfp.random_model_bytes(CV, seed=1))
+    assert mfp.Model.random(CV, seed=1).config["prior_turn_steps"] == 2
+    with pytest.raises(ValueError, match=r"prior_turn_steps = 5 is outside 1\.\.=hist_steps - 2 \(= 4\)"):
+        mfp.Model.random(dict(ctr, prior_turn_steps=5))

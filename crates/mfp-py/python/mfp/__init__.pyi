@@ -83,8 +83,9 @@ class Model:
         shipped model, found by hash in weights/README.md; None for other models."""
     @property
     def config(self) -> Dict[str, Any]:
-        """The config (docs/model-format.md) as a dict; `prior` ("none" or "constant_velocity")
-        and `prior_fit_steps` are always present, though files without a prior omit them; so are
+        """The config (docs/model-format.md) as a dict; `prior` ("none", "constant_velocity" or
+        "constant_turn_rate"), `prior_fit_steps` and `prior_turn_steps` are always present, though
+        files omit the fit without a prior and the turn steps without "constant_turn_rate"; so are
         `history_input` ("position" or "displacement"), `displacement_mean` and `displacement_std`."""
     @property
     def name(self) -> str: ...

@@ -1,0 +1,212 @@
+//! `ModelConfig`'s tests: JSON round trips, which fields are written when, and validation.
+
+use super::*;
+
+#[test]
+fn reference_round_trips_through_json() {
+    let c = ModelConfig::reference(3);
+    let back = ModelConfig::from_json(&c.to_json()).unwrap();
+    assert_eq!(c, back);
+    assert_eq!(c.dec_input_size(), 122);
+    assert_eq!(c.enc_size(), 112);
+    let mut c = ModelConfig::reference(3);
+    c.use_context = true;
+    let back = ModelConfig::from_json(&c.to_json()).unwrap();
+    assert_eq!(back.enc_size(), 176);
+    assert_eq!(back.dec_input_size(), 186);
+    assert_eq!(back.context_shape().unwrap().flat_size(), 960);
+}
+
+#[test]
+fn context_crop_sizes_are_checked() {
+    let mut c = ModelConfig::reference(2);
+    c.use_context = true;
+    c.context_height = 20;
+    assert!(c.validate().unwrap_err().to_string().contains("too small"));
+    c.context_height = 100_000;
+    assert!(c.validate().unwrap_err().to_string().contains("too large"));
+    // Without context the crop size is not looked at.
+    c.use_context = false;
+    assert!(c.validate().is_ok());
+}
+
+#[test]
+fn absurd_sizes_are_refused() {
+    let mut c = ModelConfig::reference(3);
+    c.decoder_size = 1 << 40;
+    let err = ModelConfig::from_json(&c.to_json()).unwrap_err();
+    assert!(err.to_string().contains("decoder_size"), "{err}");
+    let mut c = ModelConfig::reference(0);
+    c.name = "x".into();
+    assert!(c.validate().unwrap_err().to_string().contains("modes"));
+}
+
+#[test]
+fn prior_fields_are_written_only_with_a_prior() {
+    let old = ModelConfig::reference(2).to_json();
+    assert!(!old.contains("prior"), "{old}");
+    let back = ModelConfig::from_json(&old).unwrap();
+    assert_eq!(back.prior, Prior::None);
+    assert_eq!(back.to_json(), old);
+    // Without a prior a fit is ignored and dropped.
+    let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
+    v["prior"] = "none".into();
+    v["prior_fit_steps"] = 3.into();
+    assert_eq!(
+        ModelConfig::from_json(&v.to_string()).unwrap().to_json(),
+        old
+    );
+    // With one both are written, the fit filled in when absent.
+    v["prior"] = "constant_velocity".into();
+    v.as_object_mut().unwrap().remove("prior_fit_steps");
+    let c = ModelConfig::from_json(&v.to_string()).unwrap();
+    assert_eq!(
+        (c.prior, c.prior_fit_steps),
+        (Prior::ConstantVelocity, Some(2))
+    );
+    let json = c.to_json();
+    assert!(json.contains(r#""prior":"constant_velocity","prior_fit_steps":2"#));
+    assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+    let c = ModelConfig::reference(2).with_constant_velocity(16);
+    assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
+}
+
+#[test]
+fn prior_fit_steps_and_kind_are_checked() {
+    for fit in [0, 1, 17] {
+        let c = ModelConfig::reference(2).with_constant_velocity(fit);
+        let err = ModelConfig::from_json(&c.to_json())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("prior_fit_steps") && err.contains("2..=hist_steps (= 16)"),
+            "{err}"
+        );
+    }
+    let mut v: serde_json::Value =
+        serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+    v["prior"] = "constant_acceleration".into();
+    let err = ModelConfig::from_json(&v.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("constant_acceleration"), "{err}");
+    v["prior"] = "constant_velocity".into();
+    v["prior_fit_steps"] = (-1).into();
+    assert!(ModelConfig::from_json(&v.to_string()).is_err());
+}
+
+#[test]
+fn prior_turn_steps_is_written_only_with_the_turn_rate_prior() {
+    let cv = ModelConfig::reference(2).with_constant_velocity(3);
+    let mut v: serde_json::Value = serde_json::from_str(&cv.to_json()).unwrap();
+    // Other priors: ignored and dropped, the file as before.
+    for prior in ["none", "constant_velocity"] {
+        v["prior"] = prior.into();
+        v["prior_turn_steps"] = 4.into();
+        let c = ModelConfig::from_json(&v.to_string()).unwrap();
+        assert_eq!(c.prior_turn_steps, None);
+        assert!(!c.to_json().contains("prior_turn_steps"));
+    }
+    assert_eq!(
+        ModelConfig::from_json(&v.to_string()).unwrap().to_json(),
+        cv.to_json()
+    );
+    // The turn-rate prior: written, the default filled in when absent.
+    v["prior"] = "constant_turn_rate".into();
+    v.as_object_mut().unwrap().remove("prior_turn_steps");
+    let c = ModelConfig::from_json(&v.to_string()).unwrap();
+    assert_eq!(
+        (c.prior, c.prior_fit_steps, c.prior_turn_steps),
+        (Prior::ConstantTurnRate, Some(3), Some(2))
+    );
+    let json = c.to_json();
+    assert!(
+        json.contains(r#""prior":"constant_turn_rate","prior_fit_steps":3,"prior_turn_steps":2"#),
+        "{json}"
+    );
+    assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+    let c = ModelConfig::reference(2).with_constant_turn_rate(2, 14);
+    assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
+    // k + 2 history points are needed: 1..=14 with 16.
+    for turn in [0, 15, usize::MAX] {
+        let c = ModelConfig::reference(2).with_constant_turn_rate(2, turn);
+        let err = c.validate().unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("prior_turn_steps = {turn}"))
+                && err.contains("1..=hist_steps - 2 (= 14)"),
+            "{err}"
+        );
+    }
+    let c = ModelConfig::reference(2).with_constant_turn_rate(1, 2);
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("prior_fit_steps"));
+}
+
+#[test]
+fn displacement_fields_are_written_only_with_displacement_inputs() {
+    let old = ModelConfig::reference(2).to_json();
+    assert!(!old.contains("history_input") && !old.contains("displacement"));
+    // Position inputs: the statistics are ignored and dropped.
+    let mut v: serde_json::Value = serde_json::from_str(&old).unwrap();
+    v["history_input"] = "position".into();
+    v["displacement_std"] = serde_json::json!([2.0, 3.0]);
+    let c = ModelConfig::from_json(&v.to_string()).unwrap();
+    assert_eq!((c.encoder_steps(), c.to_json()), (16, old.clone()));
+    // Displacement inputs: both written, the identity filled in when absent.
+    v["history_input"] = "displacement".into();
+    v.as_object_mut().unwrap().remove("displacement_std");
+    let c = ModelConfig::from_json(&v.to_string()).unwrap();
+    assert_eq!(c.encoder_steps(), 15);
+    assert_eq!(c.displacement_stats(), ([0.0, 0.0], [1.0, 1.0]));
+    let json = c.to_json();
+    assert!(
+        json.contains(r#""history_input":"displacement","displacement_mean":[0.0,0.0],"displacement_std":[1.0,1.0]"#),
+        "{json}"
+    );
+    assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+    let c = ModelConfig::reference(2).with_displacement_inputs([0.25, -0.01], [0.2, 0.07]);
+    assert_eq!(ModelConfig::from_json(&c.to_json()).unwrap(), c);
+}
+
+#[test]
+fn displacement_statistics_and_history_length_are_checked() {
+    for (mean, std, what) in [
+        ([0.0, f64::NAN], [1.0, 1.0], "displacement_mean"),
+        ([0.0, 0.0], [1.0, 0.0], "displacement_std"),
+        ([0.0, 0.0], [-1.0, 1.0], "displacement_std"),
+        ([0.0, 0.0], [1.0, f64::INFINITY], "displacement_std"),
+    ] {
+        let c = ModelConfig::reference(2).with_displacement_inputs(mean, std);
+        let err = c.validate().unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+    }
+    let mut c = ModelConfig::reference(2).with_displacement_inputs([0.0; 2], [1.0; 2]);
+    c.hist_steps = 1;
+    let err = c.validate().unwrap_err().to_string();
+    assert!(err.contains("hist_steps >= 2"), "{err}");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+    v["history_input"] = "velocity".into();
+    let err = ModelConfig::from_json(&v.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("velocity"), "{err}");
+    v["history_input"] = "displacement".into();
+    v["displacement_mean"] = serde_json::json!([0.0]);
+    assert!(ModelConfig::from_json(&v.to_string()).is_err());
+}
+
+#[test]
+fn unknown_keys_and_bad_variants_are_refused() {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+    v["rbf_kernel"] = "cosine".into();
+    assert!(ModelConfig::from_json(&v.to_string()).is_err());
+    let mut v: serde_json::Value =
+        serde_json::from_str(&ModelConfig::reference(2).to_json()).unwrap();
+    v["bogus"] = 1.into();
+    assert!(ModelConfig::from_json(&v.to_string()).is_err());
+}
