@@ -383,13 +383,12 @@ class MFPNet(nn.Module):
             prior_vel = prior_velocity(local, int(self.p["prior_fit_steps"]))
         else:
             prior_vel = torch.zeros(n, 2, dtype=dtype)
-        prior_turn = torch.zeros(n, dtype=dtype)
-        if self.p["prior"] == "constant_turn_rate":
-            prior_turn = prior_turn_rate(local, int(self.p["prior_turn_steps"]), HEADING_EPS / self.length_unit)
         # base[n, t]: what a zero network output means, in n's point of view (y_mean + prior).
         if self.p["prior"] == "constant_turn_rate":
+            prior_turn = prior_turn_rate(local, int(self.p["prior_turn_steps"]), HEADING_EPS / self.length_unit)
             base = y_mean[None, :, :] + prior_path(prior_vel, prior_turn, self.fut_steps)
         else:
+            prior_turn = torch.zeros(n, dtype=dtype)
             base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
         return SceneEncoding(
             self, dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nbr_atten_enc,

@@ -160,6 +160,15 @@ fn max_err(pred: &Prediction, want: &[Vec<[f64; 2]>]) -> f64 {
     worst
 }
 
+/// Every agent's history as plain points.
+fn histories(scene: &Scene) -> Vec<Vec<[f64; 2]>> {
+    scene
+        .agents
+        .iter()
+        .map(|a| a.history.iter().map(|p| [p.x, p.y]).collect())
+        .collect()
+}
+
 /// The interactive, independent and hypothetical predictions, the last with agent 0 driving a
 /// plan 1 m beside `path` (its own prior path), so the others see a plan that is not their prior.
 fn three_rollouts(
@@ -182,11 +191,7 @@ fn three_rollouts(
 #[test]
 fn zero_output_layer_predicts_constant_velocity_exactly() {
     let scene = scene();
-    let hist: Vec<Vec<[f64; 2]>> = scene
-        .agents
-        .iter()
-        .map(|a| a.history.iter().map(|p| [p.x, p.y]).collect())
-        .collect();
+    let hist = histories(&scene);
     for pov in [PointOfView::Translate, PointOfView::Rotate] {
         for fit in [2, 4] {
             let model = model(&config(pov, fit), true);
@@ -212,11 +217,7 @@ fn zero_output_layer_predicts_constant_velocity_exactly() {
 #[test]
 fn zero_output_layer_predicts_the_constant_turn_rate_path_exactly() {
     let scene = scene();
-    let hist: Vec<Vec<[f64; 2]>> = scene
-        .agents
-        .iter()
-        .map(|a| a.history.iter().map(|p| [p.x, p.y]).collect())
-        .collect();
+    let hist = histories(&scene);
     for pov in [PointOfView::Translate, PointOfView::Rotate] {
         for (fit, k) in [(2, 1), (2, 2), (4, 3)] {
             let c = config(pov, fit).with_constant_turn_rate(fit, k);
