@@ -130,9 +130,10 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
     posterior's for the others' diversity).
     """
     target = s.residual(fut.to(params.dtype))
-    ll = exact_step_loglik(params, target, net.p["sigma"])            # [K, T, N]
-    ll_m = ll if nll_means else exact_step_loglik(
-        torch.cat([params[..., :2].detach(), params[..., 2:]], -1), target, net.p["sigma"])
+    # Without nll_means the density is evaluated once, at detached means: the same values (the
+    # posterior and the reported NLL are detached anyway), no gradient into the means.
+    p_ll = params if nll_means else torch.cat([params[..., :2].detach(), params[..., 2:]], -1)
+    ll = exact_step_loglik(p_ll, target, net.p["sigma"])             # [K, T, N]
     L = ll.sum(1).t()                                                  # [N, K]
     logp = s["log_prior"]
     joint = logp + L
@@ -143,9 +144,9 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
             else (1.0 / params[..., 2], 1.0 / params[..., 3])
         w = (1.0 / (ix * iy)).detach() ** beta_nll                       # [K, T, N]
         w = w / w.mean()
-        nll_term = -(post * (w * ll_m).sum(1).t()).sum(1) / T
+        nll_term = -(post * (w * ll).sum(1).t()).sum(1) / T
     else:
-        nll_term = -(post * ll_m.sum(1).t()).sum(1) / T
+        nll_term = -(post * ll.sum(1).t()).sum(1) / T
     kl = (post * (torch.log(post.clamp_min(1e-12)) - logp)).sum(1)
     loss = (nll_term + kl / T).mean()
     mu = params[..., :2].permute(2, 0, 1, 3)                                      # [N, K, T, 2]
