@@ -17,7 +17,8 @@
    (residual inputs zero) reproduces the independent rollout.
 6. Priors: with a zero output layer (mean rows and biases) and no y_mean, every mode's world mean
    is the constant-velocity extrapolation (np.polyfit of the world history), or for the
-   constant-turn-rate prior the last displacement turned by its turn rate every step, in
+   constant-turn-rate prior the last displacement turned by its turn rate every step (or by a rate
+   decaying geometrically with prior_turn_decay), in
    the interactive, independent and hypothetical rollouts, far from the origin, both points of view.
 7. Displacement inputs (history_input = displacement): the naive encoder feeds the H - 1
    standardised world displacements rotated into the point of view, (R^T (p_t - p_{t-1}) - mean) / std;
@@ -58,8 +59,8 @@ CONFIG_KEYS = {
 CONTEXT_CONFIG_KEYS = {"context_height", "context_width"}
 # Written only by models with a prior.
 PRIOR_CONFIG_KEYS = {"prior", "prior_fit_steps"}
-# Written only by models with the constant-turn-rate prior.
-TURN_CONFIG_KEYS = {"prior_turn_steps"}
+# Written only by models with the constant-turn-rate prior (prior_turn_decay only when it is not 1).
+TURN_CONFIG_KEYS = {"prior_turn_steps", "prior_turn_decay"}
 # Written only by models with displacement inputs.
 DISP_CONFIG_KEYS = {"history_input", "displacement_mean", "displacement_std"}
 
@@ -122,6 +123,7 @@ class NaiveMFP:
         self.prior = config.get("prior", "none")
         self.fit = int(config.get("prior_fit_steps", 2))
         self.turn_steps = int(config.get("prior_turn_steps", 2))
+        self.turn_decay = float(config.get("prior_turn_decay", 1.0))
         self.hist_input = config.get("history_input", "position")
         self.d_mean = np.array(config.get("displacement_mean", [0.0, 0.0]), dtype=np.float64)
         self.d_std = np.array(config.get("displacement_std", [1.0, 1.0]), dtype=np.float64)
@@ -234,10 +236,13 @@ class NaiveMFP:
                     self.turn[n] = (dth + math.pi) % (2 * math.pi) - math.pi
                     self.turn[n] = (math.pi if self.turn[n] == -math.pi else self.turn[n]) / k
         self.base = np.zeros((N, T, 2)) + self.ym[None]
+        # Heading change after t + 1 steps: the turn rate times the geometric sum 1 + g + ... + g^t
+        # of the decay g, summed term by term (the module uses the closed form).
+        gain = np.cumsum(self.turn_decay ** np.arange(T, dtype=np.float64))
         for n in range(N):
             p = np.zeros(2)
             for t in range(T):
-                a = (t + 1) * self.turn[n]
+                a = gain[t] * self.turn[n]
                 p = p + np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ self.vel[n]
                 self.base[n, t] += p
         raw = []
@@ -409,7 +414,9 @@ def check_case(case_path, fdir):
     keys = CONFIG_KEYS | (CONTEXT_CONFIG_KEYS if config.get("use_context") else set())
     has_prior = config.get("prior", "none") != "none"
     keys |= PRIOR_CONFIG_KEYS if has_prior else set()
-    keys |= TURN_CONFIG_KEYS if config.get("prior") == "constant_turn_rate" else set()
+    if config.get("prior") == "constant_turn_rate":
+        keys |= TURN_CONFIG_KEYS if "prior_turn_decay" in config else TURN_CONFIG_KEYS - {"prior_turn_decay"}
+        check(0.0 <= config.get("prior_turn_decay", 0.0) < 1.0, f"{name}: prior_turn_decay in [0, 1), 1 not written")
     has_disp = config.get("history_input", "position") != "position"
     keys |= DISP_CONFIG_KEYS if has_disp else set()
     if has_disp:
@@ -625,12 +632,13 @@ def zero_output_is_constant_velocity():
     H, T, N = 8, 6, 4
     worst = 0.0
     for pov in ("translate", "rotate"):
-        for prior, fit in (("constant_velocity", 2), ("constant_velocity", 4), ("constant_turn_rate", 2)):
+        for prior, fit, decay in (("constant_velocity", 2, 1.0), ("constant_velocity", 4, 1.0),
+                                  ("constant_turn_rate", 2, 1.0), ("constant_turn_rate", 2, 0.7)):
             params = dict(modes=3, encoder_size=8, decoder_size=8, hist_len_orig_hz=H - 1,
                           fut_len_orig_hz=T, subsampling=1, dyn_embedding_size=4,
                           input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
                           bi_direc=pov == "rotate", remove_y_mean=False, point_of_view=pov,
-                          prior=prior, prior_fit_steps=fit, prior_turn_steps=3)
+                          prior=prior, prior_fit_steps=fit, prior_turn_steps=3, prior_turn_decay=decay)
             torch.manual_seed(3)
             net = MFPNet(params).double()
             with torch.no_grad():
@@ -649,10 +657,11 @@ def zero_output_is_constant_velocity():
                 v = np.array([np.polyfit(np.arange(fit), rel[:, d], 1)[0] for d in range(2)])
                 want[n] = hist[n, -1] + np.arange(1, T + 1)[:, None] * v
                 if prior == "constant_turn_rate":
-                    # complex numbers: the last displacement turned by the turn rate every step
+                    # complex numbers: the last displacement turned by the turn rate every step, the
+                    # rate shrinking by the decay each step
                     z = complex(*(hist[n, -1] - hist[n, -2]))
                     w = np.angle(z / complex(*(hist[n, -4] - hist[n, -5]))) / 3
-                    path = np.cumsum(z * np.exp(1j * w * np.arange(1, T + 1)))
+                    path = np.cumsum(z * np.exp(1j * w * np.cumsum(decay ** np.arange(T))))
                     want[n] = hist[n, -1] + np.stack([path.real, path.imag], -1)
             nbrs = [[m for m in range(N) if m != n] for n in range(N)]
             h = torch.from_numpy(hist)
@@ -662,7 +671,7 @@ def zero_output_is_constant_velocity():
                 for kind in ("interactive", "independent", "hypothetical"):
                     out = enc.rollout(kind, fut=plan, given=[0])
                     mean, _ = world_gaussians(out["params"], enc.ref, enc.rot, enc.base)
-                    err = close(f"zero output {pov} {prior} fit {fit} {kind}: mean == the prior path",
+                    err = close(f"zero output {pov} {prior} fit {fit} decay {decay} {kind}: mean == the prior path",
                                 mean, np.broadcast_to(want[:, None], mean.shape), 1e-8, 0.0)
                     worst = max(worst, err)
     print(f"   every mode's mean is the prior's path, constant velocity or turn rate (max err {worst:.1e} m at 4e6 m)")

@@ -73,6 +73,9 @@ def make_config(params: dict, name: str) -> dict:
         config["prior_fit_steps"] = int(p["prior_fit_steps"])
     if p["prior"] == "constant_turn_rate":
         config["prior_turn_steps"] = int(p["prior_turn_steps"])
+        if float(p.get("prior_turn_decay", 1.0)) != 1.0:
+            # Written only when the turn rate decays, so constant-turn-rate files stay byte-identical.
+            config["prior_turn_decay"] = float(p["prior_turn_decay"])
     if p["history_input"] != "position":
         # Written only with displacement inputs, so files of position-input models stay byte-identical.
         config["history_input"] = str(p["history_input"])

@@ -243,6 +243,18 @@ def case_specs():
                          "turn rate over the last 2 steps), remove_y_mean false; agent 1 stationary "
                          "and agent 4 stopped (zero turn rate); prior_velocity and prior_turn_rate "
                          "hold the fitted values"),
+        # The same prior with a decaying turn rate (prior_turn_decay): a_s = w (1 - g^s) / (1 - g).
+        # hist 8 >= k + 2 = 7 points, so k = 5 is the longest turn measurement the small sizes allow.
+        dict(name="small_k3_bi_rotate_ctr5_decay", seed=212, sizes=SMALL_SIZES, modes=3, bi=True, n=6,
+             nbrs="radius40_drop2", given=[2], y_mean=None, heading_spread=None, headings="estimated",
+             special={1: "stationary", 4: "stopped"}, speeds=(3.0, 12.0), yaw_rate_std=0.3,
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="constant_turn_rate",
+                        prior_fit_steps=2, prior_turn_steps=5, prior_turn_decay=0.9),
+             description="small sizes, K=3, bidirectional, rotate point of view with estimated "
+                         "headings, constant-turn-rate prior measured over the last 5 steps with "
+                         "the turn rate decaying by 0.9 per future step (prior_turn_decay), "
+                         "remove_y_mean false; agent 1 stationary and agent 4 stopped (zero turn "
+                         "rate); prior_velocity and prior_turn_rate hold the fitted values"),
         # Standardised displacement inputs (issue 12): the encoder runs over the H - 1 displacements.
         dict(name="small_k3_bi_rotate_disp_cv2", seed=209, sizes=SMALL_SIZES, modes=3, bi=True, n=6,
              nbrs="radius40_drop2", given=[4], y_mean=None, heading_spread=None, headings="estimated",

@@ -16,6 +16,9 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--turn-rate", type=int, default=0, metavar="K",
                     help="constant-turn-rate prior: the velocity turns every step by the history's turn "
                          "rate over its last K steps (0: constant velocity)")
+    ap.add_argument("--turn-decay", type=float, default=1.0, metavar="G",
+                    help="with --turn-rate: per-step factor of the turn rate over the future (1 = constant; "
+                         "below 1 a turn ends instead of circling)")
     ap.add_argument("--remove-y-mean", dest="remove_y_mean", action="store_true", default=None,
                     help="subtract y_mean (default: only without the prior)")
     ap.add_argument("--keep-y-mean", dest="remove_y_mean", action="store_false")
@@ -53,7 +56,8 @@ def prior_params(args) -> dict:
     if not args.prior_cv:
         return dict(prior="none", prior_fit_steps=args.prior_fit_steps)
     if args.turn_rate:
-        return dict(prior="constant_turn_rate", prior_fit_steps=args.prior_fit_steps, prior_turn_steps=args.turn_rate)
+        return dict(prior="constant_turn_rate", prior_fit_steps=args.prior_fit_steps, prior_turn_steps=args.turn_rate,
+                    prior_turn_decay=args.turn_decay)
     return dict(prior="constant_velocity", prior_fit_steps=args.prior_fit_steps)
 
 

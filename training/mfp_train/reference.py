@@ -45,6 +45,7 @@ _DEFAULTS = {
     "prior": "none",
     "prior_fit_steps": 2,
     "prior_turn_steps": 2,
+    "prior_turn_decay": 1.0,
     "history_input": "position",
     "displacement_mean": (0.0, 0.0),
     "displacement_std": (1.0, 1.0),
@@ -104,6 +105,9 @@ def resolve_params(params: dict) -> dict:
     turn = int(p["prior_turn_steps"])
     if p["prior"] == "constant_turn_rate" and not 1 <= turn <= p["hist_steps"] - 2:
         raise ValueError(f"prior_turn_steps must be in 1..hist_steps - 2 = {p['hist_steps'] - 2}, got {turn}")
+    decay = float(p["prior_turn_decay"])
+    if p["prior"] == "constant_turn_rate" and not 0.0 <= decay <= 1.0:
+        raise ValueError(f"prior_turn_decay must be in [0, 1], got {p['prior_turn_decay']!r}")
     if p["history_input"] not in HISTORY_INPUTS:
         raise ValueError(f"history_input must be one of {HISTORY_INPUTS}, got {p['history_input']!r}")
     if p["history_input"] == "displacement":
@@ -200,10 +204,16 @@ def prior_turn_rate(local_hist: torch.Tensor, turn_steps: int, eps: float = HEAD
     return torch.where(moving, torch.atan2(cross, dot) / k, torch.zeros_like(dot))
 
 
-def prior_path(vel: torch.Tensor, turn: torch.Tensor, fut_steps: int) -> torch.Tensor:
-    """[N, T, 2]: sum over s = 1..t+1 of the velocity turned by s * turn (turn = 0: (t + 1) * vel)."""
+def prior_path(vel: torch.Tensor, turn: torch.Tensor, fut_steps: int, decay: float = 1.0) -> torch.Tensor:
+    """[N, T, 2]: sum over s = 1..t+1 of the velocity turned by a_s, the turn angle after s steps:
+    a_s = s * turn for decay 1 (a constant turn rate), else turn * (1 - decay^s) / (1 - decay) (the
+    turn rate shrinks by ``decay`` every step, so a turn ends instead of circling)."""
     s = torch.arange(1, fut_steps + 1, dtype=vel.dtype)
-    a = s[None, :] * turn[:, None]                                       # [N, T]
+    if decay == 1.0:
+        gain = s
+    else:
+        gain = (1.0 - torch.tensor(decay, dtype=vel.dtype) ** s) / (1.0 - decay)
+    a = gain[None, :] * turn[:, None]                                    # [N, T]
     c, si = torch.cos(a), torch.sin(a)
     step = torch.stack([c * vel[:, None, 0] - si * vel[:, None, 1],
                         si * vel[:, None, 0] + c * vel[:, None, 1]], -1)  # [N, T, 2]
@@ -386,7 +396,8 @@ class MFPNet(nn.Module):
         # base[n, t]: what a zero network output means, in n's point of view (y_mean + prior).
         if self.p["prior"] == "constant_turn_rate":
             prior_turn = prior_turn_rate(local, int(self.p["prior_turn_steps"]), HEADING_EPS / self.length_unit)
-            base = y_mean[None, :, :] + prior_path(prior_vel, prior_turn, self.fut_steps)
+            base = y_mean[None, :, :] + prior_path(prior_vel, prior_turn, self.fut_steps,
+                                                   float(self.p["prior_turn_decay"]))
         else:
             prior_turn = torch.zeros(n, dtype=dtype)
             base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
@@ -585,6 +596,7 @@ def params_from_config(config: dict) -> dict:
         "prior": config.get("prior", "none"),
         "prior_fit_steps": config.get("prior_fit_steps", 2),
         "prior_turn_steps": config.get("prior_turn_steps", 2),
+        "prior_turn_decay": config.get("prior_turn_decay", 1.0),
         "history_input": config.get("history_input", "position"),
         "displacement_mean": config.get("displacement_mean", [0.0, 0.0]),
         "displacement_std": config.get("displacement_std", [1.0, 1.0]),

@@ -1,4 +1,5 @@
-"""The constant-turn-rate prior of the PyTorch module (mfp_train/reference.py) against closed forms.
+"""The constant-turn-rate prior of the PyTorch module (mfp_train/reference.py), with and without a
+decaying turn rate, against closed forms.
 
 Needs torch; skips with the reason without it (``python -m pytest -q training/tests``).
 """
@@ -64,3 +65,39 @@ def test_turn_steps_are_checked_against_the_history():
     with pytest.raises(ValueError, match="prior_turn_steps"):
         resolve_params(dict(p, prior_turn_steps=5))
     assert math.isclose(resolve_params(p)["prior_turn_steps"], 2)
+
+
+def test_a_decaying_turn_rate_turns_by_the_geometric_sum():
+    # w = pi/2, decay 1/2: the velocity (2, 0) points at pi/2, 3pi/4, 7pi/8, 15pi/16 after 1..4 steps;
+    # the half-angle formulas give cos and sin of pi/8 and pi/16.
+    h = math.sqrt(0.5)
+    c8, s8 = math.sqrt(2 + math.sqrt(2)) / 2, math.sqrt(2 - math.sqrt(2)) / 2
+    c16, s16 = math.sqrt(2 + 2 * c8) / 2, math.sqrt(2 - 2 * c8) / 2
+    want = torch.tensor([[0.0, 2.0], [-2 * h, 2 + 2 * h], [-2 * h - 2 * c8, 2 + 2 * h + 2 * s8],
+                         [-2 * h - 2 * c8 - 2 * c16, 2 + 2 * h + 2 * s8 + 2 * s16]], dtype=torch.float64)
+    vel = torch.tensor([[2.0, 0.0]], dtype=torch.float64)
+    path = prior_path(vel, torch.tensor([math.pi / 2], dtype=torch.float64), 4, 0.5)[0]
+    assert torch.allclose(path, want, rtol=0, atol=1e-14)
+
+
+def test_no_decay_is_the_constant_rate_and_zero_decay_turns_once():
+    vel = torch.tensor([[1.5, 0.5], [-0.3, 2.0]], dtype=torch.float64)
+    w = torch.tensor([0.3, -0.05], dtype=torch.float64)
+    assert torch.equal(prior_path(vel, w, 9, 1.0), prior_path(vel, w, 9))
+    c, s = torch.cos(w), torch.sin(w)
+    turned = torch.stack([c * vel[:, 0] - s * vel[:, 1], s * vel[:, 0] + c * vel[:, 1]], -1)
+    steps = torch.arange(1, 10, dtype=torch.float64)[None, :, None]
+    assert torch.allclose(prior_path(vel, w, 9, 0.0), steps * turned[:, None], rtol=0, atol=1e-12)
+
+
+def test_turn_decay_is_checked_with_the_turn_rate_prior_only():
+    p = dict(modes=1, encoder_size=4, decoder_size=4, hist_len_orig_hz=5, fut_len_orig_hz=4, subsampling=1,
+             dyn_embedding_size=4, input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
+             bi_direc=False, prior="constant_turn_rate")
+    assert resolve_params(p)["prior_turn_decay"] == 1.0
+    for decay in (0.0, 0.9, 1.0):
+        assert resolve_params(dict(p, prior_turn_decay=decay))["prior_turn_decay"] == decay
+    for decay in (-0.1, 1.5, math.nan, math.inf):
+        with pytest.raises(ValueError, match=r"prior_turn_decay must be in \[0, 1\]"):
+            resolve_params(dict(p, prior_turn_decay=decay))
+    resolve_params(dict(p, prior="constant_velocity", prior_turn_decay=1.5))

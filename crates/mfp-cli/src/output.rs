@@ -155,6 +155,9 @@ pub struct InfoDoc<'a> {
     /// Steps of the turn-rate measurement (only with `constant_turn_rate`).
     #[serde(skip_serializing_if = "Option::is_none")]
     prior_turn_steps: Option<usize>,
+    /// Per-step factor of the turn rate (only with `constant_turn_rate`; 1 when the file has none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prior_turn_decay: Option<f64>,
     /// The encoder's per-step input, shown even when `position` (the config omits it then).
     history_input: HistoryInput,
     /// Standardisation of displacement inputs (only with them).
@@ -177,6 +180,8 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
             .then(|| model.config().prior_fit_steps()),
         prior_turn_steps: (model.config().prior == Prior::ConstantTurnRate)
             .then(|| model.config().prior_turn_steps()),
+        prior_turn_decay: (model.config().prior == Prior::ConstantTurnRate)
+            .then(|| model.config().prior_turn_decay()),
         history_input: model.config().history_input,
         displacement_mean: model.config().displacement_mean,
         displacement_std: model.config().displacement_std,

@@ -779,7 +779,7 @@ fn import_takes_the_prior_and_info_shows_it() {
         (&json!("constant_velocity"), &json!(3))
     );
     assert_eq!(doc["config"]["prior_fit_steps"], 3);
-    assert!(doc.get("prior_turn_steps").is_none());
+    assert!(doc.get("prior_turn_steps").is_none() && doc.get("prior_turn_decay").is_none());
     let model = Model::load(&out).unwrap();
     assert_eq!(model.config().prior_fit_steps(), 3);
     // The turn-rate prior adds its steps (1..=hist_steps - 2), in the file and in info.
@@ -798,6 +798,19 @@ fn import_takes_the_prior_and_info_shows_it() {
         (&json!("constant_turn_rate"), &json!(3), &json!(2))
     );
     assert_eq!(doc["config"]["prior_turn_steps"], 2);
+    // Its decay: 1 in info, not in the file; a decaying rate in both; outside 0..=1 refused.
+    assert!(doc["prior_turn_decay"] == 1.0 && doc["config"].get("prior_turn_decay").is_none());
+    ctr["prior_turn_decay"] = json!(0.9);
+    let (out, o) = fx.import(&sd, &ctr, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert!(doc["prior_turn_decay"] == 0.9 && doc["config"]["prior_turn_decay"] == 0.9);
+    ctr["prior_turn_decay"] = json!(1.5);
+    assert_fails(
+        &fx.import(&sd, &ctr, &[]).1,
+        &["prior_turn_decay = 1.5 is outside 0..=1"],
+    );
+    ctr["prior_turn_decay"] = json!(1.0);
     ctr["prior_turn_steps"] = json!(3);
     assert_fails(
         &fx.import(&sd, &ctr, &[]).1,

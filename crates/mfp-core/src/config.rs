@@ -14,7 +14,7 @@ use crate::limits::{
 pub use crate::variants::{
     HistoryInput, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention,
     DEFAULT_DISPLACEMENT_MEAN, DEFAULT_DISPLACEMENT_STD, DEFAULT_PRIOR_FIT_STEPS,
-    DEFAULT_PRIOR_TURN_STEPS,
+    DEFAULT_PRIOR_TURN_DECAY, DEFAULT_PRIOR_TURN_STEPS,
 };
 
 /// Current version of the on-disk config.
@@ -56,6 +56,10 @@ fn is_default_context_height(v: &usize) -> bool {
 }
 fn is_default_context_width(v: &usize) -> bool {
     *v == default_context_width()
+}
+// A decay of 1 is the constant rate of the files written before it existed: never written.
+fn is_constant_turn(v: &Option<f64>) -> bool {
+    v.is_none_or(|g| g == DEFAULT_PRIOR_TURN_DECAY)
 }
 
 /// A model's configuration. Field names follow `docs/model-format.md`.
@@ -133,6 +137,12 @@ pub struct ModelConfig {
     /// priors are unchanged.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prior_turn_steps: Option<usize>,
+    /// Per-step factor γ (0..=1) of the turn rate over the future, so a turn can end instead of
+    /// circling; `None` means [`DEFAULT_PRIOR_TURN_DECAY`] (1, a constant rate). Kept only with
+    /// `constant_turn_rate` and written only when not 1 (as training/export.py), so the files
+    /// of constant turn rates are unchanged.
+    #[serde(default, skip_serializing_if = "is_constant_turn")]
+    pub prior_turn_decay: Option<f64>,
     /// Written only when not `position`, so configs of position-input models stay as they were.
     #[serde(default, skip_serializing_if = "HistoryInput::is_position")]
     pub history_input: HistoryInput,
@@ -185,6 +195,7 @@ impl ModelConfig {
             prior: Prior::None,
             prior_fit_steps: None,
             prior_turn_steps: None,
+            prior_turn_decay: None,
             history_input: HistoryInput::Position,
             displacement_mean: None,
             displacement_std: None,
@@ -226,11 +237,17 @@ impl ModelConfig {
         self.prior_turn_steps.unwrap_or(DEFAULT_PRIOR_TURN_STEPS)
     }
 
+    /// Factor the prior's turn rate shrinks by every future step (1: a constant rate).
+    pub fn prior_turn_decay(&self) -> f64 {
+        self.prior_turn_decay.unwrap_or(DEFAULT_PRIOR_TURN_DECAY)
+    }
+
     /// This config with the constant-velocity prior fitted to `fit_steps` history points.
     pub fn with_constant_velocity(mut self, fit_steps: usize) -> Self {
         self.prior = Prior::ConstantVelocity;
         self.prior_fit_steps = Some(fit_steps);
         self.prior_turn_steps = None;
+        self.prior_turn_decay = None;
         self
     }
 
@@ -240,6 +257,14 @@ impl ModelConfig {
         self.prior = Prior::ConstantTurnRate;
         self.prior_fit_steps = Some(fit_steps);
         self.prior_turn_steps = Some(turn_steps);
+        self
+    }
+
+    /// This config with the turn rate shrinking by `decay` every future step (meaningful with
+    /// `constant_turn_rate` only). 1 is stored as `None`, as [`from_json`](Self::from_json)
+    /// reads it, so the config round-trips equal.
+    pub fn with_turn_decay(mut self, decay: f64) -> Self {
+        self.prior_turn_decay = (decay != DEFAULT_PRIOR_TURN_DECAY).then_some(decay);
         self
     }
 
@@ -255,6 +280,13 @@ impl ModelConfig {
         config.prior_turn_steps = match config.prior {
             Prior::None | Prior::ConstantVelocity => None,
             Prior::ConstantTurnRate => Some(config.prior_turn_steps()),
+        };
+        // 1 is never written, so a file that spells it out reads as one that does not.
+        config.prior_turn_decay = match config.prior {
+            Prior::None | Prior::ConstantVelocity => None,
+            Prior::ConstantTurnRate => config
+                .prior_turn_decay
+                .filter(|g| *g != DEFAULT_PRIOR_TURN_DECAY),
         };
         (config.displacement_mean, config.displacement_std) = match config.history_input {
             HistoryInput::Position => (None, None),
@@ -329,6 +361,13 @@ impl ModelConfig {
             return Err(MfpError::config(format!(
                 "prior_turn_steps = {turn} is outside 1..=hist_steps - 2 (= {})",
                 self.hist_steps.saturating_sub(2)
+            )));
+        }
+        // Above 1 the turn would grow without bound, below 0 it would swing back and forth.
+        let decay = self.prior_turn_decay();
+        if self.prior == Prior::ConstantTurnRate && !(0.0..=1.0).contains(&decay) {
+            return Err(MfpError::config(format!(
+                "prior_turn_decay = {decay} is outside 0..=1 (a finite factor per step)"
             )));
         }
         if self.history_input == HistoryInput::Displacement {

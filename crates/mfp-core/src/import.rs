@@ -12,7 +12,7 @@ use crate::config::{ModelConfig, FORMAT_VERSION};
 use crate::error::{MfpError, Result};
 use crate::json::{number, path};
 use crate::store::TensorStore;
-use crate::variants::{HistoryInput, NeighborPolicy, Prior};
+use crate::variants::{HistoryInput, NeighborPolicy, Prior, DEFAULT_PRIOR_TURN_DECAY};
 use crate::weights::{tensor_layout, Y_MEAN};
 
 /// Reference hyper-parameters and our extras that shape the model file.
@@ -46,6 +46,7 @@ const USED: &[&str] = &[
     "prior",
     "prior_fit_steps",
     "prior_turn_steps",
+    "prior_turn_decay",
     "history_input",
     "displacement_mean",
     "displacement_std",
@@ -206,6 +207,10 @@ pub fn config_from_params(
         Some(_) => Some(p.size("prior_turn_steps")?),
         None => None,
     };
+    let decay = match p.get("prior_turn_decay") {
+        Some(_) => Some(p.float("prior_turn_decay", DEFAULT_PRIOR_TURN_DECAY)?),
+        None => None,
+    };
     // Written exactly when there is a prior, as training/export.py does.
     let prior_fit_steps = match prior {
         Prior::None => {
@@ -218,18 +223,27 @@ pub fn config_from_params(
             Some(fit.unwrap_or(crate::config::DEFAULT_PRIOR_FIT_STEPS))
         }
     };
-    // Written exactly with the turn-rate prior.
-    let prior_turn_steps = match prior {
+    // Written exactly with the turn-rate prior (the decay only when not 1, as
+    // training/export.py does).
+    let (prior_turn_steps, prior_turn_decay) = match prior {
         Prior::None | Prior::ConstantVelocity => {
-            if turn.is_some() {
-                warnings.push(format!(
-                    "prior is {}, prior_turn_steps ignored",
-                    serde_json::to_string(&prior).unwrap_or_default()
-                ));
+            for (key, given) in [
+                ("prior_turn_steps", turn.is_some()),
+                ("prior_turn_decay", decay.is_some()),
+            ] {
+                if given {
+                    warnings.push(format!(
+                        "prior is {}, {key} ignored",
+                        serde_json::to_string(&prior).unwrap_or_default()
+                    ));
+                }
             }
-            None
+            (None, None)
         }
-        Prior::ConstantTurnRate => Some(turn.unwrap_or(crate::config::DEFAULT_PRIOR_TURN_STEPS)),
+        Prior::ConstantTurnRate => (
+            Some(turn.unwrap_or(crate::config::DEFAULT_PRIOR_TURN_STEPS)),
+            decay.filter(|g| *g != DEFAULT_PRIOR_TURN_DECAY),
+        ),
     };
     let history_input = p.typed(
         "history_input",
@@ -297,6 +311,7 @@ pub fn config_from_params(
         prior,
         prior_fit_steps,
         prior_turn_steps,
+        prior_turn_decay,
         history_input,
         displacement_mean,
         displacement_std,
@@ -519,5 +534,37 @@ mod tests {
         let p = params(json!({"prior": "constant_turn_rate", "prior_turn_steps": 15}));
         let e = config_from_params(&p, "m".into()).unwrap_err().to_string();
         assert!(e.contains("prior_turn_steps = 15"), "{e}");
+    }
+
+    #[test]
+    fn the_turn_rate_prior_takes_prior_turn_decay_and_the_others_ignore_it() {
+        use serde_json::json;
+        let ctr = |decay: Value| {
+            params(json!({"prior": "constant_turn_rate", "prior_turn_decay": decay}))
+        };
+        let (c, warnings) = config_from_params(&ctr(json!(0.9)), "m".into()).unwrap();
+        assert_eq!((c.prior_turn_decay, c.prior_turn_decay()), (Some(0.9), 0.9));
+        assert!(warnings.is_empty(), "{warnings:?}");
+        // 1 (or nothing) is the constant rate: not kept, so the file is the one without the key.
+        for decay in [json!(1.0), json!(1), Value::Null] {
+            let (c, _) = config_from_params(&ctr(decay), "m".into()).unwrap();
+            assert_eq!((c.prior_turn_decay, c.prior_turn_decay()), (None, 1.0));
+        }
+        for prior in ["none", "constant_velocity"] {
+            let p = params(json!({"prior": prior, "prior_turn_decay": 0.5}));
+            let (c, warnings) = config_from_params(&p, "m".into()).unwrap();
+            let warning = format!("prior is \"{prior}\", prior_turn_decay ignored");
+            assert_eq!((c.prior_turn_decay, warnings), (None, vec![warning]));
+        }
+        for (decay, what) in [
+            (json!(1.5), "prior_turn_decay = 1.5 is outside 0..=1"),
+            (json!(-0.25), "prior_turn_decay = -0.25 is outside 0..=1"),
+            (json!("0.9"), "`prior_turn_decay` is a string"),
+        ] {
+            let e = config_from_params(&ctr(decay), "m".into())
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(what), "{e}");
+        }
     }
 }

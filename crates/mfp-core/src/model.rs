@@ -437,6 +437,7 @@ impl Model {
             &self.params.y_mean,
             &ws.prior_velocity,
             &ws.prior_turn_rate,
+            cfg.prior_turn_decay(),
             &mut ws.prior_base,
         );
         rollout::run(&self.params, cfg, ws, rows, stepwise);

@@ -2,9 +2,11 @@
 //! means are deviations from each agent's extrapolated path, so a zero output layer predicts
 //! exactly that path. All geometry in f64, in the agent's point of view.
 //!
-//! `base[n, t] = y_mean[t] + Σ_{s=1}^{t+1} Rot(s·w[n]) v[n]` is what a zero network mean stands
+//! `base[n, t] = y_mean[t] + Σ_{s=1}^{t+1} Rot(a_s) v[n]` is what a zero network mean stands
 //! for at future step t (0-based), `Rot(a)` the counter-clockwise turn by a: the velocity `v`
-//! turns by the turn rate `w` every step, its length unchanged. The constant-velocity prior is `w = 0`, `base[n, t] = y_mean[t] + (t + 1) · v[n]`;
+//! turns by the turn rate `w` at the first step, by γ·w at the next, …, its length unchanged,
+//! so `a_s = w·(1 + γ + … + γ^{s−1})` ([`turn_angle`]; γ = `prior_turn_decay`, 1 by default:
+//! `a_s = s·w`). The constant-velocity prior is `w = 0`, `base[n, t] = y_mean[t] + (t + 1) · v[n]`;
 //! without a prior it is `y_mean[t]`.
 
 use nalgebra::Vector2;
@@ -63,21 +65,35 @@ pub fn base(y_mean: [f32; 2], v: [f64; 2], t: usize) -> [f64; 2] {
     [y_mean[0] as f64 + s * v[0], y_mean[1] as f64 + s * v[1]]
 }
 
+/// Heading change `a_s` after `s` future steps (1-based) of a turn rate `w` that shrinks by
+/// `decay` γ every step: `w·(1 + γ + … + γ^{s−1})`. γ = 1 is `s·w`, computed exactly so, as
+/// before the decay existed (the same bits for old files); γ < 1 takes the closed form
+/// `w·(1 − γ^s)/(1 − γ)` of each step on its own, so no rounding accumulates over the steps
+/// (γ = 0: `a_s = w`, one turn and then straight on).
+pub fn turn_angle(w: f64, decay: f64, s: usize) -> f64 {
+    if decay == 1.0 {
+        s as f64 * w
+    } else {
+        (1.0 - decay.powf(s as f64)) / (1.0 - decay) * w
+    }
+}
+
 /// `out[t] = base[n, t]` for every future step (`y_mean.len()`, as many as `out` holds) of an
-/// agent with prior velocity `v` turning by `w` per step. `w = 0` is [`base`] itself, bit for
-/// bit: summing `v` t + 1 times would round differently from `(t + 1) · v`.
-pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, out: &mut [[f64; 2]]) {
+/// agent with prior velocity `v` turning by `w` at the first step and by `decay` times the
+/// previous turn at every later one ([`turn_angle`]). `w = 0` is [`base`] itself, bit for bit:
+/// summing `v` t + 1 times would round differently from `(t + 1) · v`.
+pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, decay: f64, out: &mut [[f64; 2]]) {
     if w == 0.0 {
         for (t, (ym, b)) in y_mean.iter().zip(out).enumerate() {
             *b = base(*ym, v, t);
         }
         return;
     }
-    // The running sum of the turned velocities; each Rot(s·w) from its own angle, so rounding
+    // The running sum of the turned velocities; each Rot(a_s) from its own angle, so rounding
     // does not accumulate in the rotation.
     let mut d = [0.0f64; 2];
     for (t, (ym, b)) in y_mean.iter().zip(out).enumerate() {
-        let (sin, cos) = ((t + 1) as f64 * w).sin_cos();
+        let (sin, cos) = turn_angle(w, decay, t + 1).sin_cos();
         d[0] += cos * v[0] - sin * v[1];
         d[1] += sin * v[0] + cos * v[1];
         *b = [ym[0] as f64 + d[0], ym[1] as f64 + d[1]];
@@ -86,13 +102,15 @@ pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, out: &mut [[f64; 2]])
 
 /// Every agent's base path, `[N, fut_steps]` row-major into `out`, once per prediction, so the
 /// rollout's feedback and the assembled means read it instead of summing rotations per step.
-/// Empty without a prior (the means are then relative to `y_mean` alone). Reuses `out`'s
-/// buffer: no allocation once it has seen a scene of this size.
+/// Empty without a prior (the means are then relative to `y_mean` alone). `decay` is the
+/// config's `prior_turn_decay` (only the turn-rate prior turns). Reuses `out`'s buffer: no
+/// allocation once it has seen a scene of this size.
 pub(crate) fn base_paths_into(
     prior: Prior,
     y_mean: &[[f32; 2]],
     velocity: &[[f64; 2]],
     turn_rate: &[f64],
+    decay: f64,
     out: &mut Vec<[f64; 2]>,
 ) {
     out.clear();
@@ -107,13 +125,13 @@ pub(crate) fn base_paths_into(
             // An encoding built by hand may lack the rates: no turn then.
             Prior::ConstantTurnRate => turn_rate.get(n).copied().unwrap_or(0.0),
         };
-        base_path(y_mean, *v, w, path);
+        base_path(y_mean, *v, w, decay, path);
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use std::f64::consts::{FRAC_PI_2, PI};
+    use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2, PI, SQRT_2};
 
     use super::*;
 
@@ -244,10 +262,83 @@ mod tests {
             [1.5, -2.5],
         ];
         let v = [0.1, 1.0 / 3.0];
-        let mut path = [[f64::NAN; 2]; 5];
-        base_path(&y_mean, v, 0.0, &mut path);
+        for decay in [1.0, 0.5, 0.0] {
+            let mut path = [[f64::NAN; 2]; 5];
+            base_path(&y_mean, v, 0.0, decay, &mut path);
+            for (t, b) in path.iter().enumerate() {
+                assert_eq!(*b, base(y_mean[t], v, t), "decay {decay} step {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn no_decay_is_the_constant_turn_rate_path_bit_for_bit() {
+        // The sum as it was computed before the decay existed: Rot((t + 1)·w) v, step by step.
+        let y_mean = [[0.25, -0.5], [0.1, 0.3], [-0.7, 0.05], [1.5, -2.5]];
+        let v = [0.9, -1.0 / 3.0];
+        for w in [0.37, -0.08, 1e-9] {
+            let mut path = [[f64::NAN; 2]; 4];
+            base_path(&y_mean, v, w, 1.0, &mut path);
+            let mut d = [0.0f64; 2];
+            for (t, b) in path.iter().enumerate() {
+                let (sin, cos) = ((t + 1) as f64 * w).sin_cos();
+                d[0] += cos * v[0] - sin * v[1];
+                d[1] += sin * v[0] + cos * v[1];
+                let want = [y_mean[t][0] as f64 + d[0], y_mean[t][1] as f64 + d[1]];
+                assert_eq!(*b, want, "w {w} step {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_halving_turn_rate_turns_by_the_geometric_sum() {
+        // w = π/2, γ = 1/2: the velocity (2, 0) points at π/2, 3π/4, 7π/8, 15π/16 after 1..4
+        // steps; half-angle formulas give cos, sin of π/8 and π/16.
+        let want_angles = [FRAC_PI_2, 3.0 * PI / 4.0, 7.0 * PI / 8.0, 15.0 * PI / 16.0];
+        for (s, a) in (1..).zip(want_angles) {
+            assert!(
+                (turn_angle(FRAC_PI_2, 0.5, s) - a).abs() < 1e-15,
+                "step {s}"
+            );
+        }
+        let h = FRAC_1_SQRT_2;
+        let (c8, s8) = ((2.0 + SQRT_2).sqrt() / 2.0, (2.0 - SQRT_2).sqrt() / 2.0);
+        let (c16, s16) = ((2.0 + 2.0 * c8).sqrt() / 2.0, (2.0 - 2.0 * c8).sqrt() / 2.0);
+        let want = [
+            [0.0, 2.0],
+            [-2.0 * h, 2.0 + 2.0 * h],
+            [-2.0 * h - 2.0 * c8, 2.0 + 2.0 * h + 2.0 * s8],
+            [
+                -2.0 * h - 2.0 * c8 - 2.0 * c16,
+                2.0 + 2.0 * h + 2.0 * s8 + 2.0 * s16,
+            ],
+        ];
+        let mut path = [[f64::NAN; 2]; 4];
+        base_path(&[[0.0; 2]; 4], [2.0, 0.0], FRAC_PI_2, 0.5, &mut path);
+        for (t, (b, w)) in path.iter().zip(&want).enumerate() {
+            assert!(
+                (b[0] - w[0]).abs() < 1e-14 && (b[1] - w[1]).abs() < 1e-14,
+                "step {t}: {b:?} vs {w:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_zero_decay_turns_once_and_then_goes_straight_on() {
+        let (v, w) = ([1.5, 0.5], 0.3);
+        for s in 1..=50 {
+            assert_eq!(turn_angle(w, 0.0, s), w, "step {s}");
+        }
+        let mut path = [[f64::NAN; 2]; 6];
+        base_path(&[[0.0; 2]; 6], v, w, 0.0, &mut path);
+        let (sin, cos) = w.sin_cos();
+        let turned = [cos * v[0] - sin * v[1], sin * v[0] + cos * v[1]];
         for (t, b) in path.iter().enumerate() {
-            assert_eq!(*b, base(y_mean[t], v, t), "step {t}");
+            let m = (t + 1) as f64;
+            assert!(
+                (b[0] - m * turned[0]).abs() < 1e-12 && (b[1] - m * turned[1]).abs() < 1e-12,
+                "step {t}: {b:?}"
+            );
         }
     }
 
@@ -261,7 +352,7 @@ mod tests {
         let v = [0.8, -0.6];
         let y_mean = [[0.0f32; 2]; T];
         let mut path = [[0.0; 2]; T];
-        base_path(&y_mean, v, w, &mut path);
+        base_path(&y_mean, v, w, 1.0, &mut path);
         let rot = |a: f64, x: [f64; 2]| {
             let (s, c) = a.sin_cos();
             [c * x[0] - s * x[1], s * x[0] + c * x[1]]
@@ -294,7 +385,7 @@ mod tests {
         // y_mean is added on top, per step.
         let y_mean: Vec<[f32; 2]> = (0..T).map(|t| [t as f32 * 0.5, -1.0]).collect();
         let mut shifted = [[0.0; 2]; T];
-        base_path(&y_mean, v, w, &mut shifted);
+        base_path(&y_mean, v, w, 1.0, &mut shifted);
         for (t, (s, p)) in shifted.iter().zip(&path).enumerate() {
             assert_eq!(*s, [p[0] + t as f64 * 0.5, p[1] - 1.0]);
         }
@@ -305,15 +396,17 @@ mod tests {
         let y_mean = [[0.5, 0.25]; 3];
         let (v, w) = ([[1.0, 0.0], [0.0, 2.0]], [0.0, 0.4]);
         let mut out = vec![[9.0; 2]; 1];
-        base_paths_into(Prior::None, &y_mean, &v, &w, &mut out);
+        base_paths_into(Prior::None, &y_mean, &v, &w, 0.5, &mut out);
         assert!(out.is_empty());
-        // The constant-velocity prior ignores any turn rate.
-        base_paths_into(Prior::ConstantVelocity, &y_mean, &v, &w, &mut out);
+        // The constant-velocity prior ignores any turn rate and decay.
+        base_paths_into(Prior::ConstantVelocity, &y_mean, &v, &w, 0.5, &mut out);
         assert_eq!(out.len(), 6);
         assert_eq!(out[5], base(y_mean[2], v[1], 2));
-        base_paths_into(Prior::ConstantTurnRate, &y_mean, &v, &w, &mut out);
-        let mut one = [[0.0; 2]; 3];
-        base_path(&y_mean, v[1], w[1], &mut one);
-        assert_eq!((out[2], &out[3..]), (base(y_mean[2], v[0], 2), &one[..]));
+        for decay in [1.0, 0.5] {
+            base_paths_into(Prior::ConstantTurnRate, &y_mean, &v, &w, decay, &mut out);
+            let mut one = [[0.0; 2]; 3];
+            base_path(&y_mean, v[1], w[1], decay, &mut one);
+            assert_eq!((out[2], &out[3..]), (base(y_mean[2], v[0], 2), &one[..]));
+        }
     }
 }

@@ -46,7 +46,8 @@ pub enum Prior {
     ConstantVelocity,
     /// As `ConstantVelocity`, but the velocity turns by the history's turn rate every future
     /// step (the heading change between the last displacement and the one `prior_turn_steps`
-    /// earlier, per step): a curving agent's zero-network path keeps curving.
+    /// earlier, per step): a curving agent's zero-network path keeps curving, or with
+    /// `prior_turn_decay` γ < 1 the rate shrinks by γ every step, so the turn ends.
     ConstantTurnRate,
 }
 
@@ -62,6 +63,10 @@ pub const DEFAULT_PRIOR_FIT_STEPS: usize = 2;
 /// Steps between the two displacements the turn rate is measured from when the config gives
 /// none.
 pub const DEFAULT_PRIOR_TURN_STEPS: usize = 2;
+
+/// Per-step factor of the turn rate when the config gives none: 1, a constant rate (the
+/// files written before the decay existed).
+pub const DEFAULT_PRIOR_TURN_DECAY: f64 = 1.0;
 
 /// What the history encoder is fed per step (docs/model-format.md, "history_input").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

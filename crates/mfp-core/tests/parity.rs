@@ -105,21 +105,28 @@ fn fixtures_are_present() {
     );
 }
 
-/// The prior cases (issue 12; the turn rate after) run through every check of this file; here
-/// their presence and the fitted velocities and turn rates (`base = y_mean + Σ_{s≤t+1} Rot(s w) v`,
-/// in the point of view; `w = 0` at constant velocity).
+/// The prior cases (issue 12; the turn rate and its decay after) run through every check of this
+/// file; here their presence and the fitted velocities and turn rates (`base = y_mean +
+/// Σ_{s≤t+1} Rot(a_s) v`, `a_s = w (1 + γ + … + γ^{s−1})`, in the point of view; `w = 0` at
+/// constant velocity).
 #[test]
 fn prior_cases_are_present_and_their_velocities_match() {
     let names = case_names();
-    for (want, prior) in [
-        ("small_k3_uni_rotate_cv2", Prior::ConstantVelocity),
-        ("small_k2_bi_translate_cv4", Prior::ConstantVelocity),
-        ("small_k3_bi_rotate_ctr2", Prior::ConstantTurnRate),
+    for (want, prior, decay) in [
+        ("small_k3_uni_rotate_cv2", Prior::ConstantVelocity, 1.0),
+        ("small_k2_bi_translate_cv4", Prior::ConstantVelocity, 1.0),
+        ("small_k3_bi_rotate_ctr2", Prior::ConstantTurnRate, 1.0),
+        (
+            "small_k3_bi_rotate_ctr5_decay",
+            Prior::ConstantTurnRate,
+            0.9,
+        ),
     ] {
         assert!(names.iter().any(|n| n == want), "missing fixture {want}");
         let case = Case::load(want);
         let model = case.model();
         assert_eq!(model.config().prior, prior);
+        assert_eq!(model.config().prior_turn_decay(), decay);
         let enc = model.encode(&case.scene()).expect("encode");
         let v: Vec<f64> = enc.prior_velocity.iter().flatten().copied().collect();
         check(

@@ -3,7 +3,8 @@
 //! rollout, both points of view, far from the origin. The extrapolation is computed here from the
 //! world history by the normal equations of the line fit, independently of the engine's centred
 //! least squares, and for the turn rate from the world displacements (the angle between two
-//! displacements does not depend on the point of view).
+//! displacements does not depend on the point of view); a decaying turn rate's angles by a running
+//! geometric sum, not the engine's closed form.
 
 use mfp_core::weights::{serialize_model, tensor_layout};
 use mfp_core::{Agent, Model, ModelConfig, PointOfView, Prediction, Rollout, Scene, Workspace};
@@ -117,9 +118,10 @@ fn expected(history: &[[f64; 2]], fit: usize) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// World-frame constant-turn-rate path (docs/model-format.md): the [`velocity`] turned by `w` every step, `w` the angle from the displacement `k` steps before the last to
-/// the last, over k (0 when either is under 1 mm).
-fn expected_turning(history: &[[f64; 2]], fit: usize, k: usize) -> Vec<[f64; 2]> {
+/// World-frame turn-rate path (docs/model-format.md): the [`velocity`] turned by `w` at the first
+/// step and by `decay` times the previous turn at each later one, `w` the angle from the
+/// displacement `k` steps before the last to the last, over k (0 when either is under 1 mm).
+fn expected_turning(history: &[[f64; 2]], fit: usize, k: usize, decay: f64) -> Vec<[f64; 2]> {
     let now = history[history.len() - 1];
     let v = velocity(history, fit);
     let disp = |i: usize| {
@@ -133,10 +135,12 @@ fn expected_turning(history: &[[f64; 2]], fit: usize, k: usize) -> Vec<[f64; 2]>
     } else {
         0.0
     };
-    let mut off = [0.0, 0.0];
+    let (mut off, mut angle, mut turn) = ([0.0, 0.0], 0.0, w);
     (1..=T)
-        .map(|s| {
-            let (sin, cos) = (s as f64 * w).sin_cos();
+        .map(|_| {
+            angle += turn;
+            turn *= decay;
+            let (sin, cos) = angle.sin_cos();
             off[0] += cos * v[0] - sin * v[1];
             off[1] += sin * v[0] + cos * v[1];
             [now[0] + off[0], now[1] + off[1]]
@@ -219,20 +223,35 @@ fn zero_output_layer_predicts_the_constant_turn_rate_path_exactly() {
     let scene = scene();
     let hist = histories(&scene);
     for pov in [PointOfView::Translate, PointOfView::Rotate] {
-        for (fit, k) in [(2, 1), (2, 2), (4, 3)] {
+        for (fit, k, decay) in [
+            (2, 1, 1.0),
+            (2, 2, 1.0),
+            (4, 3, 1.0),
+            (2, 2, 0.9),
+            (4, 5, 0.0),
+        ] {
             let c = config(pov, fit).with_constant_turn_rate(fit, k);
-            let model = model(&c, true);
-            let want: Vec<_> = hist.iter().map(|h| expected_turning(h, fit, k)).collect();
+            let model = model(&c.with_turn_decay(decay), true);
+            let turning = |g| -> Vec<_> {
+                hist.iter()
+                    .map(|h| expected_turning(h, fit, k, g))
+                    .collect()
+            };
+            let (want, constant) = (turning(decay), turning(1.0));
             let cv: Vec<_> = hist.iter().map(|h| expected(h, fit)).collect();
+            let case = format!("{pov:?} fit {fit} k {k} decay {decay}");
             for (what, pred) in three_rollouts(&model, &scene, &want[0]) {
                 let err = max_err(&pred, &want);
-                println!("{pov:?} fit {fit} k {k} {what}: max |mean - ctr| {err:.2e} m");
-                assert!(
-                    err <= TOL,
-                    "{pov:?} fit {fit} k {k} {what}: {err:e} m off the turning path"
-                );
-                // The paths curve (0.08 rad per step): the turn is no rounding matter.
-                assert!(max_err(&pred, &cv) > 0.05, "{pov:?} fit {fit} k {k} {what}");
+                println!("{case} {what}: max |mean - ctr| {err:.2e} m");
+                assert!(err <= TOL, "{case} {what}: {err:e} m off the turning path");
+                // The paths curve (0.08 rad per step): the turn is no rounding matter, and
+                // neither is the decay.
+                assert!(max_err(&pred, &cv) > 0.05, "{case} {what}");
+                if decay < 1.0 {
+                    let off = max_err(&pred, &constant);
+                    println!("{case} {what}: {off:.2e} m off the constant turn rate");
+                    assert!(off > 0.05, "{case} {what}");
+                }
             }
         }
     }

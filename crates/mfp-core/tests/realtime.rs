@@ -76,6 +76,8 @@ fn steady_state_predictions_allocate_nothing_and_thread_count_changes_no_bit() {
     check(&model());
     check(&Model::random(&config().with_constant_velocity(4), 3).unwrap());
     check(&Model::random(&config().with_constant_turn_rate(4, 2), 3).unwrap());
+    let decaying = config().with_constant_turn_rate(4, 2).with_turn_decay(0.9);
+    check(&Model::random(&decaying, 3).unwrap());
     let disp = config().with_displacement_inputs([0.3, -0.1], [0.8, 0.4]);
     check(&Model::random(&disp, 3).unwrap());
 }

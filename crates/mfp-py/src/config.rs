@@ -10,8 +10,9 @@ use mfp_core::{HistoryInput, ModelConfig, Prior};
 use crate::errors::value_error;
 
 /// Config as a Python dict (via the JSON format of `docs/model-format.md`), with `prior`,
-/// `prior_fit_steps`, `prior_turn_steps`, `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
-/// to `Model.random` still writes the same file, since a fit without a prior is dropped).
+/// `prior_fit_steps`, `prior_turn_steps`, `prior_turn_decay`, `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
+/// to `Model.random` still writes the same file, since a fit without a prior is dropped, and
+/// so is a decay of 1).
 pub fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py, PyAny>> {
     let d = py
         .import("json")?
@@ -26,6 +27,10 @@ pub fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound
     d.call_method1(
         "setdefault",
         ("prior_turn_steps", config.prior_turn_steps()),
+    )?;
+    d.call_method1(
+        "setdefault",
+        ("prior_turn_decay", config.prior_turn_decay()),
     )?;
     // Likewise `history_input` and its standardisation (dropped again for position inputs).
     let input = match config.history_input {

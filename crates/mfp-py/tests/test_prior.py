@@ -1,5 +1,5 @@
-"""The motion priors (config `prior`, `prior_fit_steps`, `prior_turn_steps`) through the Python
-API."""
+"""The motion priors (config `prior`, `prior_fit_steps`, `prior_turn_steps`, `prior_turn_decay`)
+through the Python API."""
 
 import json
 
@@ -93,3 +93,22 @@ def test_the_turn_rate_prior_and_its_steps_are_in_the_config():
     assert mfp.Model.random(CV, seed=1).config["prior_turn_steps"] == 2
     with pytest.raises(ValueError, match=r"prior_turn_steps = 5 is outside 1\.\.=hist_steps - 2 \(= 4\)"):
         mfp.Model.random(dict(ctr, prior_turn_steps=5))
+
+
+def test_the_turn_decay_is_in_the_config_and_in_files_only_below_one():
+    ctr = dict(CV, name="small-ctr", prior="constant_turn_rate", prior_turn_steps=3)
+    constant = mfp.Model.random(ctr, seed=1)
+    assert constant.config["prior_turn_decay"] == 1.0
+    assert "prior_turn_decay" not in metadata_config(mfp.random_model_bytes(ctr, seed=1))
+    # 1 spelled out is the constant rate: the same file.
+    assert mfp.Model.random(dict(ctr, prior_turn_decay=1.0), seed=1).hash == constant.hash
+    decaying = dict(ctr, prior_turn_decay=0.9)
+    model = mfp.Model.random(decaying, seed=1)
+    assert model.config["prior_turn_decay"] == 0.9
+    assert metadata_config(mfp.random_model_bytes(decaying, seed=1))["prior_turn_decay"] == 0.9
+    assert mfp.Model.random(model.config, seed=1).hash == model.hash != constant.hash
+    # The other priors ignore it: their files are unchanged.
+    assert mfp.Model.random(dict(CV, prior_turn_decay=0.5), seed=1).hash == mfp.Model.random(CV, seed=1).hash
+    for bad in (1.5, -0.25):
+        with pytest.raises(ValueError, match=rf"prior_turn_decay = {bad} is outside 0\.\.=1"):
+            mfp.Model.random(dict(ctr, prior_turn_decay=bad))

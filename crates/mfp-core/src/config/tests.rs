@@ -146,6 +146,51 @@ fn prior_turn_steps_is_written_only_with_the_turn_rate_prior() {
 }
 
 #[test]
+fn prior_turn_decay_is_written_only_with_a_decaying_turn_rate() {
+    let ctr = ModelConfig::reference(2).with_constant_turn_rate(3, 2);
+    let constant = ctr.to_json();
+    assert!(!constant.contains("prior_turn_decay"), "{constant}");
+    let mut v: serde_json::Value = serde_json::from_str(&constant).unwrap();
+    // 1 spelled out is the constant rate: dropped, the file as before; so is a set `Some(1.0)`.
+    v["prior_turn_decay"] = 1.0.into();
+    let c = ModelConfig::from_json(&v.to_string()).unwrap();
+    assert_eq!((c.prior_turn_decay, c.to_json()), (None, constant.clone()));
+    let mut set = ctr.clone();
+    set.prior_turn_decay = Some(1.0);
+    assert_eq!(set.to_json(), constant);
+    assert_eq!(ctr.clone().with_turn_decay(1.0), ctr);
+    // Other priors: ignored and dropped.
+    for prior in ["none", "constant_velocity"] {
+        v["prior"] = prior.into();
+        v["prior_turn_decay"] = 0.5.into();
+        let c = ModelConfig::from_json(&v.to_string()).unwrap();
+        assert_eq!((c.prior_turn_decay, c.prior_turn_decay()), (None, 1.0));
+        assert!(!c.to_json().contains("prior_turn_decay"));
+    }
+    // A decaying turn rate: written after the turn steps, and read back equal.
+    for decay in [0.9, 0.0] {
+        let c = ctr.clone().with_turn_decay(decay);
+        let json = c.to_json();
+        let want = format!(r#""prior_turn_steps":2,"prior_turn_decay":{decay:?}"#);
+        assert!(json.contains(&want), "{json}");
+        assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+        assert_eq!(c.prior_turn_decay(), decay);
+    }
+    for decay in [-0.1, 1.0 + f64::EPSILON, 7.0, f64::NAN, f64::INFINITY] {
+        let err = ctr.clone().with_turn_decay(decay).validate().unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            matches!(err, MfpError::Config(_))
+                && msg.contains(&format!("prior_turn_decay = {decay} is outside 0..=1")),
+            "{msg}"
+        );
+    }
+    // Without the turn-rate prior a bad value is never looked at.
+    let cv = ModelConfig::reference(2).with_constant_velocity(3);
+    assert!(cv.with_turn_decay(f64::NAN).validate().is_ok());
+}
+
+#[test]
 fn displacement_fields_are_written_only_with_displacement_inputs() {
     let old = ModelConfig::reference(2).to_json();
     assert!(!old.contains("history_input") && !old.contains("displacement"));

@@ -84,8 +84,9 @@ class Model:
     @property
     def config(self) -> Dict[str, Any]:
         """The config (docs/model-format.md) as a dict; `prior` ("none", "constant_velocity" or
-        "constant_turn_rate"), `prior_fit_steps` and `prior_turn_steps` are always present, though
-        files omit the fit without a prior and the turn steps without "constant_turn_rate"; so are
+        "constant_turn_rate"), `prior_fit_steps`, `prior_turn_steps` and `prior_turn_decay` are
+        always present, though files omit the fit without a prior, the turn steps without
+        "constant_turn_rate" and the decay when it is 1; so are
         `history_input` ("position" or "displacement"), `displacement_mean` and `displacement_std`."""
     @property
     def name(self) -> str: ...
