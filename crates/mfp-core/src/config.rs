@@ -59,7 +59,7 @@ fn is_default_context_width(v: &usize) -> bool {
 }
 // A decay of 1 is the constant rate of the files written before it existed: never written.
 fn is_constant_turn(v: &Option<f64>) -> bool {
-    v.is_none_or(|g| g == DEFAULT_PRIOR_TURN_DECAY)
+    crate::variants::stored_turn_decay(*v).is_none()
 }
 
 /// A model's configuration. Field names follow `docs/model-format.md`.
@@ -264,7 +264,7 @@ impl ModelConfig {
     /// `constant_turn_rate` only). 1 is stored as `None`, as [`from_json`](Self::from_json)
     /// reads it, so the config round-trips equal.
     pub fn with_turn_decay(mut self, decay: f64) -> Self {
-        self.prior_turn_decay = (decay != DEFAULT_PRIOR_TURN_DECAY).then_some(decay);
+        self.prior_turn_decay = crate::variants::stored_turn_decay(Some(decay));
         self
     }
 
@@ -284,9 +284,7 @@ impl ModelConfig {
         // 1 is never written, so a file that spells it out reads as one that does not.
         config.prior_turn_decay = match config.prior {
             Prior::None | Prior::ConstantVelocity => None,
-            Prior::ConstantTurnRate => config
-                .prior_turn_decay
-                .filter(|g| *g != DEFAULT_PRIOR_TURN_DECAY),
+            Prior::ConstantTurnRate => crate::variants::stored_turn_decay(config.prior_turn_decay),
         };
         (config.displacement_mean, config.displacement_std) = match config.history_input {
             HistoryInput::Position => (None, None),

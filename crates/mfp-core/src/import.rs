@@ -242,7 +242,7 @@ pub fn config_from_params(
         }
         Prior::ConstantTurnRate => (
             Some(turn.unwrap_or(crate::config::DEFAULT_PRIOR_TURN_STEPS)),
-            decay.filter(|g| *g != DEFAULT_PRIOR_TURN_DECAY),
+            crate::variants::stored_turn_decay(decay),
         ),
     };
     let history_input = p.typed(

@@ -68,6 +68,12 @@ pub const DEFAULT_PRIOR_TURN_STEPS: usize = 2;
 /// files written before the decay existed).
 pub const DEFAULT_PRIOR_TURN_DECAY: f64 = 1.0;
 
+/// How a config holds a turn decay: 1 (the default) as `None`, so a file that spells it out, one
+/// without it and one built in code compare, read and write the same.
+pub(crate) fn stored_turn_decay(decay: Option<f64>) -> Option<f64> {
+    decay.filter(|g| *g != DEFAULT_PRIOR_TURN_DECAY)
+}
+
 /// What the history encoder is fed per step (docs/model-format.md, "history_input").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
