@@ -540,6 +540,10 @@ def stage_line(a):
         parts.append(f"lr {a.get('lr')} {a.get('schedule', 'step')}")
         if a.get("mirror_aug"):
             parts.append("mirror augmentation")
+        if a.get("scale_aug", 1.0) > 1.0:
+            parts.append(f"scale augmentation x[1/{a['scale_aug']:g}, {a['scale_aug']:g}]")
+        if a.get("reverse_aug"):
+            parts.append("time-reversal augmentation")
         if a.get("wta"):
             parts.append(f"WTA {a.get('wta')} ({a.get('wta_mode')})")
         if a.get("wta_posterior"):

@@ -3,7 +3,7 @@
 
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use mfp_core::{HistoryInput, ModelConfig, Prior};
 
@@ -55,6 +55,7 @@ pub fn config_from_py(config: Option<&Bound<'_, PyAny>>) -> PyResult<ModelConfig
              (docs/model-format.md)",
         )
     })?;
+    reject_non_finite(dict)?;
     let py = obj.py();
     let json: String = py
         .import("json")?
@@ -80,4 +81,22 @@ pub fn config_from_py(config: Option<&Bound<'_, PyAny>>) -> PyResult<ModelConfig
         }
     }
     ModelConfig::from_json(&merged.to_string()).map_err(|e| value_error(format!("config: {e}")))
+}
+
+/// A NaN or infinite number, at the top level or in a list value, named by its key: JSON has no
+/// such numbers, so `json.dumps` would write a token the parser then rejects without a name.
+fn reject_non_finite(dict: &Bound<'_, PyDict>) -> PyResult<()> {
+    let bad = |v: &Bound<'_, PyAny>| v.extract::<f64>().is_ok_and(|x| !x.is_finite());
+    for (key, value) in dict.iter() {
+        let non_finite = bad(&value)
+            || value
+                .cast::<PyList>()
+                .is_ok_and(|list| list.iter().any(|v| bad(&v)));
+        if non_finite {
+            return Err(value_error(format!(
+                "config: {key} must be finite, got {value}"
+            )));
+        }
+    }
+    Ok(())
 }
