@@ -1,4 +1,4 @@
-"""Checks of the urban simulator (make_urban_data.py) and the nuScenes loader; exits 1 on failure.
+"""Checks of the urban simulator (make_urban_data.py, mfp_train/urban/) and the nuScenes loader; exits 1 on failure.
 
     python training/check_urban_data.py
 
@@ -19,7 +19,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-import make_urban_data as mu  # noqa: E402
+from mfp_train.urban import annotation, roads, traffic  # noqa: E402
 from mfp_train import nuscenes as nu  # noqa: E402
 
 FAILS = []
@@ -70,14 +70,14 @@ def check_windows_against_tracks(tracks, windows, label):
 
 
 def check_simulator():
-    a = mu.scene_tracks(4, 12)
-    b = mu.scene_tracks(4, 12)
+    a = annotation.scene_tracks(4, 12)
+    b = annotation.scene_tracks(4, 12)
     same = a.keys() == b.keys() and all(np.array_equal(a[k]["xyh"], b[k]["xyh"]) for k in a)
     check(same, "same seed -> identical tracks")
-    c = mu.scene_tracks(5, 12)
+    c = annotation.scene_tracks(5, 12)
     check(not (len(a) == len(c) and all(k in c and np.array_equal(a[k]["xyh"], c[k]["xyh"]) for k in a)),
           "different seeds -> different tracks")
-    ws = mu.scene_windows(a, 4)
+    ws = annotation.scene_windows(a, 4)
     check(len(ws) > 0 and all(w["hist"].shape[1:] == (16, 2) and w["fut"].shape[1:] == (25, 2) for w in ws),
           "window shapes [N,16,2] / [N,25,2]")
     check(all(t == "vehicle" for w in ws for t in w["types"]), "windows hold vehicles only")
@@ -99,7 +99,7 @@ def check_simulator():
 
 def check_traffic_invariants(seed=2, steps=900):
     """Seed 2 has the highway (lane changes, bottleneck) as well as the urban grid."""
-    sim = mu.Sim(seed, horizon=steps / 10)
+    sim = traffic.Sim(seed, horizon=steps / 10)
     w = sim.world
     overlap = red_run = 0
     for _ in range(steps):
@@ -107,7 +107,7 @@ def check_traffic_invariants(seed=2, steps=900):
         sim.step()
         for lane_id, lst in sim.occ.items():
             for (s1, _), (s2, _) in zip(lst[:-1], lst[1:]):
-                if s2 - s1 < mu.VEH_LEN - 1.0:
+                if s2 - s1 < roads.VEH_LEN - 1.0:
                     overlap += 1
         for v in sim.vehs.values():
             if v.id not in before or v.state != "drive":
@@ -118,8 +118,8 @@ def check_traffic_invariants(seed=2, steps=900):
                     and w.nodes[ln.node]["signal"]:
                 axis = w.streets[ln.approach[0]]["axis"]
                 # crossed the line this step: red for the whole step and not committed before
-                if mu.signal_state(w.nodes[ln.node], axis, sim.t - 0.1) == "red" and \
-                        mu.signal_state(w.nodes[ln.node], axis, sim.t - 3.0) == "red":
+                if traffic.signal_state(w.nodes[ln.node], axis, sim.t - 0.1) == "red" and \
+                        traffic.signal_state(w.nodes[ln.node], axis, sim.t - 3.0) == "red":
                     red_run += 1
     check(overlap == 0, f"no vehicle overlaps its leader on a lane ({overlap} overlaps in {steps} steps)")
     check(red_run == 0, f"nobody enters an intersection after 3 s of red ({red_run})")
