@@ -27,8 +27,8 @@ sys.path.insert(0, HERE)
 from export import export_model  # noqa: E402
 from mfp_train import em  # noqa: E402
 from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
-from mfp_train.eth_ucy import (OBS, DT, default_data_dir, radius_neighbours, split_sets,  # noqa: E402
-                               time_scaled_windows, training_scenes)
+from mfp_train.eth_ucy import (OBS, DT, default_data_dir, load_windows, radius_neighbours,  # noqa: E402
+                               scene_balance_weights, split_sets, time_scaled_windows, training_scenes)
 from mfp_train.reference import MFPNet  # noqa: E402
 
 
@@ -93,6 +93,10 @@ def main(argv=None):
     ap.add_argument("--time-aug", type=float, nargs="*", default=[],
                     help="add the training files resampled to these multiples of the 0.4 s step "
                          "(e.g. 1.333 1.667): the same walkers over longer stretches of real time")
+    ap.add_argument("--scene-balance", type=float, default=0.0, metavar="A",
+                    help="weight each training agent by n^-A, n the training agents of its recording "
+                         "(with its time-scaled windows), so a recording weighs n^(1-A): 0 off, "
+                         "0.5 square-root balance, 1 every recording alike")
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture): a second stage")
     add_recipe_args(ap)
@@ -112,9 +116,30 @@ def main(argv=None):
         print(f"time-scale augmentation x{args.time_aug}: {len(extra)} more train scenes", flush=True)
         tr = tr + extra
         train_scenes += to_scenes(extra, args.radius)
+    if args.scene_balance:
+        if args.max_train_scenes:
+            sys.exit("--scene-balance and --max-train-scenes do not combine")
+        # The recording of every window, in the order split_sets and time_scaled_windows build them.
+        labels = [sc for sc in training_scenes(args.split) for _ in load_windows(args.data, "train", [sc])]
+        if args.time_aug:
+            labels += [sc for sc in training_scenes(args.split)
+                       for _ in time_scaled_windows(args.data, "train", [sc], args.time_aug)]
+        weights = scene_balance_weights(labels, [w.shape[0] for w in tr], args.scene_balance)
+        for sc, w in zip(train_scenes, weights):
+            sc["weight"] = float(w)
+        per = {lab: 0.0 for lab in labels}
+        for lab, w, win in zip(labels, weights, tr):
+            per[lab] += w * win.shape[0]
+        total = sum(per.values())
+        print("scene balance: share of the loss " +
+              ", ".join(f"{lab} {v / total:.1%}" for lab, v in per.items()), flush=True)
     if args.reverse_aug:
         # Walking is close to time-reversible: each window played backwards is one more scene.
-        train_scenes += to_scenes([w[:, ::-1].copy() for w in tr], args.radius)
+        rev = to_scenes([w[:, ::-1].copy() for w in tr], args.radius)
+        for sc, fwd in zip(rev, train_scenes):
+            if "weight" in fwd:
+                sc["weight"] = fwd["weight"]
+        train_scenes += rev
     print(f"split {args.split}: {len(train_scenes)} train scenes "
           f"({sum(s['hist'].shape[0] for s in train_scenes)} agents), {len(val_scenes)} val scenes "
           f"({sum(s['hist'].shape[0] for s in val_scenes)} agents); data {time.time() - t0:.1f} s", flush=True)

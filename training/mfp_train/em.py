@@ -47,6 +47,10 @@ class Batch:
         self.nbrs = nbrs
         self.mask = torch.as_tensor(mask, dtype=dtype)[:, None]
         self.n = off
+        # Per-agent loss weights (a scene's "weight", e.g. scene balancing); None when all are 1.
+        self.weight = (torch.as_tensor(np.concatenate([np.full(sc["hist"].shape[0], sc.get("weight", 1.0))
+                                                       for sc in scenes]), dtype=dtype)
+                       if any("weight" in sc for sc in scenes) else None)
 
 
 def encode(net: MFPNet, b: Batch, y_mean: torch.Tensor):
@@ -109,8 +113,11 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None,
 
 def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float = 0.0,
             wta_mode: str = "posterior", beta_nll: float = 0.0, nll_means: bool = True,
-            wta_posterior: float = 0.0):
+            wta_posterior: float = 0.0, weight: Optional[torch.Tensor] = None):
     """(loss, traj_nll per agent [N], step loglik [K,T,N]) for rollout params [K,T,N,5].
+
+    ``weight`` [N] (mean 1 over the training data) weights each agent's terms of the loss; the
+    returned NLL stays per agent and unweighted.
 
     ``wta`` > 0 adds a winner-takes-all distance term: wta x the mean Euclidean error (model
     units) of one mode's mean path per agent, the mode being the posterior's argmax
@@ -148,14 +155,18 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
     else:
         nll_term = -(post * ll.sum(1).t()).sum(1) / T
     kl = (post * (torch.log(post.clamp_min(1e-12)) - logp)).sum(1)
-    loss = (nll_term + kl / T).mean()
+
+    def agent_mean(x):
+        return x.mean() if weight is None else (weight.to(x.dtype) * x).mean()
+
+    loss = agent_mean(nll_term + kl / T)
     mu = params[..., :2].permute(2, 0, 1, 3)                                      # [N, K, T, 2]
     terms = [(wta, post if wta_mode == "posterior" else logp.detach()), (wta_posterior, post)]
-    for weight, scores in terms:
-        if weight > 0:
+    for w_term, scores in terms:
+        if w_term > 0:
             chosen = mu[torch.arange(mu.shape[0]), scores.argmax(1)]               # [N, T, 2]
             err = torch.sqrt(((chosen - target) ** 2).sum(-1) + 1e-9).mean(1)    # [N]
-            loss = loss + weight * err.mean()
+            loss = loss + w_term * agent_mean(err)
     traj_nll = -torch.logsumexp(joint, dim=1)
     return loss, traj_nll.detach(), ll.detach()
 
@@ -329,7 +340,7 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
                 kind = "classmates_causal"
             params = rollout(net, s, kind, b.fut, spread_grad)
             loss, nll, _ = em_loss(net, s, params, b.fut, wta, wta_mode, beta_nll, nll_means,
-                                   wta_posterior)
+                                   wta_posterior, b.weight)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), clip)

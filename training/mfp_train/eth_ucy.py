@@ -128,6 +128,24 @@ def time_scaled_windows(data_dir: str, part: str, scenes: Sequence[str], factors
     return out
 
 
+def scene_balance_weights(labels: Sequence[str], counts: Sequence[int], alpha: float) -> np.ndarray:
+    """Per-window loss weight of each agent so that a recording with n training agents weighs
+    n^(1 - alpha) in total instead of n (0: every agent alike; 1: every recording alike),
+    normalised to mean 1 over the agents. ``labels[i]`` is window i's recording, ``counts[i]``
+    its number of agents. Temperature sampling of unbalanced sources (alpha 0.5: square-root)."""
+    labels = list(labels)
+    counts = np.asarray(counts, dtype=np.float64)
+    if len(labels) != len(counts):
+        raise ValueError(f"{len(labels)} labels for {len(counts)} windows")
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must lie in [0, 1], got {alpha}")
+    per_source = {}
+    for lab, c in zip(labels, counts):
+        per_source[lab] = per_source.get(lab, 0.0) + c
+    w = np.array([per_source[lab] ** -alpha for lab in labels])
+    return w * counts.sum() / max((w * counts).sum(), 1e-300)
+
+
 def training_scenes(split: str) -> List[str]:
     """The scenes a split trains and validates on: every scene but its held-out ones ("all": every scene)."""
     held = [] if split == "all" else SPLITS[split]

@@ -134,3 +134,27 @@ def test_beta_nll_weights_by_the_predicted_spread():
         want = (nll_term + kl / T).mean()
     assert torch.allclose(weighted, want, rtol=1e-5, atol=1e-6)
     assert not torch.allclose(weighted, plain)
+
+
+def test_agent_weights_scale_each_agents_terms():
+    """Weights of 1 give the plain loss bit for bit; weight 2 on a scene's agents and 0 on the
+    other's equals twice that scene's own loss times its share of the agents."""
+    net, b = net_and_batch(3)
+    kw = dict(wta=5.0, wta_mode="prior")
+    plain = grads(net, b, **kw)[0]
+    ones = grads(net, b, weight=torch.ones(b.n), **kw)[0]
+    assert torch.equal(plain, ones)
+    first = em.Batch([scene(3)])
+    w = torch.cat([torch.full((5,), 2.0), torch.zeros(4)])
+    weighted = grads(net, b, weight=w, **kw)[0]
+    alone = grads(net, first, **kw)[0]
+    # The two scenes are encoded apart (block-diagonal neighbours), so scene 1's terms are its own.
+    assert torch.allclose(weighted, 2.0 * alone * 5 / 9, rtol=1e-5, atol=1e-6)
+
+
+def test_batch_carries_scene_weights():
+    a, c = scene(0), scene(1, 4)
+    assert em.Batch([a, c]).weight is None
+    a = dict(a, weight=0.5)
+    b = em.Batch([a, c])
+    assert b.weight.tolist() == [0.5] * 5 + [1.0] * 4
