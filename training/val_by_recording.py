@@ -28,7 +28,8 @@ from mfp_train.metrics import ade_fde  # noqa: E402
 
 
 def ratios(model, data_dir: str, split: str) -> dict:
-    """{recording: (ML ADE+FDE) / (CV ADE+FDE) on its val file} and the pooled sums."""
+    """per_recording {recording: (ML ADE+FDE) / (CV ADE+FDE) on its val file}, M (their mean) and
+    pooled (ML ADE+FDE over all the split's validation agents, the training log's score)."""
     out, pooled = {}, np.zeros(2)
     for rec in training_scenes(split):
         ml, cv = np.zeros(2), np.zeros(2)
@@ -88,6 +89,8 @@ def main(argv=None):
     if not jobs:
         sys.exit("give MODEL files or --weights DIR")
     if args.by_speed:
+        if args.weights:
+            sys.exit("--by-speed takes MODEL files and --split, not --weights")
         if args.by_speed not in training_scenes(args.split):
             sys.exit(f"--by-speed {args.by_speed}: not a validation recording of split {args.split}")
         for _, path in jobs:
