@@ -28,7 +28,7 @@ from export import export_model  # noqa: E402
 from mfp_train import em  # noqa: E402
 from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import (OBS, DT, default_data_dir, load_windows, radius_neighbours,  # noqa: E402
-                               scene_balance_weights, split_sets, time_scaled_windows, training_scenes)
+                               scene_balance_weights, time_scaled_windows, training_scenes)
 from mfp_train.reference import MFPNet  # noqa: E402
 
 
@@ -104,42 +104,38 @@ def main(argv=None):
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     t0 = time.time()
-    tr, va, _ = split_sets(args.data, args.split)
-    train_scenes, val_scenes = to_scenes(tr, args.radius), to_scenes(va, args.radius)
+    recordings = training_scenes(args.split)
+    va = load_windows(args.data, "val", recordings)
+    # Training windows with the recording each comes from (for --scene-balance), in file order.
+    tr, labels = [], []
+    for rec in recordings:
+        w = load_windows(args.data, "train", [rec])
+        tr += w
+        labels += [rec] * len(w)
     if args.max_train_scenes:
         # A seeded random subset across all training scenes (the first ones are all one file).
-        pick = np.random.default_rng(args.seed).permutation(len(train_scenes))[: args.max_train_scenes]
-        tr = [tr[i] for i in sorted(pick)]
-        train_scenes = [train_scenes[i] for i in sorted(pick)]
+        pick = sorted(np.random.default_rng(args.seed).permutation(len(tr))[: args.max_train_scenes])
+        tr, labels = [tr[i] for i in pick], [labels[i] for i in pick]
     if args.time_aug:
-        extra = time_scaled_windows(args.data, "train", training_scenes(args.split), args.time_aug)
-        print(f"time-scale augmentation x{args.time_aug}: {len(extra)} more train scenes", flush=True)
-        tr = tr + extra
-        train_scenes += to_scenes(extra, args.radius)
-    if args.scene_balance:
-        if args.max_train_scenes:
-            sys.exit("--scene-balance and --max-train-scenes do not combine")
-        # The recording of every window, in the order split_sets and time_scaled_windows build them.
-        labels = [sc for sc in training_scenes(args.split) for _ in load_windows(args.data, "train", [sc])]
-        if args.time_aug:
-            labels += [sc for sc in training_scenes(args.split)
-                       for _ in time_scaled_windows(args.data, "train", [sc], args.time_aug)]
-        weights = scene_balance_weights(labels, [w.shape[0] for w in tr], args.scene_balance)
-        for sc, w in zip(train_scenes, weights):
-            sc["weight"] = float(w)
-        per = {lab: 0.0 for lab in labels}
-        for lab, w, win in zip(labels, weights, tr):
-            per[lab] += w * win.shape[0]
-        total = sum(per.values())
-        print("scene balance: share of the loss " +
-              ", ".join(f"{lab} {v / total:.1%}" for lab, v in per.items()), flush=True)
+        n0 = len(tr)
+        for rec in recordings:
+            w = time_scaled_windows(args.data, "train", [rec], args.time_aug)
+            tr += w
+            labels += [rec] * len(w)
+        print(f"time-scale augmentation x{args.time_aug}: {len(tr) - n0} more train scenes", flush=True)
     if args.reverse_aug:
         # Walking is close to time-reversible: each window played backwards is one more scene.
-        rev = to_scenes([w[:, ::-1].copy() for w in tr], args.radius)
-        for sc, fwd in zip(rev, train_scenes):
-            if "weight" in fwd:
-                sc["weight"] = fwd["weight"]
-        train_scenes += rev
+        tr += [w[:, ::-1].copy() for w in tr]
+        labels += labels
+    train_scenes, val_scenes = to_scenes(tr, args.radius), to_scenes(va, args.radius)
+    if args.scene_balance:
+        counts = [w.shape[0] for w in tr]
+        weights = scene_balance_weights(labels, counts, args.scene_balance)
+        share = {rec: 0.0 for rec in recordings}
+        for sc, rec, w, c in zip(train_scenes, labels, weights, counts):
+            sc["weight"] = float(w)
+            share[rec] += w * c / sum(counts)     # the weights have mean 1 over the agents
+        print("scene balance: share of the loss " + ", ".join(f"{r} {v:.1%}" for r, v in share.items()), flush=True)
     print(f"split {args.split}: {len(train_scenes)} train scenes "
           f"({sum(s['hist'].shape[0] for s in train_scenes)} agents), {len(val_scenes)} val scenes "
           f"({sum(s['hist'].shape[0] for s in val_scenes)} agents); data {time.time() - t0:.1f} s", flush=True)

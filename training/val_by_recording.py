@@ -27,6 +27,12 @@ from mfp_train.eth_ucy import DT, OBS, SPLITS, constant_velocity, default_data_d
 from mfp_train.metrics import ade_fde  # noqa: E402
 
 
+def most_likely(model, hist: np.ndarray) -> np.ndarray:
+    """The most likely mode's mean path of every agent, [N, T, 2] (interactive rollout)."""
+    p = model.predict(hist, rollout="interactive")
+    return np.asarray(p.means, np.float64)[np.arange(len(hist)), np.asarray(p.mode_probs).argmax(1)]
+
+
 def ratios(model, data_dir: str, split: str) -> dict:
     """per_recording {recording: (ML ADE+FDE) / (CV ADE+FDE) on its val file}, M (their mean) and
     pooled (ML ADE+FDE over all the split's validation agents, the training log's score)."""
@@ -35,9 +41,7 @@ def ratios(model, data_dir: str, split: str) -> dict:
         ml, cv = np.zeros(2), np.zeros(2)
         for w in load_windows(data_dir, "val", [rec]):
             hist, fut = w[:, :OBS], w[:, OBS:]
-            p = model.predict(hist, rollout="interactive")
-            probs, means = np.asarray(p.mode_probs), np.asarray(p.means, np.float64)
-            a, f = ade_fde(means[np.arange(len(hist)), probs.argmax(1)], fut)
+            a, f = ade_fde(most_likely(model, hist), fut)
             ca, cf = ade_fde(constant_velocity(hist, fut.shape[1]), fut)
             ml += [a.sum() + f.sum(), len(hist)]
             cv += [ca.sum() + cf.sum(), len(hist)]
@@ -55,8 +59,7 @@ def by_speed(model, data_dir: str, rec: str) -> None:
     rows = []
     for w in load_windows(data_dir, "val", [rec]):
         hist, fut = w[:, :OBS], w[:, OBS:]
-        p = model.predict(hist, rollout="interactive")
-        ml = np.asarray(p.means, np.float64)[np.arange(len(hist)), np.asarray(p.mode_probs).argmax(1)]
+        ml = most_likely(model, hist)
         cv = constant_velocity(hist, fut.shape[1])
         horizon = DT * fut.shape[1]
         rows.append(np.stack([np.linalg.norm(hist[:, -1] - hist[:, -2], axis=-1) / DT,
