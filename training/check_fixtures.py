@@ -42,6 +42,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from mfp_train.naive import NaiveMFP  # noqa: E402
+from mfp_train.metrics import traj_and_marginal  # noqa: E402
 from mfp_train.reference import (  # noqa: E402
     ROLLOUT_KINDS, MFPNet, exact_step_loglik, params_from_config, world_gaussians,
 )
@@ -130,6 +131,8 @@ def check_case(case_path, fdir):
         check(config["history_input"] == "displacement", f"{name}: history_input")
         check(len(config["displacement_mean"]) == 2 and len(config["displacement_std"]) == 2
               and min(config["displacement_std"]) > 0, f"{name}: displacement statistics")
+    time_corr = config.get("time_correlation")
+    keys |= {"time_correlation"} if time_corr is not None else set()
     check(set(config) == keys, f"{name}: config keys {set(config) ^ keys}")
     check(config["name"] == name, f"{name}: config name")
     check((y_mean is not None) == bool(config["remove_y_mean"]), f"{name}: y_mean presence")
@@ -219,7 +222,12 @@ def check_case(case_path, fdir):
                     # the module's own (residual-frame) density vs stored torch.distributions values
                     lp = exact_step_loglik(out["params"], enc.residual(fut64), config["sigma"])  # [K,T,N]
                     log_pi = torch.log(enc["mode_probs"]).t()                                    # [K,N]
-                    traj = torch.logsumexp(log_pi + lp.sum(1), 0)
+                    if time_corr is None:
+                        traj = torch.logsumexp(log_pi + lp.sum(1), 0)
+                    else:
+                        # the whitening formula of mfp_train.metrics against the stored dense density
+                        traj = torch.as_tensor(traj_and_marginal(
+                            enc["mode_probs"].numpy(), mean.numpy(), cov.numpy(), fut64.numpy(), time_corr)[0])
                     marg = torch.logsumexp(log_pi[:, None, :] + lp, 0).t()
                     close(f"{name} module-loss {r}.traj_loglik", traj, t[f"{r}.traj_loglik"], 1e-6, 1e-9)
                     close(f"{name} module-loss {r}.marginal", marg, t[f"{r}.marginal"], 1e-6, 1e-9)
@@ -245,7 +253,7 @@ def check_case(case_path, fdir):
         mean, cov = nv.world(par)
         close(f"{name} naive {r}.mean", mean, t[f"{r}.mean"], 1e-4)
         close(f"{name} naive {r}.cov", cov, t[f"{r}.cov"], 1e-4)
-        tr, mg, po = nv.likelihoods(mean, cov, enc_n["mode_probs"], fut64.numpy())
+        tr, mg, po = nv.likelihoods(mean, cov, enc_n["mode_probs"], fut64.numpy(), time_corr)
         close(f"{name} naive {r}.traj_loglik", tr, t[f"{r}.traj_loglik"], 1e-6, 1e-9)
         close(f"{name} naive {r}.marginal", mg, t[f"{r}.marginal"], 1e-6, 1e-9)
         close(f"{name} naive {r}.posterior", po, t[f"{r}.posterior"], 1e-8, 1e-7)

@@ -40,8 +40,8 @@ sys.path.insert(0, HERE)
 
 from mfp_train.eth_ucy import OBS, SPLITS, constant_velocity, default_data_dir, load_windows, ALL_SCENES  # noqa: E402
 from mfp_train.metrics import (  # noqa: E402
-    Acc, CAL_LEVELS, ade_fde, cal_steps, cv_hdr_levels, fit_cv_sigma, hdr_levels, sample_mixture, samples_to_snt,
-    traj_and_marginal)
+    Acc, CAL_LEVELS, ade_fde, cal_steps, cv_hdr_levels, file_time_correlation, fit_cv_sigma, hdr_levels,
+    sample_mixture, samples_to_snt, traj_and_marginal)
 
 HORIZONS = [1, 3, 6, 9, 12]           # steps reported in the per-horizon table (0.4 s each)
 N_SAMPLES = 20
@@ -56,6 +56,7 @@ class MfpBackend:
             sys.exit("the engine's Python package is missing: pip install ./crates/mfp-py "
                      "(from the repository root, into this Python), or use --backend cli")
         self.model = mfp.Model.load(path)
+        self.time_corr = file_time_correlation(path)
 
     def predict(self, hist, rollout, seed, headings=None):
         p = self.model.predict(hist, rollout=rollout, headings=headings)
@@ -70,6 +71,7 @@ class MfpBackend:
 class CliBackend:
     def __init__(self, path):
         self.path = path
+        self.time_corr = file_time_correlation(path)
         for prof in ("release", "debug"):
             exe = os.path.join(REPO, "target", prof, "mfp-cli")
             if os.path.exists(exe):
@@ -118,6 +120,7 @@ class TorchBackend:
         import torch
         from safetensors import safe_open
         from mfp_train.reference import MFPNet, params_from_config, world_gaussians
+        self.time_corr = file_time_correlation(path)
         from mfp_train.eth_ucy import radius_neighbours
         self.torch, self.world_gaussians, self.radius_neighbours = torch, world_gaussians, radius_neighbours
         with safe_open(path, "pt") as f:
@@ -157,7 +160,7 @@ class TorchBackend:
             params = s.rollout("causal", fut=torch.as_tensor(fut, dtype=torch.float32))["params"].double()
             mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         pr = s["mode_probs"].double().numpy()
-        return traj_and_marginal(pr, mean.numpy(), cov.numpy(), fut)[0]
+        return traj_and_marginal(pr, mean.numpy(), cov.numpy(), fut, self.time_corr)[0]
 
 
 BACKENDS = {"mfp": MfpBackend, "cli": CliBackend, "torch": TorchBackend}
@@ -183,13 +186,13 @@ def evaluate_split(backend, test, cv_var, seed, dt=0.4):
         for r, acc in res.items():
             probs, means, covs, samples = backend.predict(hist, r, seed + i, headings)
             if samples is None:
-                samples = sample_mixture(probs, means, covs, N_SAMPLES, rng)
+                samples = sample_mixture(probs, means, covs, N_SAMPLES, rng, backend.time_corr)
             else:
                 samples = samples_to_snt(samples, n, N_SAMPLES)
             ade_k, fde_k = ade_fde(means, fut[:, None])               # [N, K]
             ade_s, fde_s = ade_fde(samples, fut[None])                # [S, N]
             best = probs.argmax(1)
-            tl, mg = traj_and_marginal(probs, means, covs, fut)
+            tl, mg = traj_and_marginal(probs, means, covs, fut, backend.time_corr)
             extra = {}
             if r == "interactive":
                 lv = np.stack([hdr_levels(probs, means[:, :, t], covs[:, :, t], fut[:, t], cal_rng)
@@ -466,7 +469,14 @@ def recipe_line(info):
     else:
         text = "; ".join(f"stage {i + 1}: {t}" for i, t in enumerate(lines)) + "; in all"
         minutes = round(sum(float(st.get("train_minutes") or 0) for st in stages), 2)
-    return f"{text}, {minutes} min on 1 CPU thread (torch {info.get('torch', '?')})"
+    tc = info.get("time_correlation")
+    if tc:
+        shrink = f", shrunk by {tc['shrink']:g} toward independent steps" if tc.get("shrink") else ""
+        tc = (" Then the correlation of its steps across the horizon (time_correlation) fitted on the "
+              f"{tc['fitted_on']}{shrink}.")
+    else:
+        tc = ""
+    return f"{text}, {minutes} min on 1 CPU thread (torch {info.get('torch', '?')}).{tc}"
 
 
 def write_readme(args, results, table, seconds, veh=None):
@@ -525,8 +535,11 @@ def write_readme(args, results, table, seconds, veh=None):
              f"{datetime.datetime.utcnow().strftime('%Y-%m-%d %H:%M')} UTC, {seconds:.0f} s)\n\n"
              "Held-out scene of each leave-one-out split; distances in metres, NLL in nats per agent "
              "trajectory (12 steps, lower is better). minADE_K/minFDE_K: best of the K mode means; "
-             "minADE20/minFDE20: best of 20 samples of the predicted mixture (the engine's `Prediction.sample(20, seed)`); ML: the most likely mode; "
-             "NLL traj: -log sum_k pi_k prod_t N(y_t) of the rollout's predicted Gaussians; NLL causal: "
+             "minADE20/minFDE20: best of 20 samples of the predicted mixture (the engine's `Prediction.sample(20, seed)`: "
+             "whole paths, their steps correlated as the model's `time_correlation` says); ML: the most likely mode; "
+             "NLL traj: -log sum_k pi_k p_k(y) of the rollout's predicted Gaussians, p_k the mode's path density "
+             "(prod_t N(y_t) with independent steps; with the model's `time_correlation` the correlated path, "
+             "docs/model-format.md); NLL causal: "
              "the engine's `log_likelihood` (teacher-forced causal factorisation). Constant velocity: "
              "last displacement extrapolated (its row repeats ADE/FDE in every distance column); its NLL is "
              "an isotropic Gaussian around it with per-horizon variance fitted on the split's training "

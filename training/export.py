@@ -81,6 +81,9 @@ def make_config(params: dict, name: str) -> dict:
         config["history_input"] = str(p["history_input"])
         config["displacement_mean"] = [float(v) for v in p["displacement_mean"]]
         config["displacement_std"] = [float(v) for v in p["displacement_std"]]
+    if p["time_correlation"] is not None:
+        # Written only when present, so files without one stay byte-identical.
+        config["time_correlation"] = p["time_correlation"]
     return config
 
 

@@ -156,19 +156,45 @@ def condition_weights(net: MFPNet, hist, nbrs, headings, gen: torch.Generator, c
 
 
 # ---------------------------------------------------------------------------- likelihoods
-def likelihoods(mean, cov, probs, fut):
+def likelihoods(mean, cov, probs, fut, time_corr=None):
     """Exact likelihoods via torch.distributions (float64).
 
-    mean [N, K, T, 2], cov [N, K, T, 2, 2], probs [N, K], fut [N, T, 2].
+    mean [N, K, T, 2], cov [N, K, T, 2, 2], probs [N, K], fut [N, T, 2]. With ``time_corr`` R
+    [T, T] a mode's path is one 2T-dimensional Gaussian with Cov(y_t, y_s) = R_ts S_t S_s, S_t the
+    symmetric square root of cov_t (docs/model-format.md); the marginals are per step either way.
     """
     mvn = torch.distributions.MultivariateNormal(mean.double(), covariance_matrix=cov.double())
     lp = mvn.log_prob(fut.double()[:, None, :, :])              # [N, K, T]
     log_pi = torch.log(probs.double())                           # [N, K]
-    joint = log_pi + lp.sum(-1)                                  # [N, K]
+    if time_corr is None:
+        path = lp.sum(-1)
+    else:
+        n, k, t = lp.shape
+        w, v = torch.linalg.eigh(cov.double())
+        root = v @ torch.diag_embed(w.sqrt()) @ v.transpose(-1, -2)           # [N, K, T, 2, 2]
+        r = torch.as_tensor(time_corr, dtype=torch.float64)
+        big = torch.einsum("ts,nktab,nksbc->nktasc", r, root, root).reshape(n, k, 2 * t, 2 * t)
+        joint_mvn = torch.distributions.MultivariateNormal(mean.double().reshape(n, k, 2 * t),
+                                                           covariance_matrix=0.5 * (big + big.transpose(-1, -2)))
+        path = joint_mvn.log_prob(fut.double().reshape(n, 1, 2 * t))
+    joint = log_pi + path                                        # [N, K]
     traj = torch.logsumexp(joint, dim=1)
     marginal = torch.logsumexp(log_pi[:, :, None] + lp, dim=1)   # [N, T]
     posterior = torch.exp(joint - traj[:, None])
     return traj, marginal, posterior
+
+
+def random_correlation(rng, steps: int, phi: float = 0.85):
+    """A dense correlation matrix [T, T] near the ones fitted on real paths: an AR(1) correlation
+    phi^|t-s| plus a random low-rank part, rescaled to a unit diagonal."""
+    lag = np.abs(np.arange(steps)[:, None] - np.arange(steps)[None, :])
+    a = rng.normal(size=(steps, 2))
+    c = phi ** lag + 0.3 * a @ a.T
+    d = np.sqrt(np.diag(c))
+    r = c / d[:, None] / d[None, :]
+    r = 0.5 * (r + r.T)
+    np.fill_diagonal(r, 1.0)
+    return r.tolist()
 
 
 # ---------------------------------------------------------------------------- cases
@@ -255,6 +281,17 @@ def case_specs():
                          "the turn rate decaying by 0.9 per future step (prior_turn_decay), "
                          "remove_y_mean false; agent 1 stationary and agent 4 stopped (zero turn "
                          "rate); prior_velocity and prior_turn_rate hold the fitted values"),
+        # A correlation of the modes' errors across the horizon (time_correlation): path densities
+        # of every rollout are 2T-dimensional Gaussians; the network is that of small_k3_uni_rotate_cv2.
+        dict(name="small_k3_uni_rotate_cv2_tcorr", seed=207, sizes=SMALL_SIZES, modes=3, bi=False, n=5,
+             nbrs="all", given=[1], y_mean=None, heading_spread=None, headings="estimated",
+             special={3: "stopped"}, speeds=(3.0, 12.0), time_correlation="random",
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="constant_velocity",
+                        prior_fit_steps=2),
+             description="small_k3_uni_rotate_cv2 (same seed, network and scene) with a dense "
+                         "time_correlation (an AR(1) correlation 0.85^|t-s| plus a random rank-2 "
+                         "part, unit diagonal): every rollout's traj_loglik and posterior are the "
+                         "correlated path densities, the marginals unchanged"),
         # Standardised displacement inputs (issue 12): the encoder runs over the H - 1 displacements.
         dict(name="small_k3_bi_rotate_disp_cv2", seed=209, sizes=SMALL_SIZES, modes=3, bi=True, n=6,
              nbrs="radius40_drop2", given=[4], y_mean=None, heading_spread=None, headings="estimated",
@@ -301,6 +338,9 @@ def make_case(spec, out_dir, verbose=True):
     params.update(modes=spec["modes"], bi_direc=spec["bi"], remove_y_mean=True)
     params.update(spec.get("extra", {}))
     params["name"] = name
+    if spec.get("time_correlation") == "random":
+        steps = resolve_params(params)["fut_steps"]
+        params["time_correlation"] = random_correlation(np.random.default_rng(spec["seed"] + 11), steps)
     p = resolve_params(params)
     dt = 0.1 * p["subsampling"]
     H, T, n = p["hist_steps"], p["fut_steps"], spec["n"]
@@ -368,7 +408,7 @@ def make_case(spec, out_dir, verbose=True):
             # base = y_mean + prior path; without a prior y_mean itself (the files stay as they were).
             zero_mean = enc.base if p["prior"] != "none" else enc.y_mean
             mean, cov = world_gaussians(r["params"], enc.ref, enc.rot, zero_mean, p["sigma"])
-            traj, marg, post = likelihoods(mean, cov, enc["mode_probs"], fut)
+            traj, marg, post = likelihoods(mean, cov, enc["mode_probs"], fut, p["time_correlation"])
             tensors[f"{kind}.params"] = f32(r["params"])
             if "pos_enc" in r:
                 tensors[f"{kind}.pos_enc"] = f32(r["pos_enc"])

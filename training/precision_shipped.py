@@ -26,7 +26,7 @@ try:
 except ImportError:
     sys.exit("the engine's Python package is missing: pip install ./crates/mfp-py (from the repository root)")
 
-from evaluate import ade_fde, eth_pairs, nuscenes_ped_windows, traj_and_marginal  # noqa: E402
+from evaluate import ade_fde, eth_pairs, file_time_correlation, nuscenes_ped_windows, traj_and_marginal  # noqa: E402
 from mfp_train import nuscenes  # noqa: E402
 from mfp_train.eth_ucy import SPLITS, default_data_dir, load_windows  # noqa: E402
 
@@ -53,7 +53,7 @@ def test_sets(eth_dir: str, real_dir: str, n: int) -> list:
     return out
 
 
-def scores(model, windows: list) -> dict:
+def scores(model, windows: list, time_corr=None) -> dict:
     means, ml_ade, ml_fde, min_ade, nll = [], [], [], [], []
     for hist, fut, headings in windows:
         p = model.predict(hist, rollout="interactive", headings=headings, threads=1)
@@ -65,7 +65,7 @@ def scores(model, windows: list) -> dict:
         ml_ade.append(ade[idx, best])
         ml_fde.append(fde[idx, best])
         min_ade.append(ade.min(1))
-        nll.append(-traj_and_marginal(probs, mu, cov, fut)[0])
+        nll.append(-traj_and_marginal(probs, mu, cov, fut, time_corr)[0])
     cat = np.concatenate
     return dict(means=means, ml_ade=cat(ml_ade).mean(), ml_fde=cat(ml_fde).mean(), min_ade=cat(min_ade).mean(),
                 nll=cat(nll).mean(), agents=sum(len(w[0]) for w in windows))
@@ -87,10 +87,11 @@ def main(argv=None):
             print(f"skip {label}: {path} missing")
             continue
         f32 = mfp.Model.load(path)
-        ref = scores(f32, windows)
+        time_corr = file_time_correlation(path)
+        ref = scores(f32, windows, time_corr)
         cells = []
         for prec in PRECISIONS:
-            got = scores(f32.with_weight_precision(prec), windows)
+            got = scores(f32.with_weight_precision(prec), windows, time_corr)
             d = max(float(np.abs(a - b).max()) for a, b in zip(got["means"], ref["means"]))
             cells.append(f"{d:.1e} m")
             for k in worst[prec]:

@@ -1,6 +1,6 @@
 """The issue's own measurement: every nuScenes mini scene as a user would run it, pooled.
 
-    python training/replay_nuscenes.py [--data ../shared/data/nuscenes_mini] [--cli target/release/mfp-cli]
+    python training/replay_nuscenes.py [--data ../shared/data/nuscenes_mini] [--cli target/release/mfp-cli] [--split val]
 
 Each scene CSV goes through `mfp-cli convert --format argoverse`, then `mfp-cli replay` with the
 embedded default models (every tick, every agent with a full history, the vehicle model for
@@ -72,16 +72,21 @@ def main(argv=None):
     ap.add_argument("--model", action="append", default=[],
                     help="passed to replay (TYPE=PATH or PATH, repeatable); default: the embedded models")
     ap.add_argument("--per-scene", action="store_true", help="also a row per scene and agent type")
+    ap.add_argument("--split", choices=["all", *SPLITS], default="all",
+                    help="replay only this split's scenes (model selection: val; default all ten)")
     args = ap.parse_args(argv)
+    scenes = SCENES if args.split == "all" else sorted(SPLITS[args.split])
     with tempfile.TemporaryDirectory() as work:
-        runs = {s: replay(args.cli, os.path.join(args.data, s + ".csv"), work, args.model) for s in SCENES}
+        runs = {s: replay(args.cli, os.path.join(args.data, s + ".csv"), work, args.model) for s in scenes}
     models = {m["name"] for r in runs.values() for m in r["models"]}
     print(f"models: {', '.join(sorted(models))}\n")
     print("| scenes | agents | scored predictions | ML ADE MFP / CV | ML FDE MFP / CV | NLL MFP / CV | in 90 % region @1 / 3 / 5 s (MFP) |")
     print("|---|---|---|---|---|---|---|")
     groups = [("all 10", SCENES), ("TEST (5)", SPLITS["test"]), ("VAL (2)", SPLITS["val"])]
+    if args.split != "all":
+        groups = [(f"{args.split.upper()} ({len(scenes)})", scenes)]
     if args.per_scene:
-        groups += [(s, [s]) for s in SCENES]
+        groups += [(s, [s]) for s in scenes]
     for label, names in groups:
         for kind in ("vehicle", "pedestrian"):
             p = pool([runs[s] for s in names], kind)

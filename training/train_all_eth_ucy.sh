@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Train the five leave-one-scene-out ETH/UCY models and the pedestrian default (every scene's
 # train/ files, selected on every val/ file) into weights/, two jobs at a time with 1 thread each,
-# then evaluate them through the engine. Run from the repository root:
+# fit each one's time correlation, then evaluate them through the engine. Run from the repository root:
 #   training/train_all_eth_ucy.sh [DATA_DIR]
 # Extra train_eth_ucy.py arguments for every job: TRAIN_ARGS="--seed 1 ...". The recipe defaults
 # (constant-velocity prior, mirror augmentation, cosine decay, selection on validation ML ADE+FDE)
@@ -24,4 +24,10 @@ mkdir -p "$LOG_DIR" weights
 printf '%s\n' "eth eth_ucy_eth" "univ eth_ucy_univ --int-epochs $((3 * EPOCHS))" "hotel eth_ucy_hotel" \
   "zara2 eth_ucy_zara2" "zara1 eth_ucy_zara1" "all pedestrian" | xargs -P 2 -I{} sh -c \
   'set -- {}; s=$1; out=$2; shift 2; "$PY" training/train_eth_ucy.py --split $s --name $out --data "$DATA" --out weights/$out.safetensors --ckpt-dir "$LOG_DIR" --pre-epochs 0 --int-epochs $EPOCHS --scale-aug 2 --time-aug 1.333 1.667 "$@" $TRAIN_ARGS > "$LOG_DIR/$s.log" 2>&1'
+# Each model's correlation of its errors across the horizon, fitted on its own training windows
+# (weights/README.md, "Steps that move together"); needs the engine's Python package.
+printf '%s\n' "eth eth_ucy_eth" "univ eth_ucy_univ" "hotel eth_ucy_hotel" "zara2 eth_ucy_zara2" \
+  "zara1 eth_ucy_zara1" "all pedestrian" | while read -r s out; do
+  "$PY" training/fit_time_correlation.py weights/$out.safetensors --split $s --data "$DATA" --out weights/$out.safetensors
+done
 "$PY" training/evaluate.py --data "$DATA"

@@ -3,7 +3,9 @@
 # 1. simulated urban + highway traffic (training/make_urban_data.py, seeded; ~1 min),
 # 2. weights/vehicles.safetensors: EM with the recipe of mfp_train/recipe.py on the simulated windows
 #    plus the nuScenes mini TRAIN scenes (x20), model selection on the nuScenes VAL scenes
-#    (the TEST scenes are read only by evaluate.py), copied to weights/default.safetensors,
+#    (the TEST scenes are read only by evaluate.py), its time correlation fitted on the same training
+#    windows and shrunk by 0.02 (fit_time_correlation.py; the shrinkage chosen by replay on nuScenes
+#    VAL, weights/README.md), copied to weights/default.safetensors,
 # 3. samples/urban_sample.mcap from a held-out simulator seed (3000, 20 s, vehicles + pedestrians).
 # PYTHON: an environment with training/requirements.txt (default python3). RUN_DIR: data and
 # checkpoints (default ../runs/urban beside the repository).
@@ -15,6 +17,8 @@ mkdir -p "$RUN_DIR"
 "$PY" training/make_urban_data.py --out "$RUN_DIR/data.pkl"
 "$PY" training/train_vehicles.py --data "$RUN_DIR/data.pkl" --real-data "$REAL" --ckpt-dir "$RUN_DIR" \
   --out weights/vehicles.safetensors --int-epochs 7 --real-train-repeat 20 --wta 20
+"$PY" training/fit_time_correlation.py weights/vehicles.safetensors --vehicles --data "$RUN_DIR/data.pkl" \
+  --real-data "$REAL" --shrink 0.02 --out weights/vehicles.safetensors
 cp weights/vehicles.safetensors weights/default.safetensors
 "$PY" training/make_urban_data.py --csv-seed 3000 --csv "$RUN_DIR/urban_3000.csv" --csv-seconds 20
 cargo run --release -p mfp-cli -- convert --format argoverse "$RUN_DIR/urban_3000.csv" --out samples/urban_sample.mcap

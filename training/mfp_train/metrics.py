@@ -6,6 +6,7 @@ the constant-velocity Gaussian baseline. numpy only; no model, no engine.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -27,22 +28,63 @@ def logsumexp(x, axis):
     return (m + np.log(np.sum(np.exp(x - m), axis=axis, keepdims=True))).squeeze(axis)
 
 
-def traj_and_marginal(probs, means, covs, fut):
-    """(traj loglik [N], marginal log density [N, T]) of fut [N,T,2] under [N,K,T,...] mixtures."""
+def sym_sqrt(cov):
+    """Symmetric square root of [..., 2, 2] SPD matrices: (cov + s I) / t, s = sqrt|cov|, t = sqrt(tr + 2s)."""
+    s = np.sqrt(np.maximum(cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] * cov[..., 1, 0], 0.0))
+    t = np.sqrt(cov[..., 0, 0] + cov[..., 1, 1] + 2 * s)
+    return (cov + s[..., None, None] * np.eye(2)) / t[..., None, None]
+
+
+def whiten(y, means, covs):
+    """Whitened errors cov^{-1/2} (y - mean) with the symmetric root, [..., T, 2]."""
+    return np.linalg.solve(sym_sqrt(covs), (y - means)[..., None])[..., 0]
+
+
+def traj_and_marginal(probs, means, covs, fut, time_corr=None):
+    """(traj loglik [N], marginal log density [N, T]) of fut [N,T,2] under [N,K,T,...] mixtures.
+
+    ``time_corr`` [T, T] (the model config's ``time_correlation``): a mode's whitened errors
+    e_t = cov_t^{-1/2} (y_t - mean_t) are correlated across steps by it, per axis, so the path
+    density is sum_t (-log 2 pi - 1/2 log|cov_t|) - 1/2 sum_axis e^T R^-1 e - log|R|; None: the
+    product of the per-step densities. The marginals do not depend on it.
+    """
     lp = gauss_logpdf(fut[:, None], means, covs)                    # [N, K, T]
     logpi = np.log(np.clip(probs, 1e-300, None))[..., None]
-    return logsumexp(logpi[..., 0] + lp.sum(-1), 1), logsumexp(logpi + lp, 1)
+    if time_corr is None:
+        path = lp.sum(-1)
+    else:
+        r = np.asarray(time_corr, np.float64)
+        e = whiten(fut[:, None], means, covs)                        # [N, K, T, 2]
+        quad = np.einsum("nkta,ts,nksa->nk", e, np.linalg.inv(r), e)
+        det = covs[..., 0, 0] * covs[..., 1, 1] - covs[..., 0, 1] ** 2
+        norm = (-math.log(2 * math.pi) - 0.5 * np.log(det)).sum(-1)
+        path = norm - 0.5 * quad - np.linalg.slogdet(r)[1]
+    return logsumexp(logpi[..., 0] + path, 1), logsumexp(logpi + lp, 1)
 
 
-def sample_mixture(probs, means, covs, num, rng):
-    """[num, N, T, 2]: a mode per agent and sample, then independent Gaussians per step."""
+def sample_mixture(probs, means, covs, num, rng, time_corr=None):
+    """[num, N, T, 2]: a mode per agent and sample, then per step a Gaussian draw, the steps
+    independent or, with ``time_corr`` [T, T], correlated as in :func:`traj_and_marginal`."""
     n, k, t, _ = means.shape
     modes = np.stack([rng.choice(k, size=num, p=p / p.sum()) for p in probs], 1)   # [num, N]
     mu = means[np.arange(n)[None, :], modes]                                     # [num, N, T, 2]
     cv = covs[np.arange(n)[None, :], modes]
-    L = np.linalg.cholesky(cv + 1e-12 * np.eye(2))
     z = rng.standard_normal(mu.shape)
-    return mu + np.einsum("...ij,...j->...i", L, z)
+    if time_corr is None:
+        L = np.linalg.cholesky(cv + 1e-12 * np.eye(2))
+        return mu + np.einsum("...ij,...j->...i", L, z)
+    z = np.einsum("ts,...sa->...ta", np.linalg.cholesky(np.asarray(time_corr, np.float64)), z)
+    return mu + np.einsum("...ij,...j->...i", sym_sqrt(cv), z)
+
+
+def file_time_correlation(path):
+    """The model file's ``time_correlation`` [T, T] (None without one), read from its safetensors
+    header: every backend's path densities and numpy samples use it (docs/model-format.md)."""
+    with open(path, "rb") as f:
+        n = int.from_bytes(f.read(8), "little")
+        header = json.loads(f.read(n))
+    r = json.loads(header.get("__metadata__", {}).get("mfp.config", "{}")).get("time_correlation")
+    return None if r is None else np.asarray(r, np.float64)
 
 
 def samples_to_snt(s, n, num):

@@ -283,9 +283,13 @@ class NaiveMFP:
         return mean, cov
 
     @staticmethod
-    def likelihoods(mean, cov, probs, fut):
+    def likelihoods(mean, cov, probs, fut, time_corr=None):
+        """With ``time_corr`` R the path of mode k is one Gaussian over all 2T coordinates,
+        Cov(y_t, y_s) = R_ts S_t S_s (S the symmetric square root by eigendecomposition),
+        evaluated as a dense 2T-dimensional density; the marginals stay per step."""
         N, K, T, _ = mean.shape
         lp = np.zeros((N, K, T))
+        path = np.zeros((N, K))
         for n in range(N):
             for k in range(K):
                 for t in range(T):
@@ -294,8 +298,22 @@ class NaiveMFP:
                     inv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
                     d = fut[n, t] - mean[n, k, t]
                     lp[n, k, t] = -math.log(2 * math.pi) - 0.5 * math.log(det) - 0.5 * d @ inv @ d
+                if time_corr is None:
+                    path[n, k] = lp[n, k].sum()
+                    continue
+                roots = []
+                for t in range(T):
+                    w, v = np.linalg.eigh(cov[n, k, t])
+                    roots.append(v @ np.diag(np.sqrt(w)) @ v.T)
+                big = np.zeros((2 * T, 2 * T))
+                for t in range(T):
+                    for u in range(T):
+                        big[2 * t:2 * t + 2, 2 * u:2 * u + 2] = time_corr[t][u] * roots[t] @ roots[u]
+                d = (fut[n] - mean[n, k]).reshape(-1)
+                sign, logdet = np.linalg.slogdet(big)
+                path[n, k] = -T * math.log(2 * math.pi) - 0.5 * logdet - 0.5 * d @ np.linalg.solve(big, d)
         lse = lambda a, ax: np.log(np.exp(a - a.max(ax, keepdims=True)).sum(ax)) + a.max(ax)  # noqa: E731
-        joint = np.log(probs) + lp.sum(2)
+        joint = np.log(probs) + path
         traj = lse(joint, 1)
         marg = lse(np.log(probs)[:, :, None] + lp, 1)
         post = np.exp(joint - traj[:, None])

@@ -48,6 +48,7 @@ _DEFAULTS = {
     "history_input": "position",
     "displacement_mean": (0.0, 0.0),
     "displacement_std": (1.0, 1.0),
+    "time_correlation": None,
 }
 
 PRIORS = ("none", "constant_velocity", "constant_turn_rate")
@@ -119,7 +120,24 @@ def resolve_params(params: dict) -> dict:
         if not all(math.isfinite(v) and v > 0 for v in std):
             raise ValueError(f"displacement_std must be positive, got {std}")
         p["displacement_mean"], p["displacement_std"] = mean, std
+    if p["time_correlation"] is not None:
+        p["time_correlation"] = check_time_correlation(p["time_correlation"], p["fut_steps"])
     return p
+
+
+def check_time_correlation(rows, steps: int, tol: float = 1e-9):
+    """The config's ``time_correlation`` as a list of float rows, checked as the engine does:
+    steps x steps, finite entries in [-1, 1], symmetric, unit diagonal, positive definite."""
+    r = torch.as_tensor(rows, dtype=torch.float64)
+    if tuple(r.shape) != (steps, steps):
+        raise ValueError(f"time_correlation must be {steps} x {steps} (fut_steps), got shape {tuple(r.shape)}")
+    if not bool(torch.isfinite(r).all()) or float(r.abs().max()) > 1 + tol:
+        raise ValueError("time_correlation entries must be finite correlations in [-1, 1]")
+    if float((r - r.T).abs().max()) > tol or float((torch.diagonal(r) - 1).abs().max()) > tol:
+        raise ValueError("time_correlation must be symmetric with a unit diagonal")
+    if float(torch.linalg.eigvalsh(r).min()) <= 1e-12:
+        raise ValueError("time_correlation is not positive definite")
+    return r.tolist()
 
 
 def history_inputs(local_hist: torch.Tensor, p: dict) -> torch.Tensor:
@@ -552,4 +570,5 @@ def params_from_config(config: dict) -> dict:
         "history_input": config.get("history_input", "position"),
         "displacement_mean": config.get("displacement_mean", [0.0, 0.0]),
         "displacement_std": config.get("displacement_std", [1.0, 1.0]),
+        "time_correlation": config.get("time_correlation"),
     }

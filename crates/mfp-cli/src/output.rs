@@ -165,6 +165,8 @@ pub struct InfoDoc<'a> {
     displacement_mean: Option<[f64; 2]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     displacement_std: Option<[f64; 2]>,
+    /// Whether a mode's steps move together (`time_correlation` in the config) or are independent.
+    correlated_steps: bool,
     config: &'a ModelConfig,
     /// The model card from weights/README.md (found by hash; null for other models).
     card: Option<String>,
@@ -185,6 +187,7 @@ pub fn info(model: &Model) -> InfoDoc<'_> {
         history_input: model.config().history_input,
         displacement_mean: model.config().displacement_mean,
         displacement_std: model.config().displacement_std,
+        correlated_steps: model.time_correlation().is_some(),
         config: model.config(),
         card: mfp_core::catalog::card_for_hash(model.hash()),
     }

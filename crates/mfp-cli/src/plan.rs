@@ -113,6 +113,9 @@ struct PlanOut<'a> {
     riskiest_agent: Option<Value>,
     expected_min_distance: Option<f64>,
     expected_min_distance_se: Option<f64>,
+    /// P(< radius) under the model's own joint (paths drawn whole), from the same draws.
+    p_within_sampled: Option<f64>,
+    p_within_sampled_se: Option<f64>,
     /// Largest shift of any other agent's mode mean from its prediction without the plan.
     reaction: f64,
     agents: Vec<AgentRisk>,
@@ -185,6 +188,8 @@ pub fn run(model: &Model, args: &PlanArgs<'_>) -> CliResult<String> {
                     riskiest_agent: s.riskiest_agent.and_then(id_of),
                     expected_min_distance: s.expected_min_distance,
                     expected_min_distance_se: s.expected_min_distance_se,
+                    p_within_sampled: s.p_within_sampled,
+                    p_within_sampled_se: s.p_within_sampled_se,
                     reaction: reactions.get(i).copied().unwrap_or(f64::NAN),
                     agents: s
                         .p_within_agent
@@ -284,11 +289,12 @@ fn table(
         .unwrap_or(4)
         .max(4);
     s.push_str(&format!(
-        "{:>4}  {:<width$}  {:>12}  {:>17}  {:>14}  {:>14}  {:>14}  {:>12}\n",
+        "{:>4}  {:<width$}  {:>12}  {:>17}  {:>15}  {:>14}  {:>14}  {:>14}  {:>12}\n",
         "rank",
         "plan",
         format!("P(< {r} {units})"),
         "bounds",
+        "sampled",
         "closest agent",
         format!("E[min dist] {units}"),
         "log-lik (nats)",
@@ -308,12 +314,17 @@ fn table(
             (Some(m), Some(se)) => format!("{m:.2} ± {se:.2}"),
             _ => "-".to_string(),
         };
+        let sampled = match (x.p_within_sampled, x.p_within_sampled_se) {
+            (Some(p), Some(se)) => format!("{p:.3} ± {se:.3}"),
+            _ => "-".to_string(),
+        };
         s.push_str(&format!(
-            "{:>4}  {:<width$}  {:>12.4}  {:>17}  {:>14}  {:>14}  {:>14.1}  {:>12.1e}\n",
+            "{:>4}  {:<width$}  {:>12.4}  {:>17}  {:>15}  {:>14}  {:>14}  {:>14.1}  {:>12.1e}\n",
             rank + 1,
             p.name,
             x.p_within,
             format!("[{:.4}, {:.4}]", x.p_within_lower, x.p_within_upper),
+            sampled,
             closest,
             dist,
             x.log_likelihood,
@@ -321,9 +332,11 @@ fn table(
         ));
     }
     s.push_str(
-        "ranked by P (some other agent within the radius at some step; the model's joint: a mode \
-         per agent, independent steps), then log-lik (the plan as the ego's own future); bounds \
-         hold for any joint with the same per-step marginals; reaction: the largest shift of \
+        "ranked by P (some other agent within the radius at some step; a mode per agent, the \
+         steps independent), then log-lik (the plan as the ego's own future); bounds \
+         hold for any joint with the same per-step marginals; sampled: the same probability \
+         from the E[min dist] draws, whole paths as the model's joint has them (steps \
+         correlated by its time_correlation); reaction: the largest shift of \
          another agent's predicted mode mean caused by the plan",
     );
     s

@@ -867,3 +867,32 @@ fn import_takes_displacement_inputs_and_info_shows_them() {
         &["`history_input`", "displacement"],
     );
 }
+
+#[test]
+fn import_takes_a_time_correlation_and_info_shows_it() {
+    let fx = Fixture::new("tcorr");
+    let sd = fx.state_dict("sd.safetensors", &fx.tensors, Dtype::F32);
+    let (out, o) = fx.import(&sd, &fx.params(), &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(doc["correlated_steps"], false);
+    assert!(doc["config"].get("time_correlation").is_none());
+    let t = Model::load(&out).unwrap().fut_steps();
+    let r: Vec<Vec<f64>> = (0..t)
+        .map(|i| {
+            (0..t)
+                .map(|j| 0.9f64.powi((i as i32 - j as i32).abs()))
+                .collect()
+        })
+        .collect();
+    let mut p = fx.params();
+    p["time_correlation"] = json!(r);
+    let (out, o) = fx.import(&sd, &p, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = stdout_json(&run(&["info", "--model", &out]));
+    assert_eq!(doc["correlated_steps"], true);
+    assert_eq!(doc["config"]["time_correlation"], json!(r));
+    // The wrong size is named.
+    p["time_correlation"] = json!([[1.0]]);
+    assert_fails(&fx.import(&sd, &p, &[]).1, &["time_correlation", "must be"]);
+}

@@ -155,6 +155,11 @@ pub struct ModelConfig {
     /// means [`DEFAULT_DISPLACEMENT_STD`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub displacement_std: Option<[f64; 2]>,
+    /// Correlation `[fut_steps][fut_steps]` of a mode's whitened errors across the horizon
+    /// ([`crate::time_correlation`]); `None`: independent steps, the reference model. Written
+    /// only when present, so the files without it are unchanged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_correlation: Option<Vec<Vec<f64>>>,
 }
 
 impl ModelConfig {
@@ -199,6 +204,7 @@ impl ModelConfig {
             history_input: HistoryInput::Position,
             displacement_mean: None,
             displacement_std: None,
+            time_correlation: None,
         }
     }
 
@@ -385,6 +391,9 @@ impl ModelConfig {
                     "displacement_std = {std:?} must be positive and finite"
                 )));
             }
+        }
+        if let Some(rows) = &self.time_correlation {
+            crate::time_correlation::TimeCorrelation::new(rows, self.fut_steps)?;
         }
         if self.modes == 0 || self.modes > MAX_MODES {
             return Err(MfpError::config(format!(

@@ -124,6 +124,34 @@ impl LocalGaussian {
         }
     }
 
+    /// `−ln 2π − ½ ln|Σ|`: the log-density at the mean.
+    pub fn log_norm(&self) -> f64 {
+        -LN_2PI - self.log_sigma_x - self.log_sigma_y + ln_cosh(self.rho_raw)
+    }
+
+    /// `Σ^{−1/2} (local − μ)` with the symmetric square root, `(Σ⁻¹ + s I) / t` for
+    /// `s = √|Σ⁻¹|`, `t = √(tr Σ⁻¹ + 2s)`: it commutes with rotations, so the whitened error is
+    /// the same in every frame (crate::time_correlation).
+    pub fn whiten(&self, local: Vector2<f64>) -> Vector2<f64> {
+        let (ix, iy) = ((-self.log_sigma_x).exp(), (-self.log_sigma_y).exp());
+        let ch = ln_cosh(self.rho_raw).exp();
+        let ch2 = ch * ch;
+        let (a, c, b) = (ch2 * ix * ix, ch2 * iy * iy, -self.rho() * ch2 * ix * iy);
+        let s = ch * ix * iy;
+        let t = (a + c + 2.0 * s).sqrt();
+        let d = local - self.mean;
+        Vector2::new((a + s) * d.x + b * d.y, b * d.x + (c + s) * d.y) / t
+    }
+
+    /// `μ + Σ^{1/2} z` with the symmetric square root (the inverse of [`whiten`](Self::whiten)).
+    pub fn colour(&self, z: Vector2<f64>) -> Vector2<f64> {
+        let (sx, sy) = self.sigma();
+        let s = sx * sy * (-ln_cosh(self.rho_raw)).exp();
+        let b = self.rho() * sx * sy;
+        let t = (sx * sx + sy * sy + 2.0 * s).sqrt();
+        self.mean + Vector2::new((sx * sx + s) * z.x + b * z.y, b * z.x + (sy * sy + s) * z.y) / t
+    }
+
     /// A draw in the local frame.
     #[cfg(feature = "sampling")]
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Vector2<f64> {
@@ -181,6 +209,36 @@ mod tests {
     }
 
     /// Closed form: log N(y; μ, Σ) = −ln 2π − ½ ln|Σ| − ½ dᵀ Σ⁻¹ d.
+    /// whiten is Σ^{−1/2}(y − μ) for the symmetric root: its square is the Mahalanobis
+    /// distance, it commutes with rotations, and colour inverts it.
+    #[test]
+    fn whiten_is_the_symmetric_inverse_root() {
+        for rho_raw in [-1.5, 0.0, 0.4, 2.0] {
+            let gg = g(rho_raw);
+            let s = gg.covariance();
+            let y = Vector2::new(1.4, -0.5);
+            let d = y - gg.mean;
+            let e = gg.whiten(y);
+            let maha = (d.transpose() * s.try_inverse().unwrap() * d)[0];
+            assert!((e.norm_squared() - maha).abs() < 1e-9 * maha.max(1.0));
+            assert!((gg.colour(e) - y).norm() < 1e-12);
+            let want = -LN_2PI - 0.5 * s.determinant().ln();
+            assert!((gg.log_norm() - want).abs() < 1e-12);
+            // The same Gaussian written in a frame rotated by 0.7 rad.
+            let rot = nalgebra::Rotation2::new(0.7).into_inner();
+            let cov_r = rot * s * rot.transpose();
+            let r = rot * e;
+            let d_r = rot * d;
+            // Σ_r^{1/2} (R e) = R Σ^{1/2} e = R d: the rotated error whitens to the rotated e.
+            let (val, vec) = {
+                let eig = cov_r.symmetric_eigen();
+                (eig.eigenvalues, eig.eigenvectors)
+            };
+            let root = vec * Matrix2::from_diagonal(&val.map(f64::sqrt)) * vec.transpose();
+            assert!((root * r - d_r).norm() < 1e-9, "rho_raw {rho_raw}");
+        }
+    }
+
     #[test]
     fn log_density_matches_the_closed_form() {
         for rho_raw in [-1.5, 0.0, 0.4, 2.0] {

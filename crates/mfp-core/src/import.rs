@@ -50,6 +50,7 @@ const USED: &[&str] = &[
     "history_input",
     "displacement_mean",
     "displacement_std",
+    "time_correlation",
 ];
 
 /// Keys of the reference configs that only matter to training.
@@ -315,6 +316,11 @@ pub fn config_from_params(
         history_input,
         displacement_mean,
         displacement_std,
+        time_correlation: p.typed::<Option<Vec<Vec<f64>>>>(
+            "time_correlation",
+            None,
+            "[fut_steps][fut_steps] numbers",
+        )?,
         ..reference
     };
     config.validate()?;

@@ -57,6 +57,7 @@ pub mod raster;
 pub mod rollout;
 pub mod scene;
 pub mod store;
+pub mod time_correlation;
 pub mod tracking;
 pub mod variants;
 pub mod vars;
@@ -79,6 +80,7 @@ pub use online::{AgentId, Tracker, TrackerConfig};
 pub use planning::{PlanOptions, PlanScore};
 pub use prediction::{Likelihood, Prediction};
 pub use scene::{Agent, Neighbors, Scene};
+pub use time_correlation::TimeCorrelation;
 pub use workspace::Workspace;
 
 /// Version of this crate.

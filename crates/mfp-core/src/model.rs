@@ -3,6 +3,8 @@
 #[cfg(feature = "fs")]
 use std::path::Path;
 
+use std::sync::Arc;
+
 use nalgebra::Vector2;
 #[cfg(feature = "sha256")]
 use sha2::{Digest, Sha256};
@@ -19,6 +21,7 @@ use crate::prediction::{Likelihood, Prediction};
 use crate::prior::{base_paths_into, prior_turn_rate, prior_velocity};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
+use crate::time_correlation::TimeCorrelation;
 #[cfg(feature = "random-model")]
 pub use crate::weights::random_model_bytes;
 use crate::weights::{read_config, ModelParams, TensorStore};
@@ -63,6 +66,8 @@ pub struct Encoding {
 pub struct Model {
     config: ModelConfig,
     params: ModelParams,
+    /// `config.time_correlation` factored once; shared with every prediction.
+    time_corr: Option<Arc<TimeCorrelation>>,
     #[cfg(feature = "sha256")]
     hash: String,
     #[cfg(feature = "keep-file")]
@@ -89,9 +94,14 @@ impl Model {
         let config = read_config(bytes)?;
         let store = TensorStore::new(bytes)?;
         let params = ModelParams::from_store(&config, &store)?;
+        let time_corr = match &config.time_correlation {
+            Some(rows) => Some(Arc::new(TimeCorrelation::new(rows, config.fut_steps)?)),
+            None => None,
+        };
         Ok(Model {
             config,
             params,
+            time_corr,
             #[cfg(feature = "sha256")]
             hash: hex(&Sha256::digest(bytes)),
             #[cfg(feature = "keep-file")]
@@ -122,6 +132,10 @@ impl Model {
     }
     pub fn name(&self) -> &str {
         &self.config.name
+    }
+    /// The correlation of a mode's errors across the horizon, if the model has one.
+    pub fn time_correlation(&self) -> Option<&TimeCorrelation> {
+        self.time_corr.as_deref()
     }
     /// SHA-256 of the model file, hex.
     #[cfg(feature = "sha256")]
@@ -222,6 +236,7 @@ impl Model {
         out.n_agents = 0;
         out.modes = self.config.modes;
         out.fut_steps = self.config.fut_steps;
+        out.time_corr.clone_from(&self.time_corr);
         out.log_mode_probs.clear();
         out.gaussians.clear();
         out.frames.clear();
@@ -523,6 +538,7 @@ impl Model {
             log_softmax_into(logits, &mut out.log_mode_probs);
         }
         out.frames.clone_from(&ws.frames);
+        out.time_corr.clone_from(&self.time_corr);
     }
 }
 

@@ -64,13 +64,13 @@ impl Default for PlanOptions {
 ///
 /// Risk method. Per other agent j, mode k and step t, `p_jkt` = P(|X_jkt − plan_t| < radius)
 /// for the step's Gaussian, computed numerically ([`crate::disc::disc_probability`], error
-/// < 1e-10). These are combined under the model's own joint distribution of the future —
-/// the one [`Prediction::sample`] draws from and the trajectory likelihood factorises by:
-/// each agent's mode independently from its mode probabilities, then independent Gaussians
-/// per step given the mode. Then exactly
+/// < 1e-10). These are combined as if the steps were independent given the mode (MFP's own
+/// joint without a `time_correlation`), each agent's mode drawn independently from its mode
+/// probabilities. Then exactly
 /// `P_j = Σ_k π_jk (1 − Π_t (1 − p_jkt))` and `p_within = 1 − Π_j (1 − P_j)`.
-/// Independence across steps given the mode is the model's assumption, not the world's: real
-/// paths are correlated over time, so `p_within` tends to overstate a long near-miss. Two
+/// Independence across steps is not the world's: real paths are correlated over time (a
+/// model's `time_correlation` says how, and its samples, `expected_min_distance` and
+/// `log_likelihood` follow it), so `p_within` tends to overstate a long near-miss. Two
 /// bounds that hold for *any* joint with the same per-step marginals bracket it:
 /// `p_within_lower` = max over j, t of the marginal Σ_k π_jk p_jkt, and `p_within_upper` =
 /// min(1, Σ over j, t of the marginals) (the union bound).
@@ -85,7 +85,8 @@ pub struct PlanScore {
     pub log_likelihood: f64,
     /// `[K]`: posterior over the ego's modes given the plan.
     pub mode_posterior: Vec<f64>,
-    /// P(some other agent within `radius` of the ego at some step), under the model's joint.
+    /// P(some other agent within `radius` of the ego at some step), exact with the steps
+    /// independent given the mode (module docs).
     pub p_within: f64,
     /// Lower bound on that probability for any joint with these marginals.
     pub p_within_lower: f64,
@@ -100,6 +101,13 @@ pub struct PlanScore {
     pub expected_min_distance: Option<f64>,
     /// Standard error of that estimate.
     pub expected_min_distance_se: Option<f64>,
+    /// The probability of `p_within` under the model's own joint — a mode per agent, its path
+    /// drawn whole, the steps correlated as the model's `time_correlation` says — from the
+    /// same draws as `expected_min_distance` (None in a scene of the ego alone). Without a
+    /// time correlation it estimates `p_within` itself.
+    pub p_within_sampled: Option<f64>,
+    /// Standard error of that estimate.
+    pub p_within_sampled_se: Option<f64>,
 }
 
 impl Model {
@@ -234,18 +242,13 @@ fn score(
 ) -> Result<PlanScore> {
     let (n_a, k_n, t_n) = (pred.n_agents(), pred.modes(), pred.fut_steps());
     let plan_w: Vec<Vector2<f64>> = plan.iter().map(|p| Vector2::new(p[0], p[1])).collect();
-    // The ego's own likelihood of the plan.
-    let frame = pred.frame(ego);
-    let mut joint = vec![0.0; k_n];
-    for (k, j) in joint.iter_mut().enumerate() {
-        let lp = pred.log_mode_probs(ego)[k];
-        *j = lp
-            + plan_w
-                .iter()
-                .enumerate()
-                .map(|(t, y)| pred.local(ego, k, t).log_density(frame.to_local(*y)))
-                .sum::<f64>();
-    }
+    // The ego's own likelihood of the plan (the correlated path's with a time correlation).
+    let joint: Vec<f64> = pred
+        .mode_path_log_densities(ego, plan)
+        .iter()
+        .zip(pred.log_mode_probs(ego))
+        .map(|(path, lp)| lp + path)
+        .collect();
     let log_likelihood = log_sum_exp(&joint);
     if !log_likelihood.is_finite() {
         return Err(MfpError::plan(
@@ -297,13 +300,8 @@ fn score(
     let riskiest_agent = (0..n_a)
         .filter(|&j| j != ego)
         .max_by(|&a, &b| p_agent[a].total_cmp(&p_agent[b]));
-    let (expected_min_distance, expected_min_distance_se) = match riskiest_agent {
-        None => (None, None),
-        Some(_) => {
-            let (m, se) = min_distance(&pred, ego, &plan_w, options, i);
-            (Some(m), Some(se))
-        }
-    };
+    // Only with another agent to meet.
+    let draws = riskiest_agent.map(|_| min_distance(&pred, ego, &plan_w, options, i));
     Ok(PlanScore {
         plan: i,
         prediction: pred,
@@ -314,26 +312,39 @@ fn score(
         p_within_upper: union.clamp(p_within, 1.0),
         p_within_agent: p_agent,
         riskiest_agent,
-        expected_min_distance,
-        expected_min_distance_se,
+        expected_min_distance: draws.as_ref().map(|d| d.distance),
+        expected_min_distance_se: draws.as_ref().map(|d| d.distance_se),
+        p_within_sampled: draws.as_ref().map(|d| d.within),
+        p_within_sampled_se: draws.as_ref().map(|d| d.within_se),
     })
 }
 
-/// Mean and standard error of min over others and steps of |X_jt − plan_t|, drawn as
-/// [`Prediction::sample`] draws (a mode per agent, independent steps), in the local frames.
+/// Monte-Carlo figures of one plan: E[min distance] and P(min distance < radius), each with
+/// its standard error.
+struct Draws {
+    distance: f64,
+    distance_se: f64,
+    within: f64,
+    within_se: f64,
+}
+
+/// Min over others and steps of |X_jt − plan_t| by `distance_samples` draws as
+/// [`Prediction::sample`] draws (a mode per agent, then its path), in the local frames: its mean,
+/// and the fraction of draws closer than the radius.
 fn min_distance(
     pred: &Prediction,
     ego: usize,
     plan: &[Vector2<f64>],
     options: &PlanOptions,
     i: usize,
-) -> (f64, f64) {
+) -> Draws {
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_add(i as u64));
     let (n_a, k_n) = (pred.n_agents(), pred.modes());
     let centres: Vec<Vec<Vector2<f64>>> = (0..n_a)
         .map(|j| plan.iter().map(|y| pred.frame(j).to_local(*y)).collect())
         .collect();
-    let (mut sum, mut sum2) = (0.0, 0.0);
+    let (mut sum, mut sum2, mut hits) = (0.0, 0.0, 0usize);
+    let mut path = Vec::with_capacity(pred.fut_steps());
     for _ in 0..options.distance_samples {
         let mut best = f64::INFINITY;
         for (j, cj) in centres.iter().enumerate() {
@@ -350,16 +361,23 @@ fn min_distance(
                     break;
                 }
             }
-            for (t, c) in cj.iter().enumerate() {
-                let x = pred.local(j, k, t).sample(&mut rng);
+            pred.sample_path(j, k, &mut rng, &mut path);
+            for (x, c) in path.iter().zip(cj) {
                 best = best.min((x - c).norm());
             }
         }
         sum += best;
         sum2 += best * best;
+        hits += usize::from(best < options.radius);
     }
     let n = options.distance_samples as f64;
     let mean = sum / n;
     let var = (sum2 / n - mean * mean).max(0.0);
-    (mean, (var / n).sqrt())
+    let within = hits as f64 / n;
+    Draws {
+        distance: mean,
+        distance_se: (var / n).sqrt(),
+        within,
+        within_se: (within * (1.0 - within) / n).sqrt(),
+    }
 }

@@ -2,15 +2,20 @@
 //! frame on the outside and kept in each agent's local frame inside, plus the exact probability
 //! computations over it (f64, log-space).
 
+use std::sync::Arc;
+
 use nalgebra::{Matrix2, Vector2};
 #[cfg(feature = "sampling")]
 use rand::{Rng, SeedableRng};
 #[cfg(feature = "sampling")]
 use rand_chacha::ChaCha8Rng;
+#[cfg(feature = "sampling")]
+use rand_distr::StandardNormal;
 
 use crate::error::{MfpError, Result};
 use crate::gaussian::{log_sum_exp, LocalGaussian};
 use crate::pov::Frame;
+use crate::time_correlation::TimeCorrelation;
 
 /// A mixture of K Gaussian paths per agent.
 #[derive(Debug, Clone, Default)]
@@ -29,12 +34,15 @@ pub struct Prediction {
     pub(crate) raw: Vec<f32>,
     /// `[K, T, N, dec_nbr_enc_size]` position features of step-wise rollouts.
     pub(crate) pos_enc: Option<Vec<f32>>,
+    /// The model's correlation across the horizon (None: independent steps).
+    pub(crate) time_corr: Option<Arc<TimeCorrelation>>,
 }
 
 /// Likelihoods of given futures under a prediction, in nats.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Likelihood {
-    /// `[N]`: log Σ_k π_k Π_t N(y_t | μ_kt, Σ_kt), the exact trajectory log-likelihood.
+    /// `[N]`: log Σ_k π_k Π_t N(y_t | μ_kt, Σ_kt), the exact trajectory log-likelihood (with a
+    /// `time_correlation`, the correlated path density in place of the product).
     pub trajectory: Vec<f64>,
     /// `[N, T]`: log Σ_k π_k N(y_t | μ_kt, Σ_kt), the marginal density at each horizon
     /// (the reference's per-step test metric).
@@ -146,21 +154,56 @@ impl Prediction {
         self.pos_enc.as_deref()
     }
 
-    /// Per-mode summed log-density of agent n's world-frame future `[T]`.
+    /// The model's correlation across the horizon, if it has one.
+    pub fn time_correlation(&self) -> Option<&TimeCorrelation> {
+        self.time_corr.as_deref()
+    }
+
+    /// Per mode the path log-density of agent n's world-frame future `[T]`, and `[K, T]` the
+    /// per-step marginal log-densities. With a time correlation the path density is
+    /// `Σ_t ln N(μ_t, Σ_t)` at the mean `− ½ Σ_axis eᵀ R⁻¹ e − ln|R|` over the whitened errors e,
+    /// which is the plain sum of the per-step densities when R = I.
     fn mode_log_liks(&self, n: usize, future: &[[f64; 2]]) -> (Vec<f64>, Vec<f64>) {
         let (k_n, t_n) = (self.modes, self.fut_steps);
         let frame = &self.frames[n];
+        let local: Vec<Vector2<f64>> = future
+            .iter()
+            .take(t_n)
+            .map(|y| frame.to_local(Vector2::new(y[0], y[1])))
+            .collect();
         let mut per_step = vec![0.0; k_n * t_n];
         for k in 0..k_n {
-            for (t, y) in future.iter().enumerate().take(t_n) {
-                let local = frame.to_local(Vector2::new(y[0], y[1]));
-                per_step[k * t_n + t] = self.local(n, k, t).log_density(local);
+            for (t, y) in local.iter().enumerate() {
+                per_step[k * t_n + t] = self.local(n, k, t).log_density(*y);
             }
         }
-        let sums = (0..k_n)
-            .map(|k| per_step[k * t_n..(k + 1) * t_n].iter().sum())
-            .collect();
+        let sums = match &self.time_corr {
+            None => (0..k_n)
+                .map(|k| per_step[k * t_n..(k + 1) * t_n].iter().sum())
+                .collect(),
+            Some(tc) => {
+                let (mut e, mut buf) = (Vec::with_capacity(t_n), Vec::with_capacity(t_n));
+                (0..k_n)
+                    .map(|k| {
+                        e.clear();
+                        let mut norm = 0.0;
+                        for (t, y) in local.iter().enumerate() {
+                            let g = self.local(n, k, t);
+                            e.push(g.whiten(*y));
+                            norm += g.log_norm();
+                        }
+                        norm - 0.5 * tc.quad_form(&e, &mut buf) - tc.log_det()
+                    })
+                    .collect()
+            }
+        };
         (sums, per_step)
+    }
+
+    /// Per mode k the path log-density (nats) of agent n's world-frame `future` `[T]` given the
+    /// mode: the independent steps' sum, or the correlated path's with a time correlation.
+    pub fn mode_path_log_densities(&self, n: usize, future: &[[f64; 2]]) -> Vec<f64> {
+        self.mode_log_liks(n, future).0
     }
 
     /// Exact likelihoods of `futures` (`[N][T]` world positions). The caller checks shapes.
@@ -199,12 +242,14 @@ impl Prediction {
     }
 
     /// `num` joint samples `[num][N][T]` (world frame): per draw and agent a mode from its
-    /// mode probabilities, then independent Gaussian noise at every step. Deterministic in `seed`.
+    /// mode probabilities, then that mode's path ([`sample_path`](Self::sample_path)).
+    /// Deterministic in `seed`.
     #[cfg(feature = "sampling")]
     pub fn sample(&self, num: usize, seed: u64) -> Vec<Vector2<f64>> {
         let (n_a, k_n, t_n) = (self.n_agents, self.modes, self.fut_steps);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut out = Vec::with_capacity(num * n_a * t_n);
+        let mut path = Vec::with_capacity(t_n);
         for _ in 0..num {
             for n in 0..n_a {
                 let u: f64 = rng.gen();
@@ -217,15 +262,44 @@ impl Prediction {
                         break;
                     }
                 }
-                for t in 0..t_n {
-                    let p = match &self.plans[n] {
-                        Some(plan) => plan[t],
-                        None => self.frames[n].to_world(self.local(n, k, t).sample(&mut rng)),
-                    };
-                    out.push(p);
+                match &self.plans[n] {
+                    Some(plan) => out.extend_from_slice(&plan[..t_n]),
+                    None => {
+                        self.sample_path(n, k, &mut rng, &mut path);
+                        out.extend(path.iter().map(|p| self.frames[n].to_world(*p)));
+                    }
                 }
             }
         }
         out
+    }
+
+    /// One draw of agent n's path in mode k, in its point of view, into `path` `[T]`: every
+    /// step from its own Gaussian, the steps independent or, with a time correlation, moving
+    /// together (`μ_t + Σ_t^{1/2} (L z)_t`).
+    #[cfg(feature = "sampling")]
+    pub fn sample_path<R: Rng + ?Sized>(
+        &self,
+        n: usize,
+        k: usize,
+        rng: &mut R,
+        path: &mut Vec<Vector2<f64>>,
+    ) {
+        path.clear();
+        let t_n = self.fut_steps;
+        match &self.time_corr {
+            None => path.extend((0..t_n).map(|t| self.local(n, k, t).sample(rng))),
+            Some(tc) => {
+                path.extend((0..t_n).map(|_| {
+                    let z1: f64 = rng.sample(StandardNormal);
+                    let z2: f64 = rng.sample(StandardNormal);
+                    Vector2::new(z1, z2)
+                }));
+                tc.correlate(path);
+                for (t, p) in path.iter_mut().enumerate() {
+                    *p = self.local(n, k, t).colour(*p);
+                }
+            }
+        }
     }
 }

@@ -182,14 +182,44 @@ fn the_egos_most_likely_future_is_the_likeliest_of_its_shifted_variants() {
     assert_eq!(top, best);
 }
 
+/// The shipped vehicle model's file with its `time_correlation` taken out: the same network
+/// with independent steps.
+fn independent_steps(model: &Model) -> Model {
+    let bytes = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../weights/default.safetensors"
+    ))
+    .unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let mut info = meta.metadata().clone().unwrap();
+    let mut config: serde_json::Value = serde_json::from_str(&info["mfp.config"]).unwrap();
+    config.as_object_mut().unwrap().remove("time_correlation");
+    info.insert("mfp.config".into(), config.to_string());
+    let stripped =
+        Model::from_bytes(&safetensors::serialize(st.tensors(), Some(info)).unwrap()).unwrap();
+    assert!(stripped.time_correlation().is_none() && model.time_correlation().is_some());
+    stripped
+}
+
+/// p_within (exact with independent steps) against Monte Carlo over the independent model's
+/// samples; p_within_sampled and E[min dist] against Monte Carlo over the samples of the model
+/// as shipped, whose steps are correlated, and of the independent one.
 #[test]
 fn risk_figures_match_monte_carlo_over_the_models_own_samples() {
-    let model = vehicle_model();
-    let scene = crossing(&model);
+    let shipped = vehicle_model();
+    let independent = independent_steps(&shipped);
+    for (model, exact) in [(&independent, true), (&shipped, false)] {
+        risk_figures_against_monte_carlo(model, exact);
+    }
+}
+
+fn risk_figures_against_monte_carlo(model: &Model, exact: bool) {
+    let scene = crossing(model);
     // Creeping plans that reach the crossing late, for probabilities away from 0 and 1.
     let plans: Vec<Path2> = [3.0, 5.0, 6.5, 8.0]
         .iter()
-        .map(|&v| along_y(&model, move |_| v))
+        .map(|&v| along_y(model, move |_| v))
         .collect();
     let options = PlanOptions {
         radius: 2.5,
@@ -215,11 +245,20 @@ fn risk_figures_match_monte_carlo_over_the_models_own_samples() {
         }
         let mc = hits as f64 / draws as f64;
         let se = (mc * (1.0 - mc) / draws as f64).sqrt().max(1e-4);
+        if exact {
+            assert!(
+                (x.p_within - mc).abs() < 4.5 * se,
+                "plan {}: {} vs Monte Carlo {mc} ± {se}",
+                x.plan,
+                x.p_within
+            );
+        }
+        // Two independent estimates of one probability.
+        let sampled = x.p_within_sampled.unwrap();
         assert!(
-            (x.p_within - mc).abs() < 4.5 * se,
-            "plan {}: {} vs Monte Carlo {mc} ± {se}",
-            x.plan,
-            x.p_within
+            (sampled - mc).abs() < 4.5 * std::f64::consts::SQRT_2 * se,
+            "plan {}: sampled {sampled} vs Monte Carlo {mc} ± {se}",
+            x.plan
         );
         let md = dsum / draws as f64;
         let tol = 4.5 * std::f64::consts::SQRT_2 * x.expected_min_distance_se.unwrap() + 1e-9;

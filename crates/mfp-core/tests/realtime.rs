@@ -80,6 +80,18 @@ fn steady_state_predictions_allocate_nothing_and_thread_count_changes_no_bit() {
     check(&Model::random(&decaying, 3).unwrap());
     let disp = config().with_displacement_inputs([0.3, -0.1], [0.8, 0.4]);
     check(&Model::random(&disp, 3).unwrap());
+    // A time correlation is shared with every prediction, never copied into it.
+    let mut corr = config().with_constant_velocity(4);
+    corr.time_correlation = Some(
+        (0..corr.fut_steps)
+            .map(|i| {
+                (0..corr.fut_steps)
+                    .map(|j| 0.9f64.powi((i as i32 - j as i32).abs()))
+                    .collect()
+            })
+            .collect(),
+    );
+    check(&Model::random(&corr, 3).unwrap());
 }
 
 fn check(model: &Model) {

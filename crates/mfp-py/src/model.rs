@@ -288,9 +288,11 @@ impl PyModel {
     /// Returns a list (input order) of dicts: `plan`, `rank` (1 = best: lowest `p_within`,
     /// then highest `log_likelihood`), `log_likelihood` (nats: the plan as the ego's own
     /// future), `p_within` (P(some other agent within `radius` at some step) under the model's
-    /// joint: a mode per agent, independent steps), `p_within_lower` / `p_within_upper`
+    /// joint with independent steps: a mode per agent), `p_within_lower` / `p_within_upper`
     /// (bounds for any joint with the same per-step marginals), `p_within_agent` [N],
-    /// `riskiest_agent`, `expected_min_distance` and its `_se`, `mode_posterior` [K] (the
+    /// `riskiest_agent`, `expected_min_distance` and its `_se`, `p_within_sampled` and its `_se`
+    /// (the same probability from those draws, whole paths as the model's joint has them, steps
+    /// correlated by its time correlation), `mode_posterior` [K] (the
     /// ego's), `prediction` (a Prediction: the others' reactions, the ego fixed). Raises
     /// ValueError naming the argument or the plan at fault.
     #[pyo3(signature = (histories, ego, plans, neighbors=None, headings=None, radius=mfp_core::planning::DEFAULT_RADIUS, samples=mfp_core::planning::DEFAULT_DISTANCE_SAMPLES, seed=0, context=None))]

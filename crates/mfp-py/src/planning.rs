@@ -108,6 +108,8 @@ pub fn score_plans<'py>(
         d.set_item("riskiest_agent", s.riskiest_agent)?;
         d.set_item("expected_min_distance", s.expected_min_distance)?;
         d.set_item("expected_min_distance_se", s.expected_min_distance_se)?;
+        d.set_item("p_within_sampled", s.p_within_sampled)?;
+        d.set_item("p_within_sampled_se", s.p_within_sampled_se)?;
         let k = s.mode_posterior.len();
         d.set_item("mode_posterior", array(py, &[k], s.mode_posterior)?)?;
         let c = Computed::new(s.prediction);

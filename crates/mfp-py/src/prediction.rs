@@ -129,8 +129,9 @@ impl PyPrediction {
 
     /// Draw `num` joint samples of the scene's futures, `[num, N, T, 2]` float64 (world frame).
     ///
-    /// Per draw and agent a mode is drawn from `mode_probs`, then independent Gaussian noise at
-    /// every step; fixed agents always follow their plan. `seed=None` draws a seed from the
+    /// Per draw and agent a mode is drawn from `mode_probs`, then that mode's path: Gaussian
+    /// noise at every step, independent across steps or, with the model's `time_correlation`,
+    /// correlated as it says; fixed agents always follow their plan. `seed=None` draws a seed from the
     /// OS's entropy; an integer seed in [0, 2**64) makes the result deterministic.
     #[pyo3(signature = (num, seed=None))]
     fn sample<'py>(

@@ -43,6 +43,7 @@ def test_go_into_the_crossing_is_riskier_than_yield(vehicle):
     assert (y["rank"], g["rank"]) == (1, 2)
     for r in out:
         assert r["p_within_lower"] <= r["p_within"] <= r["p_within_upper"]
+        assert 0.0 <= r["p_within_sampled"] <= 1.0 and r["p_within_sampled_se"] >= 0.0
         assert r["p_within_agent"].shape == (2,) and r["p_within_agent"][0] == 0
         assert r["riskiest_agent"] == 1
         assert r["mode_posterior"].shape == (3,)

@@ -153,7 +153,8 @@ class Model:
     ) -> List[Dict[str, Any]]:
         """Score candidate plans [P, fut_steps, 2] of agent `ego` by hypothetical rollouts: per
         plan (input order) a dict with rank, log_likelihood, p_within (+ _lower/_upper bounds),
-        p_within_agent [N], riskiest_agent, expected_min_distance (+ _se), mode_posterior [K]
+        p_within_agent [N], riskiest_agent, expected_min_distance (+ _se), p_within_sampled
+        (+ _se: the same probability from those draws, whole correlated paths), mode_posterior [K]
         and prediction (the others' reactions)."""
     # --- end planning ---
     def log_likelihood(
