@@ -120,9 +120,9 @@ class TorchBackend:
         import torch
         from safetensors import safe_open
         from mfp_train.reference import MFPNet, params_from_config, world_gaussians
-        self.time_corr = file_time_correlation(path)
         from mfp_train.eth_ucy import radius_neighbours
         self.torch, self.world_gaussians, self.radius_neighbours = torch, world_gaussians, radius_neighbours
+        self.time_corr = file_time_correlation(path)
         with safe_open(path, "pt") as f:
             self.config = json.loads(f.metadata()["mfp.config"])
             tensors = {k: f.get_tensor(k) for k in f.keys()}
