@@ -1,5 +1,5 @@
 //! `Model::from_bytes` on arbitrary bytes (seeded with small valid model files): an error or a
-//! model, never a panic; a model that loads must also predict.
+//! model, never a panic; a model that loads must also predict, score a future and sample.
 
 use mfp_core::{Agent, Model, Rollout, Scene};
 
@@ -15,5 +15,11 @@ pub fn run(data: &[u8]) {
     }
     let hist: Vec<[f64; 2]> = (0..c.hist_steps).map(|t| [0.3 * t as f64, 0.1]).collect();
     let scene = Scene::new(vec![Agent::new(&hist), Agent::new(&hist).with_heading(1.0)]);
-    let _ = model.predict(&scene, Rollout::Interactive);
+    let Ok(pred) = model.predict(&scene, Rollout::Interactive) else {
+        return;
+    };
+    // The path density and the samples read the config's time correlation, when it has one.
+    let future: Vec<[f64; 2]> = (0..c.fut_steps).map(|t| [0.3 * t as f64, 0.2]).collect();
+    let _ = pred.likelihood(&[future.clone(), future]);
+    let _ = pred.sample(2, 0);
 }

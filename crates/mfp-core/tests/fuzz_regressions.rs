@@ -29,8 +29,8 @@ fn predict_numbers_regressions_and_seeds() {
     corpus::run_all("predict_numbers", predict_numbers::run);
 }
 
-/// The model_file corpus's smallest seed: a tiny valid model (a few kB mutate much faster than
-/// the fixtures). Regenerate with `cargo test -p mfp-core --test fuzz_regressions -- --ignored`.
+/// The model_file corpus's smallest seeds: a tiny valid model, without and with a time
+/// correlation (a few kB mutate much faster than the fixtures). Regenerate with `cargo test -p mfp-core --test fuzz_regressions -- --ignored`.
 #[test]
 #[ignore]
 fn write_tiny_model_seed() {
@@ -42,8 +42,11 @@ fn write_tiny_model_seed() {
         c.slot_hidden_size,
     ) = (2, 2, 4, 4);
     (c.encoder_layers, c.decoder_layers) = (1, 1);
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/model_file");
     let bytes = mfp_core::model::random_model_bytes(&c, 1).unwrap();
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fuzz/corpus/model_file/seed_tiny.safetensors");
-    std::fs::write(p, bytes).unwrap();
+    std::fs::write(dir.join("seed_tiny.safetensors"), bytes).unwrap();
+    // The same with a time correlation of its two steps.
+    c.time_correlation = Some(vec![vec![1.0, 0.8], vec![0.8, 1.0]]);
+    let bytes = mfp_core::model::random_model_bytes(&c, 1).unwrap();
+    std::fs::write(dir.join("seed_tiny_tcorr.safetensors"), bytes).unwrap();
 }
