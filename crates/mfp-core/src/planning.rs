@@ -16,7 +16,7 @@
 //! results do not depend on the pool size.
 
 use nalgebra::Vector2;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -339,7 +339,7 @@ fn min_distance(
     i: usize,
 ) -> Draws {
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_add(i as u64));
-    let (n_a, k_n) = (pred.n_agents(), pred.modes());
+    let n_a = pred.n_agents();
     let centres: Vec<Vec<Vector2<f64>>> = (0..n_a)
         .map(|j| plan.iter().map(|y| pred.frame(j).to_local(*y)).collect())
         .collect();
@@ -351,16 +351,7 @@ fn min_distance(
             if j == ego {
                 continue;
             }
-            let u: f64 = rng.gen();
-            let mut k = k_n - 1;
-            let mut acc = 0.0;
-            for kk in 0..k_n {
-                acc += pred.mode_prob(j, kk);
-                if u < acc {
-                    k = kk;
-                    break;
-                }
-            }
+            let k = pred.draw_mode(j, &mut rng);
             pred.sample_path(j, k, &mut rng, &mut path);
             for (x, c) in path.iter().zip(cj) {
                 best = best.min((x - c).norm());

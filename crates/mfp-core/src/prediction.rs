@@ -246,22 +246,13 @@ impl Prediction {
     /// Deterministic in `seed`.
     #[cfg(feature = "sampling")]
     pub fn sample(&self, num: usize, seed: u64) -> Vec<Vector2<f64>> {
-        let (n_a, k_n, t_n) = (self.n_agents, self.modes, self.fut_steps);
+        let (n_a, t_n) = (self.n_agents, self.fut_steps);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut out = Vec::with_capacity(num * n_a * t_n);
         let mut path = Vec::with_capacity(t_n);
         for _ in 0..num {
             for n in 0..n_a {
-                let u: f64 = rng.gen();
-                let mut k = k_n - 1;
-                let mut acc = 0.0;
-                for kk in 0..k_n {
-                    acc += self.mode_prob(n, kk);
-                    if u < acc {
-                        k = kk;
-                        break;
-                    }
-                }
+                let k = self.draw_mode(n, &mut rng);
                 match &self.plans[n] {
                     Some(plan) => out.extend_from_slice(&plan[..t_n]),
                     None => {
@@ -272,6 +263,21 @@ impl Prediction {
             }
         }
         out
+    }
+
+    /// A mode of agent n drawn from its mode probabilities (one uniform from `rng`; the last
+    /// mode when rounding leaves the cumulative sum short of it).
+    #[cfg(feature = "sampling")]
+    pub fn draw_mode<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> usize {
+        let u: f64 = rng.gen();
+        let mut acc = 0.0;
+        for k in 0..self.modes {
+            acc += self.mode_prob(n, k);
+            if u < acc {
+                return k;
+            }
+        }
+        self.modes - 1
     }
 
     /// One draw of agent n's path in mode k, in its point of view, into `path` `[T]`: every

@@ -2,12 +2,13 @@
 //! checked against torch's dense 2T-dimensional density in parity.rs; here what the parity
 //! numbers cannot show. The per-step marginals do not depend on R, R = I is the independent
 //! model exactly, samples move together as R says while keeping every step's Gaussian, and a
-//! malformed R is refused naming the field.
+//! malformed R is refused naming the field; and `TimeCorrelation` itself against dense algebra.
 
 mod common;
 
 use common::{small_config, walking, Case};
-use mfp_core::{MfpError, Model, ModelConfig, PointOfView, Rollout, Scene};
+use mfp_core::{MfpError, Model, ModelConfig, PointOfView, Rollout, Scene, TimeCorrelation};
+use nalgebra::{DMatrix, Vector2};
 
 /// The same network and scene without and with R (make_fixtures.py: same seed).
 #[test]
@@ -154,7 +155,7 @@ fn a_malformed_correlation_is_refused_naming_the_field() {
 /// the ego's step-t covariance in the plan's hypothetical rollout.
 #[test]
 fn a_plans_likelihood_is_the_correlated_path_density() {
-    use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
+    use nalgebra::{DVector, Matrix2};
     let t_n = small_config(3, PointOfView::Rotate).fut_steps;
     let r = ar1(t_n, 0.85);
     let model = with_r(Some(r.clone())).unwrap();
@@ -207,4 +208,73 @@ fn a_plans_likelihood_is_the_correlated_path_density() {
         "{} vs {want}",
         score.log_likelihood
     );
+}
+
+/// Against nalgebra's own inverse and determinant.
+#[test]
+fn quad_form_and_log_det_match_the_dense_inverse() {
+    let rows = ar1(6, 0.8);
+    let tc = TimeCorrelation::new(&rows, 6).unwrap();
+    let r = DMatrix::from_fn(6, 6, |i, j| rows[i][j]);
+    assert!((tc.log_det() - r.determinant().ln()).abs() < 1e-12);
+    let e: Vec<Vector2<f64>> = (0..6)
+        .map(|t| Vector2::new(0.3 * t as f64 - 1.0, (t as f64).sin()))
+        .collect();
+    let inv = r.clone().try_inverse().unwrap();
+    let want: f64 = (0..2)
+        .map(|a| {
+            let v = DMatrix::from_fn(6, 1, |i, _| e[i][a]);
+            (v.transpose() * &inv * &v)[0]
+        })
+        .sum();
+    let got = tc.quad_form(&e, &mut Vec::new());
+    assert!((got - want).abs() < 1e-10, "{got} vs {want}");
+    // L (L⁻¹ e) = e: correlate undoes the forward substitution.
+    let mut w = Vec::new();
+    tc.quad_form(&e, &mut w);
+    tc.correlate(&mut w);
+    for (a, b) in w.iter().zip(&e) {
+        assert!((a - b).norm() < 1e-12);
+    }
+}
+
+#[test]
+fn the_identity_factors_to_zero_log_det_and_plain_squares() {
+    let eye: Vec<Vec<f64>> = (0..4)
+        .map(|i| (0..4).map(|j| f64::from(u8::from(i == j))).collect())
+        .collect();
+    let tc = TimeCorrelation::new(&eye, 4).unwrap();
+    assert_eq!(tc.log_det(), 0.0);
+    let e = [
+        Vector2::new(1.0, 2.0),
+        Vector2::new(-0.5, 0.0),
+        Vector2::new(0.0, 3.0),
+    ];
+    assert_eq!(tc.quad_form(&e, &mut Vec::new()), 1.0 + 4.0 + 0.25 + 9.0);
+}
+
+#[test]
+fn malformed_matrices_are_refused_with_the_reason() {
+    let msg = |rows: Vec<Vec<f64>>, t| TimeCorrelation::new(&rows, t).unwrap_err().to_string();
+    assert!(msg(ar1(3, 0.5), 4).contains("must be 4 x 4"));
+    let mut asym = ar1(3, 0.5);
+    asym[0][1] = 0.4;
+    assert!(msg(asym, 3).contains("not symmetric at [0][1]"));
+    let mut diag = ar1(3, 0.5);
+    diag[2][2] = 0.9;
+    assert!(msg(diag, 3).contains("diagonal entry [2][2]"));
+    let mut nan = ar1(3, 0.5);
+    nan[1][0] = f64::NAN;
+    assert!(msg(nan, 3).contains("is not a correlation"));
+    // Rows 0 and 1 identical: singular.
+    let singular = vec![
+        vec![1.0, 1.0, 0.5],
+        vec![1.0, 1.0, 0.5],
+        vec![0.5, 0.5, 1.0],
+    ];
+    assert!(msg(singular, 3).contains("not positive definite"));
+    // Pairwise valid correlations that are jointly impossible.
+    let s = -0.6;
+    let indefinite = vec![vec![1.0, s, s], vec![s, 1.0, s], vec![s, s, 1.0]];
+    assert!(msg(indefinite, 3).contains("not positive definite"));
 }
