@@ -72,6 +72,12 @@ VARIANTS = [
      ["--wta-posterior", "10"]),
     ("spread gradient 0.2", "\"+WTA posterior 5\", the spreads pass 0.2 of their gradient to the decoder",
      ["--wta-posterior", "5", "--spread-grad", "0.2"]),
+    ("+E-step with R", "shipped recipe, the E-step's posterior from the correlated path density, R = the split's shipped "
+     "model's time correlation (`--em-time-corr`)", ["--em-time-corr", "{weights}/eth_ucy_{split}.safetensors"]),
+    ("+E and M step with R", "as above, the M-step NLL the correlated path density too (`--em-time-corr-mstep`)",
+     ["--em-time-corr", "{weights}/eth_ucy_{split}.safetensors", "--em-time-corr-mstep"]),
+    ("+posterior temperature", "shipped recipe, E-step posterior softmax((log pi + L) / T), T from 4 down to 1 over the "
+     "first half of the updates (`--post-temp 4`)", ["--post-temp", "4"]),
 ]
 
 
@@ -94,7 +100,7 @@ def main(argv=None):
                 "--max-train-scenes", str(args.train_scenes)]
 
     run_variants(VARIANTS, command, lambda i: os.path.join(args.runs, f"{args.split}_v{i}.log"), args.jobs,
-                 args.only, runs=args.runs, split=args.split)
+                 args.only, runs=args.runs, split=args.split, weights=os.path.join(os.path.dirname(HERE), "weights"))
 
     tr, va, _ = split_sets(args.data, args.split)
     d = np.concatenate([constant_velocity(w[:, :OBS]) - w[:, OBS:] for w in va])    # [N, T, 2]

@@ -5,6 +5,8 @@ For every agent n and mode k the exact trajectory log-likelihood is
 the quadratic term included, so the densities are calibrated nats). E-step: the posterior over
 modes ``w[n] = softmax_k(log pi[n,k] + L[n,k])``, detached. M-step loss (per agent, divided by the
 number of future steps): ``-sum_k w_k L[n,k] + KL(w[n] || pi[n])``; the KL term trains the mode head.
+Options: the E-step may use the correlated path density of a time correlation R (and the M-step
+too), or a posterior temperature annealed to 1 (:func:`em_loss`, :func:`train`).
 
 The scene semantics match the engine (docs/model-format.md): a batch is several scenes
 concatenated with block-diagonal neighbour lists, and an agent of a scene in which nobody has a
@@ -21,7 +23,7 @@ from typing import Dict, Optional, Sequence
 import numpy as np
 import torch
 
-from .reference import NUM_LAYERS, MFPNet, exact_step_loglik
+from .reference import NUM_LAYERS, MFPNet, exact_step_loglik, step_errors
 
 
 class Batch:
@@ -111,9 +113,39 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None,
     return torch.stack(out, 0)
 
 
+def path_loglik(params: torch.Tensor, target_res: torch.Tensor, sigma: str, r_inv: torch.Tensor,
+                r_logdet: float) -> torch.Tensor:
+    """Log density [K, N] of each agent's whole residual path under each mode when the whitened
+    errors ``e_t = Sigma_t^{-1/2} (y_t - mu_t)`` (symmetric root) are correlated across steps by R,
+    per axis (the config's ``time_correlation``, docs/model-format.md):
+    ``sum_t (-log 2 pi - 1/2 log|Sigma_t|) - 1/2 sum_axis e^T R^-1 e - log|R|``. Differentiable;
+    R = I gives the sum of :func:`exact_step_loglik` over the steps."""
+    dx, dy, ix, iy, rho = step_errors(params, target_res, sigma)
+    sx, sy = 1.0 / ix, 1.0 / iy
+    a, c, b = sx * sx, sy * sy, rho * sx * sy
+    root_det = sx * sy * torch.sqrt(1.0 - rho * rho)                   # sqrt|Sigma| = |Sigma^1/2|
+    t = torch.sqrt(a + c + 2.0 * root_det)
+    # Sigma^{1/2} = (Sigma + sqrt|Sigma| I) / t, so its inverse is adj(Sigma + sqrt|Sigma| I) / (sqrt|Sigma| t).
+    ex = ((c + root_det) * dx - b * dy) / (root_det * t)
+    ey = ((a + root_det) * dy - b * dx) / (root_det * t)
+    quad = (torch.einsum("ktn,ts,ksn->kn", ex, r_inv, ex) + torch.einsum("ktn,ts,ksn->kn", ey, r_inv, ey))
+    norm = (-math.log(2 * math.pi) + torch.log(ix * iy) - 0.5 * torch.log(1.0 - rho * rho)).sum(1)
+    return norm - 0.5 * quad - r_logdet
+
+
+def time_corr_terms(r, dtype=torch.float32):
+    """(R^-1, log|R|) of a time correlation [T, T] (array-like) for :func:`em_loss`; float64 inverse."""
+    r64 = torch.as_tensor(np.asarray(r, np.float64))
+    sign, logdet = torch.linalg.slogdet(r64)
+    if sign <= 0:
+        raise ValueError("the time correlation is not positive definite")
+    return torch.linalg.inv(r64).to(dtype), float(logdet)
+
+
 def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float = 0.0,
             wta_mode: str = "posterior", beta_nll: float = 0.0, nll_means: bool = True,
-            wta_posterior: float = 0.0, weight: Optional[torch.Tensor] = None):
+            wta_posterior: float = 0.0, weight: Optional[torch.Tensor] = None,
+            post_temp: float = 1.0, time_corr=None, corr_mstep: bool = False):
     """(loss, traj_nll per agent [N], step loglik [K,T,N]) for rollout params [K,T,N,5].
 
     ``weight`` [N] (mean 1 over the training data) weights each agent's terms of the loss; the
@@ -135,6 +167,13 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
     distance terms alone. ``wta_posterior`` > 0 adds the distance term once more for the
     posterior's pick with that weight (e.g. the prior's pick for the ranked-first mode, the
     posterior's for the others' diversity).
+
+    ``time_corr`` = (R^-1, log|R|) (:func:`time_corr_terms`): the E-step's posterior, and the
+    returned trajectory NLL, use the correlated path density (:func:`path_loglik`) instead of the
+    product of the steps, which counts the evidence of steps that move together many times over;
+    ``corr_mstep`` makes the M-step NLL the correlated one too. ``post_temp`` > 1 flattens the
+    E-step posterior, ``softmax((log pi + L) / post_temp)`` (deterministic annealing when the
+    caller lowers it to 1 over training).
     """
     target = s.residual(fut.to(params.dtype))
     # Without nll_means the density is evaluated once, at detached means: the same values (the
@@ -142,11 +181,15 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
     p_ll = params if nll_means else torch.cat([params[..., :2].detach(), params[..., 2:]], -1)
     ll = exact_step_loglik(p_ll, target, net.p["sigma"])             # [K, T, N]
     L = ll.sum(1).t()                                                  # [N, K]
+    L_path = L if time_corr is None else \
+        path_loglik(p_ll, target, net.p["sigma"], time_corr[0].to(params.dtype), time_corr[1]).t()
     logp = s["log_prior"]
-    joint = logp + L
-    post = torch.softmax(joint, dim=1).detach()
+    joint = logp + L_path
+    post = torch.softmax((joint / post_temp) if post_temp != 1.0 else joint, dim=1).detach()
     T = params.shape[1]
-    if beta_nll > 0:
+    if corr_mstep and time_corr is not None:
+        nll_term = -(post * L_path).sum(1) / T
+    elif beta_nll > 0:
         ix, iy = (params[..., 2], params[..., 3]) if net.p["sigma"] == "inverse_std" \
             else (1.0 / params[..., 2], 1.0 / params[..., 3])
         w = (1.0 / (ix * iy)).detach() ** beta_nll                       # [K, T, N]
@@ -297,7 +340,8 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
           scale_aug: float = 1.0,
           wta: float = 0.0, wta_mode: str = "posterior", select: str = "nll",
           zero_init: bool = False, beta_nll: float = 0.0, nll_means: bool = True,
-          spread_grad: float = 1.0, wta_posterior: float = 0.0):
+          spread_grad: float = 1.0, wta_posterior: float = 0.0, post_temp: float = 1.0,
+          post_temp_frac: float = 0.5, time_corr=None, corr_mstep: bool = False):
     """EM training: `pre_epochs` with independent rollouts, then `int_epochs` interactive.
 
     Adam with gradient-norm clip; ``schedule = "step"``: lr x0.1 at `milestone_frac` of all
@@ -306,6 +350,9 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
     ``mirror_aug`` / ``scale_aug`` transform every training scene anew each epoch (:func:`augment`);
     ``wta``, ``wta_mode``, ``wta_posterior``, ``beta_nll``, ``nll_means`` see :func:`em_loss`,
     ``spread_grad`` :func:`rollout`; ``zero_init`` starts from zero mean outputs (:func:`zero_mean_outputs`).
+    ``post_temp`` T0 > 1: the E-step temperature falls linearly from T0 to 1 over the first
+    ``post_temp_frac`` of the updates, then stays 1; ``time_corr`` (R [T, T], array-like) and
+    ``corr_mstep``: the correlated E-step (and M-step) of :func:`em_loss`.
     Keeps the state with the best validation score of the final (interactive) rollout kind:
     ``select = "nll"`` (trajectory NLL) or ``"ml"`` (ADE + FDE of the most likely mode), or the
     last epoch's state (``"last"``).
@@ -321,6 +368,9 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
     total = n_batches * (pre_epochs + int_epochs)
     milestone = int(milestone_frac * total)
     it = 0
+    corr = None if time_corr is None else time_corr_terms(time_corr)
+    if corr is not None and corr[0].shape[0] != net.fut_steps:
+        raise ValueError(f"time correlation is {corr[0].shape[0]} steps, the model predicts {net.fut_steps}")
     best, best_state, history = math.inf, None, []
     t0 = time.time()
     for epoch in range(pre_epochs + int_epochs):
@@ -339,8 +389,9 @@ def train(net: MFPNet, train_scenes, val_scenes, y_mean: np.ndarray, *, seed: in
             if phase == "interactive" and classmates_frac > 0 and rng.random() < classmates_frac:
                 kind = "classmates_causal"
             params = rollout(net, s, kind, b.fut, spread_grad)
+            temp = 1.0 + (post_temp - 1.0) * max(0.0, 1.0 - it / max(post_temp_frac * total, 1.0))
             loss, nll, _ = em_loss(net, s, params, b.fut, wta, wta_mode, beta_nll, nll_means,
-                                   wta_posterior, b.weight)
+                                   wta_posterior, b.weight, temp, corr, corr_mstep)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), clip)

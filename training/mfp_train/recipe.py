@@ -47,6 +47,15 @@ def add_recipe_args(ap: argparse.ArgumentParser) -> None:
                          "the standardised displacement (mean/std from the training data)")
     ap.add_argument("--spread-grad", type=float, default=1.0,
                     help="scale of the gradient the spread outputs pass to the decoder below them (0: none)")
+    ap.add_argument("--em-time-corr", default=None, metavar="MODEL",
+                    help="E-step posterior from the correlated path density, with the time_correlation of "
+                         "this model file (e.g. the split's shipped model: fitted on its training windows)")
+    ap.add_argument("--em-time-corr-mstep", action="store_true",
+                    help="with --em-time-corr: the M-step NLL is the correlated path density too")
+    ap.add_argument("--post-temp", type=float, default=1.0, metavar="T0",
+                    help="E-step posterior temperature, falling linearly from T0 to 1 over the first "
+                         "--post-temp-frac of the updates (1: exact posterior throughout)")
+    ap.add_argument("--post-temp-frac", type=float, default=0.5)
     ap.add_argument("--clip", type=float, default=10.0, help="gradient-norm clip of each update")
     ap.add_argument("--max-minutes", type=float, default=None)
 
@@ -62,7 +71,14 @@ def prior_params(args) -> dict:
 
 
 def recipe_kwargs(args) -> dict:
-    return dict(schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
+    time_corr = None
+    if args.em_time_corr:
+        from .metrics import file_time_correlation
+        time_corr = file_time_correlation(args.em_time_corr)
+        if time_corr is None:
+            raise SystemExit(f"--em-time-corr {args.em_time_corr}: the model has no time_correlation")
+    return dict(post_temp=args.post_temp, post_temp_frac=args.post_temp_frac, time_corr=time_corr,
+                corr_mstep=args.em_time_corr_mstep,schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
                 scale_aug=args.scale_aug,
                 wta=args.wta, wta_mode=args.wta_mode, wta_posterior=args.wta_posterior, select=args.select,
                 beta_nll=args.beta_nll, nll_means=args.nll_means, spread_grad=args.spread_grad,

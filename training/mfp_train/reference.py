@@ -507,19 +507,23 @@ def world_gaussians(params: torch.Tensor, ref: torch.Tensor, rot: torch.Tensor,
     return mean, cov
 
 
+def step_errors(params: torch.Tensor, target_res: torch.Tensor, sigma: str = "inverse_std"):
+    """(dx, dy, inverse std x, inverse std y, rho), each [K, T, N], of rollout params [K, T, N, 5]
+    against target_res [N, T, 2] (residual frame)."""
+    y = target_res.permute(1, 0, 2).unsqueeze(0)                        # [1, T, N, 2]
+    dx, dy = y[..., 0] - params[..., 0], y[..., 1] - params[..., 1]
+    if sigma == "inverse_std":
+        return dx, dy, params[..., 2], params[..., 3], params[..., 4]
+    return dx, dy, 1.0 / params[..., 2], 1.0 / params[..., 3], params[..., 4]
+
+
 def exact_step_loglik(params: torch.Tensor, target_res: torch.Tensor, sigma: str = "inverse_std") -> torch.Tensor:
     """Exact bivariate-normal log density per step in the residual frame: [K, T, N].
 
     target_res is [N, T, 2] (residual frame). Provided for training; the fixtures compute their
     likelihoods independently with torch.distributions.
     """
-    y = target_res.permute(1, 0, 2).unsqueeze(0)                        # [1, T, N, 2]
-    dx, dy = y[..., 0] - params[..., 0], y[..., 1] - params[..., 1]
-    if sigma == "inverse_std":
-        ix, iy = params[..., 2], params[..., 3]
-    else:
-        ix, iy = 1.0 / params[..., 2], 1.0 / params[..., 3]
-    rho = params[..., 4]
+    dx, dy, ix, iy, rho = step_errors(params, target_res, sigma)
     one_m = 1.0 - rho * rho
     quad = (ix * ix * dx * dx + iy * iy * dy * dy - 2.0 * rho * ix * iy * dx * dy) / one_m
     return -math.log(2 * math.pi) + torch.log(ix * iy) - 0.5 * torch.log(one_m) - 0.5 * quad

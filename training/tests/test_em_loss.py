@@ -158,3 +158,89 @@ def test_batch_carries_scene_weights():
     a = dict(a, weight=0.5)
     b = em.Batch([a, c])
     assert b.weight.tolist() == [0.5] * 5 + [1.0] * 4
+
+
+def ar1(steps: int, phi: float) -> np.ndarray:
+    t = np.arange(steps)
+    return phi ** np.abs(t[:, None] - t[None, :])
+
+
+def test_path_loglik_matches_the_numpy_density_and_is_the_product_with_identity():
+    from mfp_train.metrics import traj_and_marginal
+    net, b = net_and_batch()
+    s = em.encode(net, b, torch.zeros(10, 2))
+    with torch.no_grad():
+        params = em.rollout(net, s, "interactive", b.fut).double()
+        target = s.residual(b.fut).double()
+    r = ar1(10, 0.8)
+    r_inv, logdet = em.time_corr_terms(r, torch.float64)
+    path = em.path_loglik(params, target, "inverse_std", r_inv, logdet)             # [K, N]
+    # numpy: one mode at a time (probability 1), means and covariances from the same params.
+    p = params.numpy()
+    sx, sy, rho = 1 / p[..., 2], 1 / p[..., 3], p[..., 4]
+    covs = np.stack([np.stack([sx * sx, rho * sx * sy], -1), np.stack([rho * sx * sy, sy * sy], -1)], -2)
+    means = p[..., :2].transpose(2, 0, 1, 3)                                         # [N, K, T, 2]
+    covs = covs.transpose(2, 0, 1, 3, 4)
+    for k in range(3):
+        want, _ = traj_and_marginal(np.ones((b.n, 1)), means[:, k:k + 1], covs[:, k:k + 1], target.numpy(), r)
+        np.testing.assert_allclose(path[k].numpy(), want, rtol=1e-10, atol=1e-9)
+    eye_inv, eye_logdet = em.time_corr_terms(np.eye(10), torch.float64)
+    prod = em.exact_step_loglik(params, target, "inverse_std").sum(1)
+    np.testing.assert_allclose(em.path_loglik(params, target, "inverse_std", eye_inv, eye_logdet).numpy(),
+                               prod.numpy(), rtol=1e-12, atol=1e-10)
+
+
+def test_correlated_e_step_and_temperature_change_the_posterior_as_written():
+    net, b = net_and_batch()
+    s = em.encode(net, b, torch.zeros(10, 2))
+    params = em.rollout(net, s, "interactive", b.fut)
+    target = s.residual(b.fut)
+    corr = em.time_corr_terms(ar1(10, 0.9))
+    with torch.no_grad():
+        path = em.path_loglik(params, target, "inverse_std", *corr).t()
+        prod = em.exact_step_loglik(params, target, "inverse_std").sum(1).t()
+        logp = s["log_prior"]
+    _, nll_c, _ = em.em_loss(net, s, params, b.fut, time_corr=corr)
+    _, nll_i, _ = em.em_loss(net, s, params, b.fut)
+    assert torch.allclose(nll_c, -torch.logsumexp(logp + path, 1), atol=1e-4)
+    assert torch.allclose(nll_i, -torch.logsumexp(logp + prod, 1), atol=1e-4)
+    # The loss: posterior-weighted NLL / T + KL / T, with the posterior of the chosen E-step.
+    T = 10
+
+    def expected(post, ll):
+        kl = (post * (torch.log(post.clamp_min(1e-12)) - logp)).sum(1)
+        return (-(post * ll).sum(1) / T + kl / T).mean()
+
+    cases = [(dict(time_corr=corr), torch.softmax(logp + path, 1), prod),
+             (dict(time_corr=corr, corr_mstep=True), torch.softmax(logp + path, 1), path),
+             (dict(post_temp=3.0), torch.softmax((logp + prod) / 3.0, 1), prod)]
+    for kw, post, ll in cases:
+        loss, _, _ = em.em_loss(net, s, params, b.fut, **kw)
+        assert torch.allclose(loss.detach(), expected(post.detach(), ll.detach()), rtol=1e-5, atol=1e-5), kw
+    # A flatter posterior: the tempered one has more entropy than the exact one.
+    ent = lambda q: float(-(q * torch.log(q.clamp_min(1e-12))).sum(1).mean().detach())   # noqa: E731
+    assert ent(torch.softmax((logp + prod) / 3.0, 1)) > ent(torch.softmax(logp + prod, 1))
+
+
+def test_temperature_falls_to_one_and_a_wrong_sized_correlation_is_refused():
+    net, b = net_and_batch()
+    scenes = [scene(0), scene(1, 4)]
+    temps = []
+    real = em.em_loss
+
+    def spy(*a, **kw):
+        if len(a) > 10:                    # the training updates (evaluate's call passes no temperature)
+            temps.append(a[10])
+        return real(*a, **kw)
+    em.em_loss = spy
+    try:
+        em.train(net, scenes, scenes, np.zeros((10, 2), np.float32), seed=0, pre_epochs=0, int_epochs=4,
+                 agents_per_batch=4, post_temp=4.0, post_temp_frac=0.5, log=lambda m: None)
+    finally:
+        em.em_loss = real
+    assert len(temps) == 8                                   # 2 batches x 4 epochs
+    assert temps[0] == 4.0 and temps[4:] == [1.0] * 4        # linear to 1 over the first half
+    assert all(x > y for x, y in zip(temps[:5], temps[1:5]))
+    with pytest.raises(ValueError, match="time correlation is 7 steps"):
+        em.train(net, scenes, scenes, np.zeros((10, 2), np.float32), seed=0, pre_epochs=0, int_epochs=1,
+                 time_corr=np.eye(7), log=lambda m: None)
