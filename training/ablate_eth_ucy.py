@@ -78,6 +78,9 @@ VARIANTS = [
      ["--em-time-corr", "{weights}/eth_ucy_{split}.safetensors", "--em-time-corr-mstep"]),
     ("+posterior temperature", "shipped recipe, E-step posterior softmax((log pi + L) / T), T from 4 down to 1 over the "
      "first half of the updates (`--post-temp 4`)", ["--post-temp", "4"]),
+    ("no neighbours", "shipped recipe, neighbour radius 1 mm instead of 5 m: the attention features are zeros "
+     "(a diagnostic)", ["--radius", "0.001"]),
+    ("radius 10 m", "shipped recipe, neighbours within 10 m instead of 5 m (a diagnostic)", ["--radius", "10"]),
 ]
 
 
