@@ -77,9 +77,9 @@ def recipe_kwargs(args) -> dict:
         time_corr = file_time_correlation(args.em_time_corr)
         if time_corr is None:
             raise SystemExit(f"--em-time-corr {args.em_time_corr}: the model has no time_correlation")
-    return dict(post_temp=args.post_temp, post_temp_frac=args.post_temp_frac, time_corr=time_corr,
-                corr_mstep=args.em_time_corr_mstep,schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
-                scale_aug=args.scale_aug,
+    return dict(schedule=args.schedule, rotate_aug=args.rotate_aug, mirror_aug=args.mirror_aug,
+                scale_aug=args.scale_aug, post_temp=args.post_temp, post_temp_frac=args.post_temp_frac,
+                time_corr=time_corr, corr_mstep=args.em_time_corr_mstep,
                 wta=args.wta, wta_mode=args.wta_mode, wta_posterior=args.wta_posterior, select=args.select,
                 beta_nll=args.beta_nll, nll_means=args.nll_means, spread_grad=args.spread_grad,
                 zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes,
