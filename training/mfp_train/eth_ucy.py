@@ -43,8 +43,9 @@ def read_file(path: str) -> np.ndarray:
     return np.asarray(rows, dtype=np.float64)
 
 
-def windows_from_array(data: np.ndarray) -> List[np.ndarray]:
-    """Scenes [N, 20, 2] (world frame) of every 20-frame window with >= 1 full-length pedestrian."""
+def windows_from_array(data: np.ndarray, with_frames: bool = False) -> List[np.ndarray]:
+    """Scenes [N, 20, 2] (world frame) of every 20-frame window with >= 1 full-length pedestrian;
+    ``with_frames``: (frame of the last observed position, scene) pairs instead."""
     frames = np.unique(data[:, 0])
     if len(frames) < 2:
         return []
@@ -69,7 +70,7 @@ def windows_from_array(data: np.ndarray) -> List[np.ndarray]:
             pos = {r[1]: r[2:4] for r in rows}
             for i, pid in enumerate(ids):
                 scene[i, t] = pos[pid]
-        out.append(scene)
+        out.append((fs[OBS - 1], scene) if with_frames else scene)
     return out
 
 

@@ -1,25 +1,17 @@
 """The numpy side of ``time_correlation`` (mfp_train/metrics.py, mfp_train/time_correlation.py)
 against a dense 2T-dimensional Gaussian written out here, and the fit against a known R.
 
-numpy only: the two modules are loaded as a package of their own (``mfp_train/__init__.py``
-imports torch), so this runs in CI's test venv without torch.
+numpy only: the two modules are loaded as a package of their own (``mfp_train_np``, conftest.py;
+``mfp_train/__init__.py`` imports torch), so this runs in CI's test venv without torch.
 """
 
 from __future__ import annotations
 
 import importlib
 import math
-import os
-import sys
-import types
 
 import numpy as np
 
-_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "mfp_train")
-if "mfp_train_np" not in sys.modules:
-    _pkg = types.ModuleType("mfp_train_np")
-    _pkg.__path__ = [_DIR]
-    sys.modules["mfp_train_np"] = _pkg
 metrics = importlib.import_module("mfp_train_np.metrics")
 tc = importlib.import_module("mfp_train_np.time_correlation")
 

@@ -1,0 +1,97 @@
+"""A scene's own past motion as a prior for the future: constant velocity, turned every step toward
+the flow of the agents that passed the same place earlier going the same way. numpy only.
+
+Why: the shipped models' most likely mode knows the agent's own history and its neighbours, and
+neither tells where the walkway or the lane bends. The agents a system has already seen in the
+same place do. The memory is causal (only motion observed up to the prediction time) and needs
+no map, so a deployed system can build it as it runs.
+
+At each future step s the velocity v_s (a displacement per step) is relaxed toward the local
+flow f(p_s), the kernel average of remembered velocities V_j at positions P_j:
+
+    w_j = exp(-|p_s - P_j|^2 / (2 h^2)) * max(0, cos angle(v_s, V_j))^m
+    f = sum_j w_j V_j / sum_j w_j,        c = sum_j w_j / (sum_j w_j + kappa)
+    v_{s+1} = |v_0| * unit((1 - beta c) v_s + beta c f)
+
+so an agent keeps its current speed (the flow changes only its direction), agents moving the
+other way or across never count, a place nobody passed (c = 0) gives constant velocity exactly,
+and so does an agent slower than ``min_speed`` (parked, standing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, Sequence, Tuple
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FlowParams:
+    radius: float              # h, metres: how near a remembered sample must be
+    relax: float               # beta: how far each step turns toward the flow (0: constant velocity)
+    direction_power: float = 4.0   # m: only samples going the agent's way count
+    confidence: float = 1.0    # kappa: kernel mass at which the flow is trusted half-way
+    min_speed: float = 0.05    # metres per step below which an agent (or a sample) is not moving
+
+
+def track_samples(times: np.ndarray, ids: np.ndarray, xy: np.ndarray, step) -> Tuple[np.ndarray, ...]:
+    """Memory samples of annotated tracks: (time, position [M, 2], velocity [M, 2]) for every pair
+    of positions of one id ``step`` apart in time (rows between them allowed), stamped with the
+    later one's time (when both are observed) and placed there; velocity = their difference."""
+    times = np.asarray(times, np.float64)
+    _, id_index = np.unique(ids, return_inverse=True)
+    span = (times.max() - times.min() + 2 * step + 1) if len(times) else 1.0
+    key = id_index * span + (times - (times.min() if len(times) else 0.0))
+    order = np.argsort(key, kind="stable")
+    key_sorted = key[order]
+    j = np.clip(np.searchsorted(key_sorted, key - step), 0, max(len(key) - 1, 0))
+    earlier = order[j]
+    pair = np.isclose(key_sorted[j], key - step, rtol=0, atol=1e-6 * max(step, 1e-9)) if len(key) else np.zeros(0, bool)
+    later = np.nonzero(pair)[0]
+    return times[later], xy[later], xy[later] - xy[earlier[later]]
+
+
+def causal(memory: Tuple[np.ndarray, ...], now) -> Tuple[np.ndarray, np.ndarray]:
+    """The (positions, velocities) of a memory observed at or before ``now``."""
+    t, pos, vel = memory
+    keep = t <= now
+    return pos[keep], vel[keep]
+
+
+def flow_extrapolate(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray, steps: int,
+                     params: FlowParams) -> np.ndarray:
+    """Future positions [N, steps, 2] of agents with histories [N, H, 2] (H >= 2, one position per
+    step) under the scene-flow prior of the module docstring."""
+    p = hist[:, -1].astype(np.float64).copy()
+    v = (hist[:, -1] - hist[:, -2]).astype(np.float64)
+    speed0 = np.linalg.norm(v, axis=1)
+    moving_agent = speed0 > params.min_speed
+    ms = np.linalg.norm(mem_vel, axis=1) if len(mem_vel) else np.zeros(0)
+    keep = ms > params.min_speed
+    P, V = mem_pos[keep], mem_vel[keep]
+    V_unit = V / ms[keep][:, None] if len(V) else V
+    use = params.relax > 0 and len(P) > 0 and moving_agent.any()
+    out = np.empty((len(p), steps, 2))
+    for s in range(steps):
+        if use:
+            d2 = ((p[:, None, :] - P[None, :, :]) ** 2).sum(-1)                # [N, M]
+            heading = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+            w = np.exp(-d2 / (2 * params.radius ** 2)) * np.clip(heading @ V_unit.T, 0, None) ** params.direction_power
+            mass = w.sum(1)
+            flow = (w @ V) / np.maximum(mass, 1e-300)[:, None]
+            c = np.where(moving_agent, mass / (mass + params.confidence), 0.0)[:, None]
+            turned = (1 - params.relax * c) * v + params.relax * c * flow
+            norm = np.linalg.norm(turned, axis=1, keepdims=True)
+            # Keep the speed; an agent whose blend cancels (flow exactly opposite) keeps its velocity.
+            v = np.where((c > 0) & (norm > 1e-12), turned / np.maximum(norm, 1e-12) * speed0[:, None], v)
+        p = p + v
+        out[:, s] = p
+    return out
+
+
+def grid(radii: Sequence[float], relaxes: Sequence[float], powers: Sequence[float],
+         min_speed: float) -> Dict[str, FlowParams]:
+    """Named parameter sets of a validation sweep."""
+    return {f"h {h:g} m, beta {b:g}, m {m:g}": FlowParams(h, b, m, 1.0, min_speed)
+            for h in radii for b in relaxes for m in powers}

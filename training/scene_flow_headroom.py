@@ -1,0 +1,159 @@
+"""How much a scene's own past motion knows about the future: the scene-flow prior of
+mfp_train/scene_flow.py (constant velocity turned toward the flow of the agents that passed the same
+place earlier, speed kept) against constant velocity, no network. Validation data only.
+
+    python training/scene_flow_headroom.py --pedestrians [--split zara1] [--memory past|train+past]
+    python training/scene_flow_headroom.py --vehicles
+
+Pedestrians: every protocol window (8 observed -> 12 predicted at 0.4 s) of the split's validation
+files; the memory at a window is every pair of consecutive annotated positions of the same file
+observed up to the window's last observed frame (``past``: what a system sees that has watched
+the place since the file began, as it would on a test recording), or also the recording's
+training file (``train+past``). Vehicles: the nuScenes mini TRAIN and VAL scenes (the TEST scenes
+are never read here), protocol windows (16 -> 25 at 0.2 s, one a second), the memory of the
+scene's vehicle tracks up to the window's present. Reports ADE/FDE against constant velocity,
+pooled and per recording / scene, and for pedestrians M, the mean over recordings of
+(ADE + FDE) / (CV ADE + FDE), as the benchmark averages its scenes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from mfp_train import nuscenes  # noqa: E402
+from mfp_train.eth_ucy import OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
+from mfp_train.scene_flow import causal, flow_extrapolate, grid, track_samples  # noqa: E402
+
+Case = Tuple[np.ndarray, np.ndarray, np.ndarray, tuple, object]   # hist, fut, moving, (mem_pos, mem_vel), headings
+
+
+def file_samples(arr: np.ndarray):
+    frames = np.unique(arr[:, 0])
+    step = np.min(np.diff(frames)) if len(frames) > 1 else 1.0
+    return track_samples(arr[:, 0], arr[:, 1], arr[:, 2:4], step)
+
+
+def pedestrian_cases(data_dir: str, split: str, memory: str) -> Dict[str, List[Case]]:
+    out = {}
+    for rec in training_scenes(split):
+        va = read_file(os.path.join(data_dir, "val", f"{rec}_val.txt"))
+        mem = file_samples(va)
+        if memory == "train+past":
+            t, p, v = file_samples(read_file(os.path.join(data_dir, "train", f"{rec}_train.txt")))
+            mem = (np.concatenate([np.full(len(t), -np.inf), mem[0]]), np.concatenate([p, mem[1]]),
+                   np.concatenate([v, mem[2]]))
+        out[rec] = [(w[:, :OBS], w[:, OBS:], np.ones(len(w), bool), causal(mem, now), None)
+                    for now, w in windows_from_array(va, with_frames=True)]
+    return out
+
+
+def vehicle_cases(data_dir: str) -> Dict[str, List[Case]]:
+    out = {}
+    for scene in nuscenes.SPLITS["train"] + nuscenes.SPLITS["val"]:
+        tracks = nuscenes.read_tracks(os.path.join(data_dir, scene + ".csv"))
+        times = np.concatenate([t["frames"] for t in tracks.values()]).astype(np.float64)
+        ids = np.concatenate([np.full(len(t["frames"]), i) for i, t in enumerate(tracks.values())])
+        xy = np.concatenate([t["xyh"][:, :2] for t in tracks.values()])
+        mem = track_samples(times, ids, xy, nuscenes.SUB)
+        out[scene] = [(w["hist"], w["fut"], ~nuscenes.parked_mask(w["hist"]),
+                       causal(mem, w["t0"] + nuscenes.HIST_FRAMES), w["headings"])
+                      for w in nuscenes.windows_from_tracks(tracks, scene)]
+    return out
+
+
+def most_likely(model, hist: np.ndarray, headings=None) -> np.ndarray:
+    """The engine's most likely mode [N, T, 2] for a window (interactive rollout, the model's own
+    neighbour policy; vehicles with their tracked headings)."""
+    p = model.predict(hist, rollout="interactive", headings=headings)
+    means, probs = np.asarray(p.means, np.float64), np.asarray(p.mode_probs)
+    return means[np.arange(len(hist)), probs.argmax(1)]
+
+
+def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, model=None):
+    """{name: (ADE, FDE, CV ADE, CV FDE, agents)}. With a model (a constant-velocity-prior model):
+    its most likely mode with the constant-velocity path under it replaced by the flow path, i.e.
+    the network's correction on top of the scene-flow prior (its rollout fed back CV-based
+    positions, so this approximates a network trained on the flow prior)."""
+    res = {}
+    for name, cs in cases.items():
+        acc = np.zeros(4)
+        n = 0
+        for hist, fut, moving, (mp, mv), headings in cs:
+            keep = moving if moving_only else np.ones(len(hist), bool)
+            if not keep.any():
+                continue
+            cv = flow_extrapolate(hist[keep], mp[:0], mv[:0], steps, params)
+            pr = flow_extrapolate(hist[keep], mp, mv, steps, params)
+            if model is not None:
+                ml = most_likely(model, hist, headings)[keep]
+                cv, pr = ml, ml - cv + pr
+            e, c = np.linalg.norm(pr - fut[keep], axis=-1), np.linalg.norm(cv - fut[keep], axis=-1)
+            acc += [e.mean(1).sum(), e[:, -1].sum(), c.mean(1).sum(), c[:, -1].sum()]
+            n += int(keep.sum())
+        res[name] = (*(acc / max(n, 1)), n)
+    return res
+
+
+def report(title: str, cases, sets, steps: int, moving_only: bool, model=None) -> None:
+    names = list(cases)
+    print(f"\n{title}\n")
+    base = "the model's most likely mode" if model is not None else "CV"
+    print(f"| parameters | pooled ADE / FDE ({base}) | M | " + " | ".join(names) + " |")
+    print("|---|---|---|" + "---|" * len(names))
+    for label, params in sets.items():
+        res = score(cases, params, steps, moving_only, model)
+        tot = sum(r[4] for r in res.values())
+        pooled = [sum(r[i] * r[4] for r in res.values()) / max(tot, 1) for i in range(4)]
+        ratios = [(r[0] + r[1]) / (r[2] + r[3]) for r in res.values() if r[4]]
+        print(f"| {label} | {pooled[0]:.3f} / {pooled[1]:.3f} ({pooled[2]:.3f} / {pooled[3]:.3f}) | "
+              f"{np.mean(ratios):.4f} | " + " | ".join(f"{(r[0] + r[1]) / (r[2] + r[3]):.3f}" if r[4] else "-"
+                                                for r in res.values()) + " |", flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    kind = ap.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--pedestrians", action="store_true")
+    kind.add_argument("--vehicles", action="store_true")
+    ap.add_argument("--split", default="zara1", help="pedestrians: whose validation files (never its test scene)")
+    ap.add_argument("--memory", choices=["past", "train+past"], default="past")
+    ap.add_argument("--data", default=None, help="ETH/UCY or nuScenes mini directory (default ../shared/data/...)")
+    ap.add_argument("--params", default=None, metavar="H,BETA",
+                    help="one parameter set (radius in metres, relaxation) instead of the sweep")
+    ap.add_argument("--model", default=None,
+                    help="a constant-velocity-prior model file: score its most likely mode against the same mode "
+                         "on top of the flow path (needs `pip install ./crates/mfp-py`)")
+    args = ap.parse_args(argv)
+    model = None
+    if args.model:
+        import mfp
+        model = mfp.Model.load(args.model)
+    min_speed = 0.05 if args.pedestrians else 0.2
+    if args.params:
+        h, beta = (float(v) for v in args.params.split(","))
+        sets = grid([h], [beta], [4.0], min_speed)
+    elif args.pedestrians:
+        sets = grid([0.5, 1.0, 2.0], [0.1, 0.2, 0.3], [4.0], min_speed)
+    else:
+        sets = grid([1.0, 2.0, 4.0], [0.1, 0.3, 0.5, 0.7, 1.0], [4.0], min_speed)
+    vs = "the model's" if model is not None else "CV's"
+    if args.pedestrians:
+        cases = pedestrian_cases(args.data or default_data_dir(), args.split, args.memory)
+        report(f"ETH/UCY, {args.split} split, validation files, memory {args.memory}: (ADE + FDE) / {vs} per recording",
+               cases, sets, PRED, False, model)
+    else:
+        cases = vehicle_cases(args.data or nuscenes.default_data_dir())
+        report(f"nuScenes mini TRAIN + VAL, moving vehicles (>= 0.5 m over the history): (ADE + FDE) / {vs} per scene",
+               cases, sets, 25, True, model)
+
+
+if __name__ == "__main__":
+    main()
