@@ -55,7 +55,7 @@ def pedestrian_cases(data_dir: str, split: str, memory: str) -> Dict[str, List[C
     return out
 
 
-def vehicle_cases(data_dir: str) -> Dict[str, List[Case]]:
+def vehicle_cases(data_dir: str, stride: int = 10) -> Dict[str, List[Case]]:
     out = {}
     for scene in nuscenes.SPLITS["train"] + nuscenes.SPLITS["val"]:
         tracks = nuscenes.read_tracks(os.path.join(data_dir, scene + ".csv"))
@@ -65,7 +65,7 @@ def vehicle_cases(data_dir: str) -> Dict[str, List[Case]]:
         mem = track_samples(times, ids, xy, nuscenes.SUB)
         out[scene] = [(w["hist"], w["fut"], ~nuscenes.parked_mask(w["hist"]),
                        causal(mem, w["t0"] + nuscenes.HIST_FRAMES), w["headings"])
-                      for w in nuscenes.windows_from_tracks(tracks, scene)]
+                      for w in nuscenes.windows_from_tracks(tracks, scene, stride)]
     return out
 
 
@@ -126,6 +126,8 @@ def main(argv=None):
     ap.add_argument("--split", default="zara1", help="pedestrians: whose validation files (never its test scene)")
     ap.add_argument("--memory", choices=["past", "train+past"], default="past")
     ap.add_argument("--data", default=None, help="ETH/UCY or nuScenes mini directory (default ../shared/data/...)")
+    ap.add_argument("--stride", type=int, default=10,
+                    help="vehicles: frames between windows (10: one a second, the protocol; 1: every tick, as replay)")
     ap.add_argument("--params", default=None, metavar="H,BETA",
                     help="one parameter set (radius in metres, relaxation) instead of the sweep")
     ap.add_argument("--model", default=None,
@@ -150,8 +152,9 @@ def main(argv=None):
         report(f"ETH/UCY, {args.split} split, validation files, memory {args.memory}: (ADE + FDE) / {vs} per recording",
                cases, sets, PRED, False, model)
     else:
-        cases = vehicle_cases(args.data or nuscenes.default_data_dir())
-        report(f"nuScenes mini TRAIN + VAL, moving vehicles (>= 0.5 m over the history): (ADE + FDE) / {vs} per scene",
+        cases = vehicle_cases(args.data or nuscenes.default_data_dir(), args.stride)
+        report(f"nuScenes mini TRAIN + VAL, moving vehicles (>= 0.5 m over the history), a window every {args.stride} "
+               f"frames: (ADE + FDE) / {vs} per scene",
                cases, sets, 25, True, model)
 
 
