@@ -29,7 +29,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from mfp_train import nuscenes  # noqa: E402
-from mfp_train.eth_ucy import OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
+from mfp_train.eth_ucy import DT, OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
 from mfp_train.scene_flow import causal, flow_extrapolate, grid, track_samples  # noqa: E402
 
 Case = Tuple[np.ndarray, np.ndarray, np.ndarray, tuple, object]   # hist, fut, moving, (mem_pos, mem_vel), headings
@@ -41,21 +41,23 @@ def file_samples(arr: np.ndarray):
     return track_samples(arr[:, 0], arr[:, 1], arr[:, 2:4], step)
 
 
-def pedestrian_cases(data_dir: str, split: str, memory: str) -> Dict[str, List[Case]]:
+def pedestrian_cases(data_dir: str, split: str, memory: str, seconds: float = np.inf) -> Dict[str, List[Case]]:
     out = {}
     for rec in training_scenes(split):
         va = read_file(os.path.join(data_dir, "val", f"{rec}_val.txt"))
         mem = file_samples(va)
+        frames = np.unique(va[:, 0])
+        span = seconds * np.min(np.diff(frames)) / DT          # seconds -> the file's frame numbers
         if memory == "train+past":
             t, p, v = file_samples(read_file(os.path.join(data_dir, "train", f"{rec}_train.txt")))
             mem = (np.concatenate([np.full(len(t), -np.inf), mem[0]]), np.concatenate([p, mem[1]]),
                    np.concatenate([v, mem[2]]))
-        out[rec] = [(w[:, :OBS], w[:, OBS:], np.ones(len(w), bool), causal(mem, now), None)
+        out[rec] = [(w[:, :OBS], w[:, OBS:], np.ones(len(w), bool), causal(mem, now, span), None)
                     for now, w in windows_from_array(va, with_frames=True)]
     return out
 
 
-def vehicle_cases(data_dir: str, stride: int = 10) -> Dict[str, List[Case]]:
+def vehicle_cases(data_dir: str, stride: int = 10, seconds: float = np.inf) -> Dict[str, List[Case]]:
     out = {}
     for scene in nuscenes.SPLITS["train"] + nuscenes.SPLITS["val"]:
         tracks = nuscenes.read_tracks(os.path.join(data_dir, scene + ".csv"))
@@ -64,7 +66,7 @@ def vehicle_cases(data_dir: str, stride: int = 10) -> Dict[str, List[Case]]:
         xy = np.concatenate([t["xyh"][:, :2] for t in tracks.values()])
         mem = track_samples(times, ids, xy, nuscenes.SUB)
         out[scene] = [(w["hist"], w["fut"], ~nuscenes.parked_mask(w["hist"]),
-                       causal(mem, w["t0"] + nuscenes.HIST_FRAMES), w["headings"])
+                       causal(mem, w["t0"] + nuscenes.HIST_FRAMES, seconds * nuscenes.HZ), w["headings"])
                       for w in nuscenes.windows_from_tracks(tracks, scene, stride)]
     return out
 
@@ -128,6 +130,8 @@ def main(argv=None):
     ap.add_argument("--data", default=None, help="ETH/UCY or nuScenes mini directory (default ../shared/data/...)")
     ap.add_argument("--stride", type=int, default=10,
                     help="vehicles: frames between windows (10: one a second, the protocol; 1: every tick, as replay)")
+    ap.add_argument("--memory-seconds", type=float, default=np.inf,
+                    help="forget what was observed longer ago than this (default: remember everything)")
     ap.add_argument("--params", default=None, metavar="H,BETA",
                     help="one parameter set (radius in metres, relaxation) instead of the sweep")
     ap.add_argument("--model", default=None,
@@ -148,11 +152,11 @@ def main(argv=None):
         sets = grid([1.0, 2.0, 4.0], [0.1, 0.3, 0.5, 0.7, 1.0], [4.0], min_speed)
     vs = "the model's" if model is not None else "CV's"
     if args.pedestrians:
-        cases = pedestrian_cases(args.data or default_data_dir(), args.split, args.memory)
+        cases = pedestrian_cases(args.data or default_data_dir(), args.split, args.memory, args.memory_seconds)
         report(f"ETH/UCY, {args.split} split, validation files, memory {args.memory}: (ADE + FDE) / {vs} per recording",
                cases, sets, PRED, False, model)
     else:
-        cases = vehicle_cases(args.data or nuscenes.default_data_dir(), args.stride)
+        cases = vehicle_cases(args.data or nuscenes.default_data_dir(), args.stride, args.memory_seconds)
         report(f"nuScenes mini TRAIN + VAL, moving vehicles (>= 0.5 m over the history), a window every {args.stride} "
                f"frames: (ADE + FDE) / {vs} per scene",
                cases, sets, 25, True, model)

@@ -52,10 +52,11 @@ def track_samples(times: np.ndarray, ids: np.ndarray, xy: np.ndarray, step) -> T
     return times[later], xy[later], xy[later] - xy[earlier[later]]
 
 
-def causal(memory: Tuple[np.ndarray, ...], now) -> Tuple[np.ndarray, np.ndarray]:
-    """The (positions, velocities) of a memory observed at or before ``now``."""
+def causal(memory: Tuple[np.ndarray, ...], now, span=np.inf) -> Tuple[np.ndarray, np.ndarray]:
+    """The (positions, velocities) of a memory observed at or before ``now`` and, with ``span``,
+    no earlier than ``now - span`` (a memory that forgets)."""
     t, pos, vel = memory
-    keep = t <= now
+    keep = (t <= now) & (t >= now - span)
     return pos[keep], vel[keep]
 
 

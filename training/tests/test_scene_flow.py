@@ -75,6 +75,7 @@ def test_samples_pair_consecutive_positions_of_one_track_and_the_memory_is_causa
     p, v = causal((t, pos, vel), 0.8)
     np.testing.assert_allclose(v, [[1, 0], [2, 0]])
     assert len(causal((t, pos, vel), 0.3)[0]) == 0
+    np.testing.assert_allclose(causal((t, pos, vel), 2.0, span=1.2)[1], [[2, 0], [0, 2]])   # forgets t < 0.8
 
 
 @pytest.mark.parametrize("n_mem", [1, 50])
