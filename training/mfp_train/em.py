@@ -46,6 +46,9 @@ class Batch:
         # Given headings (as a tracker reports them) when every scene has them, else estimated.
         self.headings = (torch.as_tensor(np.concatenate([sc["headings"] for sc in scenes]), dtype=dtype)
                          if all(sc.get("headings") is not None for sc in scenes) else None)
+        # Given base paths (world frame, the scene-flow experiments) when every scene has them.
+        self.base = (torch.as_tensor(np.concatenate([sc["base"] for sc in scenes]), dtype=dtype)
+                     if all(sc.get("base") is not None for sc in scenes) else None)
         self.nbrs = nbrs
         self.mask = torch.as_tensor(mask, dtype=dtype)[:, None]
         self.n = off
@@ -57,7 +60,7 @@ class Batch:
 
 def encode(net: MFPNet, b: Batch, y_mean: torch.Tensor):
     """SceneEncoding of a batch with the per-scene no-neighbour quirk applied."""
-    s = net(b.hist, b.nbrs, headings=b.headings, y_mean=y_mean)
+    s = net(b.hist, b.nbrs, headings=b.headings, y_mean=y_mean, base_world=b.base)
     nae = s["nbr_atten_enc"] * b.mask
     enc = torch.cat([nae, s["hist_enc"]], 1)
     s["nbr_atten_enc"] = nae
@@ -234,6 +237,8 @@ def augment(sc: dict, rng: np.random.Generator, rotate: bool, mirror: bool, scal
     out = dict(sc)
     out["hist"] = (h - c) @ m.T + c
     out["fut"] = (f - c) @ m.T + c
+    if sc.get("base") is not None:
+        out["base"] = (sc["base"] - c) @ m.T + c
     if sc.get("headings") is not None:
         d = np.stack([np.cos(sc["headings"]), np.sin(sc["headings"])], -1) @ m.T
         out["headings"] = np.arctan2(d[:, 1], d[:, 0])

@@ -303,13 +303,16 @@ class MFPNet(nn.Module):
     def forward(self, hist: torch.Tensor, nbrs: Sequence[Sequence[int]],
                 headings: Optional[torch.Tensor] = None,
                 y_mean: Optional[torch.Tensor] = None,
-                context: Optional[torch.Tensor] = None) -> "SceneEncoding":
+                context: Optional[torch.Tensor] = None,
+                base_world: Optional[torch.Tensor] = None) -> "SceneEncoding":
         """Encode a scene.
 
         hist: [N, H, 2] world-frame histories (oldest first); nbrs: neighbour lists;
         headings: [N] (rotate only, estimated from hist when None); y_mean: [T, 2]
         (used only when remove_y_mean; zeros when None); context: [N, 3, H, W] crops, required
-        with use_context.
+        with use_context. base_world: [N, T, 2], with a prior only: the path a zero network mean
+        stands for, given in the world frame instead of the prior's own (training experiments
+        with the scene-flow path of mfp_train/scene_flow.py; the engine has no such input).
         """
         dtype = self.ip_emb.weight.dtype
         hist = hist.to(dtype)
@@ -371,6 +374,10 @@ class MFPNet(nn.Module):
         else:
             prior_turn = torch.zeros(n, dtype=dtype)
             base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
+        if base_world is not None:
+            if self.p["prior"] == "none":
+                raise ValueError("base_world needs a prior (the network's means are deviations from it)")
+            base = y_mean[None, :, :] + torch.einsum("nti,nij->ntj", base_world.to(dtype) - ref[:, None, :], rot)
         return SceneEncoding(
             self, dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nbr_atten_enc,
                        enc=enc, mode_probs=mode_probs, **extra),

@@ -244,3 +244,25 @@ def test_temperature_falls_to_one_and_a_wrong_sized_correlation_is_refused():
     with pytest.raises(ValueError, match="time correlation is 7 steps"):
         em.train(net, scenes, scenes, np.zeros((10, 2), np.float32), seed=0, pre_epochs=0, int_epochs=1,
                  time_corr=np.eye(7), log=lambda m: None)
+
+
+def test_a_given_base_path_is_what_a_zero_network_predicts():
+    net, b = net_and_batch()
+    em.zero_mean_outputs(net)
+    cv = em.encode(net, b, torch.zeros(10, 2))
+    # The constant-velocity path given in the world frame: the same base as the prior's own.
+    v = b.hist[:, -1] - b.hist[:, -2]
+    b.base = b.hist[:, -1][:, None] + v[:, None] * torch.arange(1, 11, dtype=v.dtype)[None, :, None]
+    same = em.encode(net, b, torch.zeros(10, 2))
+    assert torch.allclose(same.base, cv.base, atol=1e-5)
+    # Any path: the zero network's world means are that path, in every rollout.
+    b.base = b.base + torch.randn(b.base.shape, generator=torch.Generator().manual_seed(3))
+    s = em.encode(net, b, torch.zeros(10, 2))
+    for kind in ("independent", "interactive"):
+        with torch.no_grad():
+            params = em.rollout(net, s, kind, b.fut)
+        world = torch.einsum("nij,ktnj->ktni", s.rot, params[..., :2] + s.base.permute(1, 0, 2)[None]) + s.ref[None, None]
+        assert torch.allclose(world, b.base.permute(1, 0, 2)[None].expand_as(world), atol=1e-4), kind
+    with pytest.raises(ValueError, match="needs a prior"):
+        free = MFPNet(dict(PARAMS, prior="none"))
+        free(b.hist, b.nbrs, base_world=b.base)
