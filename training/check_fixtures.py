@@ -125,6 +125,8 @@ def check_case(case_path, fdir):
     if config.get("prior") == "constant_turn_rate":
         keys |= TURN_CONFIG_KEYS if "prior_turn_decay" in config else TURN_CONFIG_KEYS - {"prior_turn_decay"}
         check(0.0 <= config.get("prior_turn_decay", 0.0) < 1.0, f"{name}: prior_turn_decay in [0, 1), 1 not written")
+    flow = config.get("prior") == "scene_flow"
+    keys |= {"scene_flow"} if flow else set()
     has_disp = config.get("history_input", "position") != "position"
     keys |= DISP_CONFIG_KEYS if has_disp else set()
     if has_disp:
@@ -156,6 +158,9 @@ def check_case(case_path, fdir):
     rot = config["point_of_view"] == "rotate"
     if rot:
         expect["headings" if "headings" in t else "headings_est"] = (N,)
+    if flow:
+        M = t["mem_pos"].shape[0] if "mem_pos" in t else 0
+        expect["mem_pos"] = expect["mem_vel"] = (M, 2)
     if has_prior:
         expect["prior_velocity"] = (N, 2)
         if config.get("prior") == "constant_turn_rate":
@@ -176,7 +181,8 @@ def check_case(case_path, fdir):
             check(tuple(t[k].shape) == shp, f"{name}: {k} shape {tuple(t[k].shape)} != {shp}")
             want = (torch.int64 if k in ("nbr_index", "nbr_offsets") else
                     torch.uint8 if k == "context" else
-                    torch.float64 if k.split(".")[-1] in ("traj_loglik", "marginal", "posterior") else torch.float32)
+                    torch.float64 if k.split(".")[-1] in ("traj_loglik", "marginal", "posterior", "mem_pos",
+                                                          "mem_vel") else torch.float32)
             check(t[k].dtype == want, f"{name}: {k} dtype {t[k].dtype}")
     nbrs = lists_from_csr(t["nbr_index"], t["nbr_offsets"])
     check(all(l == sorted(l) and n not in l for n, l in enumerate(nbrs)), f"{name}: lists not ascending/self")
@@ -184,6 +190,7 @@ def check_case(case_path, fdir):
     hist64, fut64 = t["hist"].double(), t["fut"].double()
     headings = t["headings"].double() if "headings" in t else None
     context64 = t["context"].double() if "context" in t else None
+    memory = (t["mem_pos"].numpy(), t["mem_vel"].numpy()) if "mem_pos" in t else None
 
     # ---- module, float64 and float32
     net64 = MFPNet(params_from_config(config)).double()
@@ -193,7 +200,7 @@ def check_case(case_path, fdir):
         for dtype, m in ((torch.float64, net64), (torch.float32, net)):
             enc = m(hist64.to(dtype), nbrs, None if headings is None else headings.to(dtype),
                     None if y_mean is None else y_mean.to(dtype),
-                    context=None if context64 is None else context64.to(dtype))
+                    context=None if context64 is None else context64.to(dtype), memory=memory)
             tol = 2e-5 if dtype == torch.float64 else None
             def cmp(key, got):
                 if tol is not None:
@@ -236,7 +243,7 @@ def check_case(case_path, fdir):
     # ---- naive numpy
     nv = NaiveMFP(config, state, y_mean)
     enc_n = nv.encode(hist64.numpy(), nbrs, None if headings is None else headings.numpy(),
-                      None if context64 is None else context64.numpy())
+                      None if context64 is None else context64.numpy(), memory)
     for key, v in enc_n.items():
         close(f"{name} naive {key}", v, t[key], 2e-5)
     if rot and headings is None:

@@ -38,7 +38,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
-from mfp_train.eth_ucy import OBS, SPLITS, constant_velocity, default_data_dir, load_windows, ALL_SCENES  # noqa: E402
+from mfp_train.eth_ucy import (OBS, SPLITS, constant_velocity, default_data_dir, load_windows, ALL_SCENES,  # noqa: E402
+                               read_file, windows_with_memory)
+from mfp_train.scene_flow import causal, track_samples  # noqa: E402
 from mfp_train.metrics import (  # noqa: E402
     Acc, CAL_LEVELS, ade_fde, cal_steps, cv_hdr_levels, file_time_correlation, fit_cv_sigma, hdr_levels,
     sample_mixture, samples_to_snt, traj_and_marginal)
@@ -48,6 +50,17 @@ N_SAMPLES = 20
 
 
 # ----------------------------------------------------------------------------- backends
+def scene_memory(model, memory):
+    """An ``mfp.SceneMemory`` of ``memory`` (positions, velocities) for a scene_flow ``model``
+    (an ``mfp.Model``); None for other models or no memory."""
+    if memory is None or model.config["prior"] != "scene_flow":
+        return None
+    import mfp
+    m = mfp.SceneMemory(model, capacity=max(len(memory[0]), 1))
+    m.observe(memory[0], memory[1], 0.0)
+    return m
+
+
 class MfpBackend:
     def __init__(self, path):
         try:
@@ -58,20 +71,24 @@ class MfpBackend:
         self.model = mfp.Model.load(path)
         self.time_corr = file_time_correlation(path)
 
-    def predict(self, hist, rollout, seed, headings=None):
-        p = self.model.predict(hist, rollout=rollout, headings=headings)
+    def predict(self, hist, rollout, seed, headings=None, memory=None):
+        p = self.model.predict(hist, rollout=rollout, headings=headings, memory=scene_memory(self.model, memory))
         s = np.asarray(p.sample(N_SAMPLES, seed))
         return (np.asarray(p.mode_probs, np.float64), np.asarray(p.means, np.float64),
                 np.asarray(p.covs, np.float64), s)
 
-    def loglik(self, hist, fut, headings=None):
-        return np.asarray(self.model.log_likelihood(hist, fut, headings=headings), np.float64)
+    def loglik(self, hist, fut, headings=None, memory=None):
+        return np.asarray(self.model.log_likelihood(hist, fut, headings=headings,
+                                                    memory=scene_memory(self.model, memory)), np.float64)
 
 
 class CliBackend:
     def __init__(self, path):
         self.path = path
         self.time_corr = file_time_correlation(path)
+        if memory_seconds(path, None) is not None:
+            sys.exit(f"{path}: a scene_flow model reads a scene memory, which `mfp-cli predict` has no "
+                     "input for; use --backend mfp or torch")
         for prof in ("release", "debug"):
             exe = os.path.join(REPO, "target", prof, "mfp-cli")
             if os.path.exists(exe):
@@ -91,7 +108,7 @@ class CliBackend:
             json.dump({"agents": agents}, f)
         return path
 
-    def predict(self, hist, rollout, seed, headings=None):
+    def predict(self, hist, rollout, seed, headings=None, memory=None):
         out = subprocess.run([self.exe, "predict", "--model", self.path, "--scene", self._scene(hist, headings),
                               "--rollout", rollout], check=True, capture_output=True, text=True).stdout
         doc = json.loads(out)
@@ -104,7 +121,7 @@ class CliBackend:
             covs = c3
         return probs, means, covs, None
 
-    def loglik(self, hist, fut, headings=None):
+    def loglik(self, hist, fut, headings=None, memory=None):
         fpath = os.path.join(self.tmp, "fut.json")
         with open(fpath, "w") as f:
             json.dump({"futures": {str(i): y.tolist() for i, y in enumerate(fut)}}, f)
@@ -143,20 +160,23 @@ class TorchBackend:
     def _headings(self, headings):
         return None if headings is None else self.torch.as_tensor(np.asarray(headings), dtype=self.torch.float32)
 
-    def predict(self, hist, rollout, seed, headings=None):
+    def _memory(self, memory):
+        return memory if self.config.get("prior") == "scene_flow" else None
+
+    def predict(self, hist, rollout, seed, headings=None, memory=None):
         torch = self.torch
         with torch.no_grad():
             s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist),
-                         headings=self._headings(headings), y_mean=self.y_mean)
+                         headings=self._headings(headings), y_mean=self.y_mean, memory=self._memory(memory))
             params = s.rollout(rollout)["params"].double()
             mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         return s["mode_probs"].double().numpy(), mean.numpy(), cov.numpy(), None
 
-    def loglik(self, hist, fut, headings=None):
+    def loglik(self, hist, fut, headings=None, memory=None):
         torch = self.torch
         with torch.no_grad():
             s = self.net(torch.as_tensor(hist, dtype=torch.float32), self._nbrs(hist),
-                         headings=self._headings(headings), y_mean=self.y_mean)
+                         headings=self._headings(headings), y_mean=self.y_mean, memory=self._memory(memory))
             params = s.rollout("causal", fut=torch.as_tensor(fut, dtype=torch.float32))["params"].double()
             mean, cov = self.world_gaussians(params, s.ref.double(), s.rot.double(), s.base.double(), self.config["sigma"])
         pr = s["mode_probs"].double().numpy()
@@ -171,6 +191,26 @@ def eth_pairs(windows):
     return [(w[:, :OBS], w[:, OBS:]) for w in windows]
 
 
+def memory_seconds(path, default=30.0):
+    """The scene_flow memory span of a model file (``default`` for other models)."""
+    with open(path, "rb") as f:
+        n = int.from_bytes(f.read(8), "little")
+        config = json.loads(json.loads(f.read(n))["__metadata__"]["mfp.config"])
+    return float(config["scene_flow"]["memory_seconds"]) if config.get("prior") == "scene_flow" else default
+
+
+def eth_items(data_dir, scenes, memory_seconds=30.0, part="all_data"):
+    """(hist, fut, None, memory) of every window of ``scenes`` (load_windows' windows, in its
+    order), the memory being the recording's own causal past of ``memory_seconds``
+    (eth_ucy.windows_with_memory; read by scene_flow models only, the others ignore it)."""
+    out = []
+    for sc in scenes:
+        name = sc + ".txt" if part == "all_data" else f"{sc}_{part}.txt"
+        for w, mem in windows_with_memory(read_file(os.path.join(data_dir, part, name)), memory_seconds):
+            out.append((w[:, :OBS], w[:, OBS:], None, mem))
+    return out
+
+
 def evaluate_split(backend, test, cv_var, seed, dt=0.4):
     res = {r: Acc() for r in ("interactive", "independent")}
     cv = Acc()
@@ -179,12 +219,13 @@ def evaluate_split(backend, test, cv_var, seed, dt=0.4):
     for i, item in enumerate(test):
         hist, fut = item[0], item[1]
         headings = item[2] if len(item) > 2 else None
+        memory = item[3] if len(item) > 3 else None
         steps = cal_steps(dt, fut.shape[1])
         parked = np.linalg.norm(hist[:, -1] - hist[:, 0], axis=-1) < 0.5
         n = len(hist)
-        causal = -backend.loglik(hist, fut, headings)
+        causal_nll = -backend.loglik(hist, fut, headings, memory)
         for r, acc in res.items():
-            probs, means, covs, samples = backend.predict(hist, r, seed + i, headings)
+            probs, means, covs, samples = backend.predict(hist, r, seed + i, headings, memory)
             if samples is None:
                 samples = sample_mixture(probs, means, covs, N_SAMPLES, rng, backend.time_corr)
             else:
@@ -202,7 +243,7 @@ def evaluate_split(backend, test, cv_var, seed, dt=0.4):
                              parked_mlfde=np.where(parked, fde_k[np.arange(n), best], 0.0))
             acc.add(n, minade_k=ade_k.min(1), minfde_k=fde_k.min(1), minade20=ade_s.min(0),
                     minfde20=fde_s.min(0), mlade=ade_k[np.arange(n), best], mlfde=fde_k[np.arange(n), best],
-                    nll=-tl, nll_t=-mg, nll_causal=causal, **extra)
+                    nll=-tl, nll_t=-mg, nll_causal=causal_nll, **extra)
         p = constant_velocity(hist, fut.shape[1])
         a, f = ade_fde(p, fut)
         lp = -math.log(2 * math.pi) - np.log(cv_var)[None] - ((p - fut) ** 2).sum(-1) / (2 * cv_var[None])
@@ -286,7 +327,11 @@ def main(argv=None):
     ap.add_argument("--real-data", default=os.path.join(REPO, "..", "shared", "data", "nuscenes_mini"),
                     help="nuScenes mini CSVs (vehicle TEST/VAL scenes, pedestrians)")
     ap.add_argument("--json", default=None, help="also write the raw results here")
+    ap.add_argument("--no-memory", action="store_true",
+                    help="give scene_flow models no memory (their base is then constant velocity); implies --no-readme")
     args = ap.parse_args(argv)
+    if args.no_memory:
+        args.no_readme = True
     results = {}
     t0 = time.time()
     for split in args.splits:
@@ -296,11 +341,13 @@ def main(argv=None):
             continue
         held = SPLITS[split]
         others = [s for s in ALL_SCENES if s not in held]
-        test = eth_pairs(load_windows(args.data, "all_data", held))
+        backend = BACKENDS[args.backend](path)
+        test = eth_items(args.data, held, memory_seconds(path))
+        if args.no_memory:
+            test = [t[:3] for t in test]
         if args.max_scenes:
             test = test[: args.max_scenes]
         cv_var = fit_cv_sigma(eth_pairs(load_windows(args.data, "train", others)))
-        backend = BACKENDS[args.backend](path)
         t1 = time.time()
         model, cv, n = evaluate_split(backend, test, cv_var, args.seed)
         info_path = path.replace(".safetensors", ".train.json")
@@ -333,8 +380,11 @@ def main(argv=None):
         write_readme(args, results, table, time.time() - t0, veh)
 
 
-def nuscenes_ped_windows(split, data_dir, stride=10):
-    """nuScenes pedestrians on the ETH/UCY protocol: 8 positions (t-2.8 .. t s) -> 12 (0.4 .. 4.8 s)."""
+def nuscenes_ped_windows(split, data_dir, stride=10, memory_seconds=30.0):
+    """nuScenes pedestrians on the ETH/UCY protocol: 8 positions (t-2.8 .. t s) -> 12 (0.4 .. 4.8 s),
+    each window with the causal memory of the scene's pedestrians (pairs 0.4 s apart on the
+    window's 0.4 s grid, as a tracker ticking with the model samples them; the last
+    ``memory_seconds``), which only scene_flow models read."""
     from mfp_train import nuscenes
     names = nuscenes.SPLITS[split]
     out = []
@@ -342,6 +392,12 @@ def nuscenes_ped_windows(split, data_dir, stride=10):
         tracks = nuscenes.read_tracks(os.path.join(data_dir, sc + ".csv"), ("pedestrian",))
         if not tracks:
             continue
+        ids = np.concatenate([np.full(len(t["frames"]), i) for i, t in enumerate(tracks.values())])
+        frames = np.concatenate([t["frames"] for t in tracks.values()])
+        xy = np.concatenate([t["xyh"][:, :2] for t in tracks.values()])
+        # One memory per phase of the 4-frame grid (the files are at 10 Hz).
+        mems = [track_samples(frames[frames % 4 == ph], ids[frames % 4 == ph], xy[frames % 4 == ph], 4)
+                for ph in range(4)]
         last = max(int(t["frames"][-1]) for t in tracks.values())
         look = {k: dict(zip(t["frames"].tolist(), range(len(t["frames"])))) for k, t in tracks.items()}
         for t0 in range(0, last - 76 + 1, stride):
@@ -352,7 +408,7 @@ def nuscenes_ped_windows(split, data_dir, stride=10):
                     rows.append(t["xyh"][idx, :2])
             if rows:
                 arr = np.stack(rows)
-                out.append((arr[:, :8], arr[:, 8:]))
+                out.append((arr[:, :8], arr[:, 8:], None, causal(mems[(t0 + 28) % 4], t0 + 28, memory_seconds * 10)))
     return out
 
 
@@ -401,7 +457,9 @@ def evaluate_vehicles(args):
         cv_var = fit_cv_sigma(eth_pairs(load_windows(args.data, "train", ALL_SCENES)))
         results = {}
         for split in ("train", "val", "test"):
-            test = nuscenes_ped_windows(split, real)
+            test = nuscenes_ped_windows(split, real, memory_seconds=memory_seconds(ped))
+            if args.no_memory:
+                test = [t[:3] for t in test]
             model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.4)
             results[f"nuScenes {split} pedestrians"] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
                                                             modes=info.get("params", {}).get("modes", "?"))
@@ -443,6 +501,10 @@ def stage_line(a):
                          + " and ".join(f"{f:g}" for f in a["time_aug"]) + " x 0.4 s)")
         if a.get("reverse_aug"):
             parts.append("time-reversal augmentation")
+        if a.get("scene_flow"):
+            h, beta = a["scene_flow"].split(",")
+            parts.append(f"scene_flow prior (h {h} m, beta {beta}, each window's causal memory of its file's last "
+                         f"{a.get('scene_flow_seconds', 30.0):g} s)")
         if a.get("wta"):
             parts.append(f"WTA {a.get('wta')} ({a.get('wta_mode')})")
         if a.get("wta_posterior"):

@@ -26,6 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mfp_train.reference import (  # noqa: E402
     KEY_DIM, KEY_HIDDEN, LEAKY_SLOPE, NUM_LAYERS, NUM_SLOTS, SLOT_HIDDEN, MFPNet, resolve_params,
 )
+from mfp_train.scene_flow import CONFIG_KEYS as FLOW_CONFIG_KEYS  # noqa: E402
 
 FORMAT_VERSION = 1
 
@@ -76,6 +77,8 @@ def make_config(params: dict, name: str) -> dict:
         if float(p.get("prior_turn_decay", 1.0)) != 1.0:
             # Written only when the turn rate decays, so constant-turn-rate files stay byte-identical.
             config["prior_turn_decay"] = float(p["prior_turn_decay"])
+    if p["prior"] == "scene_flow":
+        config["scene_flow"] = {k: float(p["scene_flow"][k]) for k in FLOW_CONFIG_KEYS}
     if p["history_input"] != "position":
         # Written only with displacement inputs, so files of position-input models stay byte-identical.
         config["history_input"] = str(p["history_input"])

@@ -35,32 +35,35 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from mfp_train import nuscenes  # noqa: E402
-from mfp_train.eth_ucy import OBS, default_data_dir, load_windows, training_scenes  # noqa: E402
+from mfp_train.eth_ucy import default_data_dir, training_scenes  # noqa: E402
+from evaluate import eth_items, memory_seconds, scene_memory  # noqa: E402
 from mfp_train.metrics import ade_fde, sample_mixture, traj_and_marginal  # noqa: E402
 from mfp_train.time_correlation import fit_time_correlation  # noqa: E402
 
 BEST_OF = 20
 
 
-def eth_ucy_pairs(data_dir, split, part):
-    return [(w[:, :OBS], w[:, OBS:], None) for w in load_windows(data_dir, part, training_scenes(split))]
+def eth_ucy_pairs(data_dir, split, part, memory_seconds):
+    """(hist, fut, headings, memory) of the split's windows, each with its file's causal memory."""
+    return eth_items(data_dir, training_scenes(split), memory_seconds, part)
 
 
 def vehicle_pairs(sim_path, real_dir, part):
     """part 'train' or 'val': the simulator's seeds of that split and the nuScenes scenes of it."""
     with open(sim_path, "rb") as f:
         sim = pickle.load(f)["windows"][part]
-    out = [(w["hist"], w["fut"], w.get("headings")) for w in sim]
+    out = [(w["hist"], w["fut"], w.get("headings"), None) for w in sim]
     if real_dir and os.path.isdir(real_dir):
-        out += [(w["hist"], w["fut"], w["headings"]) for w in nuscenes.load_windows(part, real_dir)]
+        out += [(w["hist"], w["fut"], w["headings"], None) for w in nuscenes.load_windows(part, real_dir)]
     return out
 
 
 def predictions(model, pairs):
-    """Per window (probs [N,K], means [N,K,T,2], covs [N,K,T,2,2], fut [N,T,2])."""
+    """Per window (probs [N,K], means [N,K,T,2], covs [N,K,T,2,2], fut [N,T,2]); a scene_flow
+    model reads each window's memory."""
     out = []
-    for hist, fut, headings in pairs:
-        p = model.predict(hist, rollout="interactive", headings=headings)
+    for hist, fut, headings, mem in pairs:
+        p = model.predict(hist, rollout="interactive", headings=headings, memory=scene_memory(model, mem))
         out.append((np.asarray(p.mode_probs, np.float64), np.asarray(p.means, np.float64),
                     np.asarray(p.covs, np.float64), np.asarray(fut, np.float64)))
     return out
@@ -116,7 +119,7 @@ def main(argv=None):
         train, val = (vehicle_pairs(args.data, args.real_data, p) for p in ("train", "val"))
     else:
         d = args.data or default_data_dir()
-        train, val = (eth_ucy_pairs(d, args.split, p) for p in ("train", "val"))
+        train, val = (eth_ucy_pairs(d, args.split, p, memory_seconds(args.model)) for p in ("train", "val"))
     if not 0.0 <= args.shrink <= 1.0:
         sys.exit(f"--shrink {args.shrink} is outside 0..1")
     r = fit_time_correlation(predictions(model, train))

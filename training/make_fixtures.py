@@ -304,6 +304,19 @@ def case_specs():
                          "per step), constant-velocity prior (last displacement), remove_y_mean "
                          "false; agent 1 stationary (all displacements zero), agent 3 stopped, "
                          "partial lists (agent 2 has none)"),
+        # The scene-flow prior (issue 12): the base is each agent's prior velocity turned toward the
+        # flow of a memory of the scene (mem_pos / mem_vel, world frame, float64).
+        dict(name="small_k3_uni_rotate_flow", seed=211, sizes=SMALL_SIZES, modes=3, bi=False, n=5,
+             nbrs="all", given=[1], y_mean=None, heading_spread=None, headings="estimated",
+             special={3: "stopped"}, speeds=(3.0, 12.0), memory="bent_futures",
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="scene_flow", prior_fit_steps=2,
+                        scene_flow=dict(radius=3.0, relax=0.3, direction_power=4.0, confidence=1.0,
+                                        min_speed=0.05, memory_seconds=30.0)),
+             description="small sizes, K=3, unidirectional, rotate point of view with estimated "
+                         "headings, the scene_flow prior (h 3 m, beta 0.3) with a memory: samples "
+                         "along every agent's true future, their velocities turned by 0.25 rad and "
+                         "the same samples reversed (which never count), 2 m to the side too; agent 3 "
+                         "stopped (no flow: constant velocity); prior_velocity holds the fitted values"),
         dict(name="small_k2_uni_translate_disp", seed=210, sizes=SMALL_SIZES, modes=2, bi=False, n=5,
              nbrs="all", given=[0, 2], y_mean=ym, heading_spread=0.6, yaw_rate_std=0.3,
              extra=dict(history_input="displacement", displacement_mean=[0.3, -0.2],
@@ -365,6 +378,15 @@ def make_case(spec, out_dir, verbose=True):
                              -s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]], -1)
         y_mean = f32(local.mean(0))                                  # [T, 2], non-zero
 
+    memory = None
+    if spec.get("memory") == "bent_futures":
+        path = np.concatenate([hist64[:, -1:], fut64], 1)
+        c, s = math.cos(0.25), math.sin(0.25)
+        vel = np.diff(path, axis=1).reshape(-1, 2) @ np.array([[c, s], [-s, c]])
+        pos = path[:, :-1].reshape(-1, 2) + rng.normal(0, 0.3, (n * T, 2))
+        side = pos + rng.normal(0, 2.0, pos.shape)
+        memory = (np.concatenate([pos, side, pos]), np.concatenate([vel, vel, -vel]))
+
     context_u8 = None
     if p["use_context"]:
         ch, cw = spec["context"]
@@ -380,7 +402,7 @@ def make_case(spec, out_dir, verbose=True):
     net64 = copy.deepcopy(net).double()
     ym64 = y_mean.double() if y_mean is not None else None
     with torch.no_grad():
-        enc = net64(hist, nbrs, headings_in, ym64, context=context)
+        enc = net64(hist, nbrs, headings_in, ym64, context=context, memory=memory)
         nbr_index, nbr_offsets = neighbours_to_csr(nbrs)
         tensors = {
             "hist": f32(hist), "fut": f32(fut),
@@ -393,6 +415,9 @@ def make_case(spec, out_dir, verbose=True):
                 tensors["headings_est"] = f32(enc.headings)
         if context_u8 is not None:
             tensors["context"] = context_u8.contiguous()
+        if memory is not None:
+            tensors["mem_pos"] = torch.as_tensor(memory[0]).contiguous()
+            tensors["mem_vel"] = torch.as_tensor(memory[1]).contiguous()
         for key in ("raw_enc", "hist_enc", "atten", "nbr_atten_enc", "context_enc", "enc", "mode_probs"):
             if key in enc:
                 tensors[key] = f32(enc[key])

@@ -26,9 +26,10 @@ try:
 except ImportError:
     sys.exit("the engine's Python package is missing: pip install ./crates/mfp-py (from the repository root)")
 
-from evaluate import ade_fde, eth_pairs, file_time_correlation, nuscenes_ped_windows, traj_and_marginal  # noqa: E402
+from evaluate import (ade_fde, eth_items, file_time_correlation, memory_seconds, nuscenes_ped_windows,  # noqa: E402
+                      scene_memory, traj_and_marginal)
 from mfp_train import nuscenes  # noqa: E402
-from mfp_train.eth_ucy import SPLITS, default_data_dir, load_windows  # noqa: E402
+from mfp_train.eth_ucy import SPLITS, default_data_dir  # noqa: E402
 
 PRECISIONS = ("f16", "bf16")
 
@@ -39,24 +40,27 @@ def spaced(items: list, n: int) -> list:
     return [items[i] for i in np.linspace(0, len(items) - 1, n).round().astype(int)]
 
 
-def test_sets(eth_dir: str, real_dir: str, n: int) -> list:
-    """(label, model file stem, windows of (hist, fut, headings or None))."""
+def test_sets(eth_dir: str, real_dir: str, n: int, weights: str) -> list:
+    """(label, model file stem, windows of (hist, fut, headings or None, memory or None))."""
     out = []
     for split in SPLITS:
-        w = eth_pairs(load_windows(eth_dir, "all_data", SPLITS[split]))
-        out.append((f"ETH/UCY {split}, test", f"eth_ucy_{split}", [(h, f, None) for h, f in spaced(w, n)]))
+        span = memory_seconds(os.path.join(weights, f"eth_ucy_{split}.safetensors"))
+        w = eth_items(eth_dir, SPLITS[split], span)
+        out.append((f"ETH/UCY {split}, test", f"eth_ucy_{split}", spaced(w, n)))
     if os.path.isdir(real_dir):
-        ped = nuscenes_ped_windows("test", real_dir)
-        out.append(("nuScenes-mini pedestrians, test", "pedestrian", [(h, f, None) for h, f in spaced(ped, n)]))
-        veh = [(w["hist"], w["fut"], w["headings"]) for w in nuscenes.load_windows("test", real_dir)]
+        ped = nuscenes_ped_windows("test", real_dir,
+                                   memory_seconds=memory_seconds(os.path.join(weights, "pedestrian.safetensors")))
+        out.append(("nuScenes-mini pedestrians, test", "pedestrian", spaced(ped, n)))
+        veh = [(w["hist"], w["fut"], w["headings"], None) for w in nuscenes.load_windows("test", real_dir)]
         out.append(("nuScenes-mini vehicles, test", "vehicles", spaced(veh, n)))
     return out
 
 
 def scores(model, windows: list, time_corr=None) -> dict:
     means, ml_ade, ml_fde, min_ade, nll = [], [], [], [], []
-    for hist, fut, headings in windows:
-        p = model.predict(hist, rollout="interactive", headings=headings, threads=1)
+    for hist, fut, headings, memory in windows:
+        p = model.predict(hist, rollout="interactive", headings=headings, threads=1,
+                          memory=scene_memory(model, memory))
         probs, mu, cov = (np.asarray(x, np.float64) for x in (p.mode_probs, p.means, p.covs))
         ade, fde = ade_fde(mu, fut[:, None])
         best = probs.argmax(1)
@@ -81,7 +85,7 @@ def main(argv=None):
     worst = {p: dict(ml_ade=0.0, ml_fde=0.0, min_ade=0.0, nll=0.0) for p in PRECISIONS}
     print("| data | model | windows / agents | " + " | ".join(PRECISIONS) + " |")
     print("|---|---|---|" + "---|" * len(PRECISIONS))
-    for label, stem, windows in test_sets(args.data, args.real_data, args.windows):
+    for label, stem, windows in test_sets(args.data, args.real_data, args.windows, args.weights):
         path = os.path.join(args.weights, stem + ".safetensors")
         if not os.path.exists(path):
             print(f"skip {label}: {path} missing")

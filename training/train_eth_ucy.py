@@ -29,9 +29,10 @@ from mfp_train import em  # noqa: E402
 from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import (OBS, DT, PRED, default_data_dir, load_windows, radius_neighbours,  # noqa: E402
                                read_file, resample_array, scene_balance_weights, time_scaled_windows,
-                               training_scenes, windows_from_array)
+                               training_scenes, windows_with_memory)
 from mfp_train.reference import MFPNet  # noqa: E402
-from mfp_train.scene_flow import FlowParams, causal, flow_extrapolate, track_samples  # noqa: E402
+from mfp_train.scene_flow import flow_extrapolate  # noqa: E402
+from mfp_train.scene_flow import params_from_config as flow_params_from_config  # noqa: E402
 
 
 def to_scenes(windows, radius, bases=None):
@@ -43,17 +44,8 @@ def to_scenes(windows, radius, bases=None):
 def flow_windows(arr, params, seconds, step_seconds):
     """(windows, scene-flow base paths) of one annotation array (windows_from_array's windows),
     each base from the array's own causal memory of the last ``seconds``."""
-    frames = np.unique(arr[:, 0])
-    if len(frames) < 2:
-        return [], []
-    fstep = np.min(np.diff(frames))
-    mem = track_samples(arr[:, 0], arr[:, 1], arr[:, 2:4], fstep)
-    span = seconds / step_seconds * fstep
-    wins, bases = [], []
-    for now, w in windows_from_array(arr, with_frames=True):
-        wins.append(w)
-        bases.append(flow_extrapolate(w[:, :OBS], *causal(mem, now, span), PRED, params))
-    return wins, bases
+    pairs = windows_with_memory(arr, seconds, step_seconds)
+    return [w for w, _ in pairs], [flow_extrapolate(w[:, :OBS], *mem, PRED, params) for w, mem in pairs]
 
 
 def model_params(args) -> dict:
@@ -80,8 +72,17 @@ def model_params(args) -> dict:
         "sigma": "inverse_std",
         "neighbors": {"policy": "radius", "radius": args.radius},
         **prior_params(args),
+        **(flow_config(args) if args.scene_flow else {}),
         "history_input": args.history_input,
     }
+
+
+def flow_config(args) -> dict:
+    """The scene_flow prior's config keys for ``--scene-flow H,BETA`` (pedestrian defaults for
+    the rest: m 4, kappa 1, 0.05 m per step)."""
+    h, beta = (float(v) for v in args.scene_flow.split(","))
+    return dict(prior="scene_flow", scene_flow=dict(radius=h, relax=beta, direction_power=4.0, confidence=1.0,
+                                                    min_speed=0.05, memory_seconds=args.scene_flow_seconds))
 
 
 def main(argv=None):
@@ -119,14 +120,15 @@ def main(argv=None):
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture): a second stage")
     ap.add_argument("--scene-flow", default=None, metavar="H,BETA",
-                    help="experiment: the means are deviations from the scene-flow path (mfp_train/scene_flow.py) "
-                         "of each window's causal memory instead of constant velocity; writes the checkpoint "
-                         "and training log only (the engine has no such prior yet)")
+                    help="the scene_flow prior: the means are deviations from the scene-flow path "
+                         "(mfp_train/scene_flow.py) of each window's causal memory instead of constant velocity")
     ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
-    if args.scene_flow and (args.reverse_aug or args.max_train_scenes or not args.prior_cv):
-        ap.error("--scene-flow needs the constant-velocity prior, without --reverse-aug or --max-train-scenes")
+    if args.scene_flow and (args.reverse_aug or args.max_train_scenes or not args.prior_cv or args.turn_rate
+                            or args.prior_fit_steps != 2):
+        ap.error("--scene-flow needs the constant-velocity prior fitted to 2 points, without --turn-rate, "
+                 "--reverse-aug or --max-train-scenes")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     t0 = time.time()
@@ -155,8 +157,7 @@ def main(argv=None):
         labels += labels
     tr_base = va_base = None
     if args.scene_flow:
-        h, beta = (float(v) for v in args.scene_flow.split(","))
-        fp = FlowParams(h, beta)
+        fp = flow_params_from_config(flow_config(args)["scene_flow"])
         tr, labels, tr_base, va, va_base = [], [], [], [], []
         for rec in recordings:
             arr = read_file(os.path.join(args.data, "train", f"{rec}_train.txt"))
@@ -170,7 +171,7 @@ def main(argv=None):
                                 args.scene_flow_seconds, DT)
             va += w
             va_base += b
-        print(f"scene flow h {h} m, beta {beta}, memory {args.scene_flow_seconds} s: {len(tr)} train, "
+        print(f"scene flow h {fp.radius} m, beta {fp.relax}, memory {args.scene_flow_seconds} s: {len(tr)} train, "
               f"{len(va)} val windows; {time.time() - t0:.1f} s", flush=True)
     train_scenes, val_scenes = to_scenes(tr, args.radius, tr_base), to_scenes(va, args.radius, va_base)
     if args.scene_balance:
@@ -214,16 +215,14 @@ def main(argv=None):
     torch.save({"state_dict": best, "y_mean": y_mean, "params": params, "history": history, "stages": stages},
                os.path.join(args.ckpt_dir, stem + ".pth"))
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    if not args.scene_flow:
-        export_model(net, params, y_mean, args.out, params["name"])
+    export_model(net, params, y_mean, args.out, params["name"])
     info = {"split": args.split, "args": vars(args), "params": params, "n_params": n_params,
             "train_minutes": round(train_minutes, 2), "train_agents": sum(s['hist'].shape[0] for s in train_scenes),
             "val_agents": sum(s['hist'].shape[0] for s in val_scenes), "history": history,
             "torch": torch.__version__, "stages": stages}
     with open(os.path.join(os.path.dirname(os.path.abspath(args.out)), stem + ".train.json"), "w") as f:
         json.dump(info, f, indent=1)
-    print(f"wrote {'the checkpoint for ' if args.scene_flow else ''}{args.out}; training {train_minutes:.1f} min",
-          flush=True)
+    print(f"wrote {args.out}; training {train_minutes:.1f} min", flush=True)
 
 
 if __name__ == "__main__":

@@ -74,6 +74,21 @@ def windows_from_array(data: np.ndarray, with_frames: bool = False) -> List[np.n
     return out
 
 
+def windows_with_memory(data: np.ndarray, seconds: float, step_seconds: float = DT) -> list:
+    """(scene, (positions, velocities)) of every window of :func:`windows_from_array`, the second
+    the file's own causal memory at the window's present: every pair of annotations one step
+    apart (its velocity their difference) of the last ``seconds`` (the scene_flow prior's
+    memory; ``step_seconds`` is the file's step)."""
+    from .scene_flow import causal, track_samples
+    frames = np.unique(data[:, 0])
+    if len(frames) < 2:
+        return []
+    fstep = np.min(np.diff(frames))
+    mem = track_samples(data[:, 0], data[:, 1], data[:, 2:4], fstep)
+    span = seconds / step_seconds * fstep
+    return [(w, causal(mem, now, span)) for now, w in windows_from_array(data, with_frames=True)]
+
+
 def load_windows(data_dir: str, part: str, scenes: Sequence[str]) -> List[np.ndarray]:
     """part: 'train', 'val' or 'all_data'."""
     out = []

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from .reference import HEADING_EPS
+from .scene_flow import flow_path, params_from_config as flow_params
 
 def sigmoid(x):
     return 1.0 / (1.0 + np.exp(-x))
@@ -104,7 +105,7 @@ class NaiveMFP:
         x = np.maximum(self.conv("context_conv3", x), 0.0)
         return self.lin("context_fc", x.reshape(-1))
 
-    def encode(self, hist, nbrs, headings, context=None):
+    def encode(self, hist, nbrs, headings, context=None, memory=None):
         c = self.c
         N = hist.shape[0]
         self.N, self.nbrs = N, nbrs
@@ -122,7 +123,7 @@ class NaiveMFP:
         T = c["fut_steps"]
         self.vel = np.zeros((N, 2))
         self.turn = np.zeros(N)
-        if self.prior in ("constant_velocity", "constant_turn_rate"):
+        if self.prior in ("constant_velocity", "constant_turn_rate", "scene_flow"):
             steps = np.arange(self.fit, dtype=np.float64)
             for n in range(N):
                 world_v = np.array([np.polyfit(steps, hist[n, -self.fit:, d], 1)[0] for d in range(2)])
@@ -149,6 +150,12 @@ class NaiveMFP:
                 a = gain[t] * self.turn[n]
                 p = p + np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ self.vel[n]
                 self.base[n, t] += p
+        if self.prior == "scene_flow" and memory is not None:
+            # The flow path from the world velocity (the fitted one), seen from n's point of view.
+            for n in range(N):
+                world = flow_path(self.ref[n:n + 1], (self.R[n] @ self.vel[n])[None], memory[0], memory[1], T,
+                                  flow_params(c["scene_flow"]))[0]
+                self.base[n] = self.ym + (world - self.ref[n]) @ self.R[n]
         raw = []
         for n in range(N):
             if self.hist_input == "displacement":

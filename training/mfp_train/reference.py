@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 from typing import Dict, List, Optional, Sequence
 
+import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 from .prior import HEADING_EPS, prior_path, prior_turn_rate, prior_velocity
+from .scene_flow import flow_path, params_from_config as flow_params_from_config
 
 # Architecture constants fixed by the reference network.
 NUM_SLOTS = 8
@@ -45,13 +47,14 @@ _DEFAULTS = {
     "prior_fit_steps": 2,
     "prior_turn_steps": 2,
     "prior_turn_decay": 1.0,
+    "scene_flow": None,
     "history_input": "position",
     "displacement_mean": (0.0, 0.0),
     "displacement_std": (1.0, 1.0),
     "time_correlation": None,
 }
 
-PRIORS = ("none", "constant_velocity", "constant_turn_rate")
+PRIORS = ("none", "constant_velocity", "constant_turn_rate", "scene_flow")
 HISTORY_INPUTS = ("position", "displacement")
 
 # Raster context (use_context): feature width and the channels of every convolution.
@@ -108,6 +111,10 @@ def resolve_params(params: dict) -> dict:
     decay = float(p["prior_turn_decay"])
     if p["prior"] == "constant_turn_rate" and not 0.0 <= decay <= 1.0:
         raise ValueError(f"prior_turn_decay must be in [0, 1], got {p['prior_turn_decay']!r}")
+    if p["prior"] == "scene_flow":
+        if not isinstance(p["scene_flow"], dict):
+            raise ValueError("prior 'scene_flow' needs its parameters (scene_flow: a dict)")
+        flow_params_from_config(p["scene_flow"])
     if p["history_input"] not in HISTORY_INPUTS:
         raise ValueError(f"history_input must be one of {HISTORY_INPUTS}, got {p['history_input']!r}")
     if p["history_input"] == "displacement":
@@ -304,15 +311,19 @@ class MFPNet(nn.Module):
                 headings: Optional[torch.Tensor] = None,
                 y_mean: Optional[torch.Tensor] = None,
                 context: Optional[torch.Tensor] = None,
-                base_world: Optional[torch.Tensor] = None) -> "SceneEncoding":
+                base_world: Optional[torch.Tensor] = None,
+                memory=None) -> "SceneEncoding":
         """Encode a scene.
 
         hist: [N, H, 2] world-frame histories (oldest first); nbrs: neighbour lists;
         headings: [N] (rotate only, estimated from hist when None); y_mean: [T, 2]
         (used only when remove_y_mean; zeros when None); context: [N, 3, H, W] crops, required
         with use_context. base_world: [N, T, 2], with a prior only: the path a zero network mean
-        stands for, given in the world frame instead of the prior's own (training experiments
-        with the scene-flow path of mfp_train/scene_flow.py; the engine has no such input).
+        stands for, given in the world frame instead of the prior's own (training precomputes the
+        scene-flow paths so). memory: (positions [M, 2], velocities [M, 2]) world-frame samples
+        of what the scene saw move (numpy), read by the scene_flow prior only: its base is then
+        the flow path of mfp_train/scene_flow.py from each agent's prior velocity (without a
+        memory, constant velocity).
         """
         dtype = self.ip_emb.weight.dtype
         hist = hist.to(dtype)
@@ -374,6 +385,15 @@ class MFPNet(nn.Module):
         else:
             prior_turn = torch.zeros(n, dtype=dtype)
             base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
+        if memory is not None:
+            if self.p["prior"] != "scene_flow":
+                raise ValueError("the model has no scene_flow prior; remove the memory")
+            if base_world is None:
+                world_vel = torch.einsum("nij,nj->ni", rot, prior_vel).double().numpy()
+                base_world = torch.as_tensor(flow_path(
+                    ref.double().numpy(), world_vel, np.asarray(memory[0], np.float64),
+                    np.asarray(memory[1], np.float64), self.fut_steps,
+                    flow_params_from_config(self.p["scene_flow"])))
         if base_world is not None:
             if self.p["prior"] == "none":
                 raise ValueError("base_world needs a prior (the network's means are deviations from it)")
@@ -578,6 +598,7 @@ def params_from_config(config: dict) -> dict:
         "prior_fit_steps": config.get("prior_fit_steps", 2),
         "prior_turn_steps": config.get("prior_turn_steps", 2),
         "prior_turn_decay": config.get("prior_turn_decay", 1.0),
+        "scene_flow": config.get("scene_flow"),
         "history_input": config.get("history_input", "position"),
         "displacement_mean": config.get("displacement_mean", [0.0, 0.0]),
         "displacement_std": config.get("displacement_std", [1.0, 1.0]),

@@ -15,7 +15,9 @@ flow f(p_s), the kernel average of remembered velocities V_j at positions P_j:
 
 so an agent keeps its current speed (the flow changes only its direction), agents moving the
 other way or across never count, a place nobody passed (c = 0) gives constant velocity exactly,
-and so does an agent slower than ``min_speed`` (parked, standing).
+and so does an agent slower than ``min_speed`` (parked, standing). Samples farther than
+``cutoff`` radii weigh nothing (exp(-8) = 3e-4 at 4 radii), so the engine need only look in the
+grid cells around an agent.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class FlowParams:
     direction_power: float = 4.0   # m: only samples going the agent's way count
     confidence: float = 1.0    # kappa: kernel mass at which the flow is trusted half-way
     min_speed: float = 0.05    # metres per step below which an agent (or a sample) is not moving
+    cutoff: float = 4.0        # radii beyond which a sample weighs nothing (the engine's grid cells)
 
 
 def track_samples(times: np.ndarray, ids: np.ndarray, xy: np.ndarray, step) -> Tuple[np.ndarray, ...]:
@@ -60,12 +63,31 @@ def causal(memory: Tuple[np.ndarray, ...], now, span=np.inf) -> Tuple[np.ndarray
     return pos[keep], vel[keep]
 
 
+# The keys of a model file's `scene_flow` config (docs/model-format.md), in order.
+CONFIG_KEYS = ("radius", "relax", "direction_power", "confidence", "min_speed", "memory_seconds")
+
+
+def params_from_config(d: dict) -> FlowParams:
+    """The path's parameters of a config's ``scene_flow`` dict (its memory_seconds is the
+    memory's span, :func:`causal`'s business)."""
+    if set(d) != set(CONFIG_KEYS):
+        raise ValueError(f"scene_flow needs exactly the keys {CONFIG_KEYS}, got {sorted(d)}")
+    return FlowParams(*(float(d[k]) for k in CONFIG_KEYS[:5]))
+
+
 def flow_extrapolate(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray, steps: int,
                      params: FlowParams) -> np.ndarray:
     """Future positions [N, steps, 2] of agents with histories [N, H, 2] (H >= 2, one position per
-    step) under the scene-flow prior of the module docstring."""
-    p = hist[:, -1].astype(np.float64).copy()
-    v = (hist[:, -1] - hist[:, -2]).astype(np.float64)
+    step) under the scene-flow prior of the module docstring, from the last displacement."""
+    return flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], mem_pos, mem_vel, steps, params)
+
+
+def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray,
+              steps: int, params: FlowParams) -> np.ndarray:
+    """Future positions [N, steps, 2] of agents at ``position`` [N, 2] moving by ``velocity``
+    [N, 2] per step (world frame) under the scene-flow prior of the module docstring."""
+    p = np.asarray(position, np.float64).copy()
+    v = np.asarray(velocity, np.float64).copy()
     speed0 = np.linalg.norm(v, axis=1)
     moving_agent = speed0 > params.min_speed
     ms = np.linalg.norm(mem_vel, axis=1) if len(mem_vel) else np.zeros(0)
@@ -79,6 +101,7 @@ def flow_extrapolate(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray,
             d2 = ((p[:, None, :] - P[None, :, :]) ** 2).sum(-1)                # [N, M]
             heading = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
             w = np.exp(-d2 / (2 * params.radius ** 2)) * np.clip(heading @ V_unit.T, 0, None) ** params.direction_power
+            w = np.where(d2 <= (params.cutoff * params.radius) ** 2, w, 0.0)
             mass = w.sum(1)
             flow = (w @ V) / np.maximum(mass, 1e-300)[:, None]
             c = np.where(moving_agent, mass / (mass + params.confidence), 0.0)[:, None]

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use mfp_core::model::random_model_bytes;
-use mfp_core::Model;
+use mfp_core::scene_flow::FlowParams;
+use mfp_core::{Model, ModelConfig};
 use serde_json::{json, Value};
 
 mod common;
@@ -485,4 +486,138 @@ fn bad_model_flags_fail_with_one_line() {
         assert!(err.contains(want), "`{want}` not in {err}");
         assert!(!Path::new(&out).exists());
     }
+}
+
+/// The pedestrians' means of every prediction message of `model_hash`, by (time, id).
+fn pedestrian_means(path: &Path, model_hash: &str) -> BTreeMap<(u64, String), Vec<f64>> {
+    let mut out = BTreeMap::new();
+    for (t, p) in predictions(path) {
+        if p["model"]["hash"] != model_hash {
+            continue;
+        }
+        for a in p["agents"].as_array().unwrap() {
+            let means: Vec<f64> = a["modes"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .flat_map(|m| {
+                    m["mean"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .flat_map(|p| p.as_array().unwrap().clone())
+                })
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            out.insert((t, id_str(&a["id"])), means);
+        }
+    }
+    out
+}
+
+/// 12 s at 10 Hz: pedestrians one after another along a walkway that runs east and, with
+/// `bend`, turns north at x = 6 m; with `car`, an agent of that label drives north-east across
+/// the walkway.
+fn walkway_log(path: &Path, bend: bool, car: Option<&str>) {
+    let frames = (0..120u64)
+        .map(|f| {
+            let t = f as f64 * 0.1;
+            let mut a = Vec::new();
+            for k in 0..6 {
+                let s = 1.3 * (t - 1.5 * k as f64);
+                if s < 0.0 {
+                    continue;
+                }
+                let (x, y) = if bend && s > 6.0 {
+                    (6.0, s - 6.0)
+                } else {
+                    (s, 0.0)
+                };
+                a.push(json!({"id": format!("p{k}"), "x": x, "y": y, "type": "pedestrian"}));
+            }
+            if let Some(label) = car {
+                a.push(
+                    json!({"id": "car", "x": -4.0 + 2.0 * t, "y": -5.0 + 2.0 * t, "type": label}),
+                );
+            }
+            (f * 100_000_000, a)
+        })
+        .collect::<Vec<_>>();
+    write_log(path, &frames);
+}
+
+#[test]
+fn a_scene_flow_pedestrian_model_remembers_its_own_class_and_turns_with_it() {
+    let dir = tmp_dir("flow");
+    let veh = model_file(&dir, "veh", 2, 0.2, 6, 5);
+    // The same weights (the layout does not depend on the prior) with and without the memory.
+    let cv_config = common::small_config("ped", 2, 4, 4, 0.4).with_constant_velocity(2);
+    let flow = FlowParams {
+        radius: 2.0,
+        relax: 0.5,
+        ..FlowParams::PEDESTRIANS
+    };
+    let flow_config = cv_config.clone().with_scene_flow(2, flow);
+    let write = |name: &str, c: &ModelConfig| {
+        let p = dir.join(format!("{name}.safetensors"));
+        std::fs::write(&p, random_model_bytes(c, 11).unwrap()).unwrap();
+        (s(&p), Model::load(&p).unwrap().hash().to_string())
+    };
+    let ((cv, cv_hash), (fl, fl_hash)) = (write("cv", &cv_config), write("flow", &flow_config));
+    let run = |bend: bool, car: Option<&str>, ped: &str, hash: &str| {
+        let tag = format!("{bend}-{car:?}-{}", ped.len());
+        let (log, out) = (
+            dir.join(format!("{tag}.mcap")),
+            dir.join(format!("{tag}.mfp.mcap")),
+        );
+        walkway_log(&log, bend, car);
+        replay(
+            &log,
+            &out,
+            &[
+                "--model",
+                &format!("vehicle={veh}"),
+                "--model",
+                &format!("pedestrian={ped}"),
+            ],
+        );
+        // The walkers' means (the car, when it is a pedestrian, left out).
+        let mut m = pedestrian_means(&out, hash);
+        m.retain(|(_, id), _| id.starts_with('p'));
+        assert!(!m.is_empty());
+        m
+    };
+    let worst = |a: &BTreeMap<(u64, String), Vec<f64>>, b: &BTreeMap<(u64, String), Vec<f64>>| {
+        assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+        a.iter()
+            .flat_map(|(k, v)| v.iter().zip(&b[k]).map(|(x, y)| (x - y).abs()))
+            .fold(0.0f64, f64::max)
+    };
+    // A straight walkway: the walkers' own flow points where they go, so it turns nobody.
+    let d = worst(
+        &run(false, None, &cv, &cv_hash),
+        &run(false, None, &fl, &fl_hash),
+    );
+    assert!(
+        d < 1e-6,
+        "straight walkway: the memory moved a mean by {d} m"
+    );
+    // The bend: the walkers who reach it after the first ones turn with them.
+    let d = worst(
+        &run(true, None, &cv, &cv_hash),
+        &run(true, None, &fl, &fl_hash),
+    );
+    assert!(
+        d > 0.2,
+        "bent walkway: the memory moved the means by only {d} m"
+    );
+    // The car crossing at 45° is in the pedestrian model's scene either way (a neighbour, rolled
+    // out with the same prior); only as a pedestrian does it enter the memory and turn them.
+    let as_car = run(false, Some("car"), &fl, &fl_hash);
+    let as_pedestrian = run(false, Some("pedestrian"), &fl, &fl_hash);
+    let d = worst(&as_car, &as_pedestrian);
+    assert!(
+        d > 1e-3,
+        "the car's label changed the walkers' means by only {d} m"
+    );
 }

@@ -10,6 +10,7 @@ use crate::error::{MfpError, Result};
 use crate::limits::{
     MAX_CONTEXT_PIXELS, MAX_CONTEXT_SIDE, MAX_LAYERS, MAX_MODES, MAX_STEPS, MAX_WIDTH,
 };
+use crate::scene_flow::FlowParams;
 
 pub use crate::variants::{
     HistoryInput, NeighborPolicy, PointOfView, Prior, RbfKernel, SigmaConvention,
@@ -143,6 +144,9 @@ pub struct ModelConfig {
     /// of constant turn rates are unchanged.
     #[serde(default, skip_serializing_if = "is_constant_turn")]
     pub prior_turn_decay: Option<f64>,
+    /// The `scene_flow` prior's parameters, required by it and kept only with it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_flow: Option<FlowParams>,
     /// Written only when not `position`, so configs of position-input models stay as they were.
     #[serde(default, skip_serializing_if = "HistoryInput::is_position")]
     pub history_input: HistoryInput,
@@ -201,6 +205,7 @@ impl ModelConfig {
             prior_fit_steps: None,
             prior_turn_steps: None,
             prior_turn_decay: None,
+            scene_flow: None,
             history_input: HistoryInput::Position,
             displacement_mean: None,
             displacement_std: None,
@@ -254,6 +259,16 @@ impl ModelConfig {
         self.prior_fit_steps = Some(fit_steps);
         self.prior_turn_steps = None;
         self.prior_turn_decay = None;
+        self.scene_flow = None;
+        self
+    }
+
+    /// This config with the scene-flow prior: the velocity fitted to `fit_steps` history
+    /// points, turned toward the scene memory's flow as `params` say.
+    pub fn with_scene_flow(mut self, fit_steps: usize, params: FlowParams) -> Self {
+        self = self.with_constant_velocity(fit_steps);
+        self.prior = Prior::SceneFlow;
+        self.scene_flow = Some(params);
         self
     }
 
@@ -263,6 +278,7 @@ impl ModelConfig {
         self.prior = Prior::ConstantTurnRate;
         self.prior_fit_steps = Some(fit_steps);
         self.prior_turn_steps = Some(turn_steps);
+        self.scene_flow = None;
         self
     }
 
@@ -281,17 +297,22 @@ impl ModelConfig {
         config.validate()?;
         config.prior_fit_steps = match config.prior {
             Prior::None => None,
-            Prior::ConstantVelocity | Prior::ConstantTurnRate => Some(config.prior_fit_steps()),
+            Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
+                Some(config.prior_fit_steps())
+            }
         };
         config.prior_turn_steps = match config.prior {
-            Prior::None | Prior::ConstantVelocity => None,
+            Prior::None | Prior::ConstantVelocity | Prior::SceneFlow => None,
             Prior::ConstantTurnRate => Some(config.prior_turn_steps()),
         };
         // 1 is never written, so a file that spells it out reads as one that does not.
         config.prior_turn_decay = match config.prior {
-            Prior::None | Prior::ConstantVelocity => None,
+            Prior::None | Prior::ConstantVelocity | Prior::SceneFlow => None,
             Prior::ConstantTurnRate => crate::variants::stored_turn_decay(config.prior_turn_decay),
         };
+        if config.prior != Prior::SceneFlow {
+            config.scene_flow = None;
+        }
         (config.displacement_mean, config.displacement_std) = match config.history_input {
             HistoryInput::Position => (None, None),
             HistoryInput::Displacement => {
@@ -373,6 +394,18 @@ impl ModelConfig {
             return Err(MfpError::config(format!(
                 "prior_turn_decay = {decay} is outside 0..=1 (a finite factor per step)"
             )));
+        }
+        match (self.prior, &self.scene_flow) {
+            (Prior::SceneFlow, None) => {
+                return Err(MfpError::config(
+                    "prior `scene_flow` needs its parameters (`scene_flow`: radius, relax, \
+                     direction_power, confidence, min_speed, memory_seconds)",
+                ))
+            }
+            (Prior::SceneFlow, Some(p)) => {
+                p.validate().map_err(|e| MfpError::config(e.to_string()))?
+            }
+            _ => {}
         }
         if self.history_input == HistoryInput::Displacement {
             if self.hist_steps < 2 {

@@ -119,6 +119,8 @@ pub(crate) fn feed(
             let ym = y_mean[s];
             [(l.x - ym[0] as f64) as f32, (l.y - ym[1] as f64) as f32]
         }
-        Prior::ConstantVelocity | Prior::ConstantTurnRate => [l.x as f32, l.y as f32],
+        Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
+            [l.x as f32, l.y as f32]
+        }
     }
 }

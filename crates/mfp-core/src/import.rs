@@ -198,7 +198,7 @@ pub fn config_from_params(
     let prior = p.typed(
         "prior",
         Prior::None,
-        "\"none\", \"constant_velocity\" or \"constant_turn_rate\"",
+        "\"none\", \"constant_velocity\", \"constant_turn_rate\" or \"scene_flow\"",
     )?;
     let fit = match p.get("prior_fit_steps") {
         Some(_) => Some(p.size("prior_fit_steps")?),
@@ -220,14 +220,14 @@ pub fn config_from_params(
             }
             None
         }
-        Prior::ConstantVelocity | Prior::ConstantTurnRate => {
+        Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
             Some(fit.unwrap_or(crate::config::DEFAULT_PRIOR_FIT_STEPS))
         }
     };
     // Written exactly with the turn-rate prior (the decay only when not 1, as
     // training/export.py does).
     let (prior_turn_steps, prior_turn_decay) = match prior {
-        Prior::None | Prior::ConstantVelocity => {
+        Prior::None | Prior::ConstantVelocity | Prior::SceneFlow => {
             for (key, given) in [
                 ("prior_turn_steps", turn.is_some()),
                 ("prior_turn_decay", decay.is_some()),

@@ -56,6 +56,7 @@ pub mod prior;
 pub mod raster;
 pub mod rollout;
 pub mod scene;
+pub mod scene_flow;
 pub mod store;
 pub mod time_correlation;
 pub mod tracking;

@@ -18,7 +18,7 @@ use crate::futures::{check_futures, check_path, feed};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
-use crate::prior::{base_paths_into, prior_turn_rate, prior_velocity};
+use crate::prior::{base_paths_into, prior_turn_rate, prior_velocity, PriorState};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 use crate::time_correlation::TimeCorrelation;
@@ -44,6 +44,9 @@ pub struct Encoding {
     /// Per agent the constant-turn-rate prior's turn per step (radians, counter-clockwise;
     /// zeros with any other prior).
     pub prior_turn_rate: Vec<f64>,
+    /// `[N, fut_steps]` world positions of the scene-flow prior's paths (empty with any other
+    /// prior, or when the scene had no memory: constant velocity then).
+    pub prior_flow: Vec<[f64; 2]>,
     /// `[N, layers·encoder_size]`.
     pub raw_enc: Vec<f32>,
     /// `[N, dyn_embedding_size]`.
@@ -174,6 +177,7 @@ impl Model {
             headings: ws.headings,
             prior_velocity: ws.prior_velocity,
             prior_turn_rate: ws.prior_turn_rate,
+            prior_flow: ws.prior_flow,
             raw_enc: ws.raw_enc,
             hist_enc: ws.hist_enc,
             neighbors: ws.neighbors,
@@ -255,6 +259,7 @@ impl Model {
         ws.headings.clone_from(&enc.headings);
         ws.prior_velocity.clone_from(&enc.prior_velocity);
         ws.prior_turn_rate.clone_from(&enc.prior_turn_rate);
+        ws.prior_flow.clone_from(&enc.prior_flow);
         ws.raw_enc.clone_from(&enc.raw_enc);
         ws.hist_enc.clone_from(&enc.hist_enc);
         ws.neighbors.clone_from(&enc.neighbors);
@@ -276,6 +281,10 @@ impl Model {
             cfg.use_context
                 .then_some((cfg.context_height, cfg.context_width)),
         )?;
+        scene.validate_memory(match cfg.prior {
+            Prior::SceneFlow => cfg.scene_flow.as_ref(),
+            _ => None,
+        })?;
         scene.neighbor_lists_into(&cfg.neighbors, &mut ws.neighbors)?;
         let rows = scene.len();
         ws.headings.clear();
@@ -300,7 +309,9 @@ impl Model {
             let fit = cfg.prior_fit_steps();
             let (v, w) = match cfg.prior {
                 Prior::None => ([0.0; 2], 0.0),
-                Prior::ConstantVelocity => (prior_velocity(f, &a.history, fit), 0.0),
+                Prior::ConstantVelocity | Prior::SceneFlow => {
+                    (prior_velocity(f, &a.history, fit), 0.0)
+                }
                 Prior::ConstantTurnRate => (
                     prior_velocity(f, &a.history, fit),
                     prior_turn_rate(f, &a.history, cfg.prior_turn_steps()),
@@ -309,6 +320,7 @@ impl Model {
             ws.prior_velocity.push(v);
             ws.prior_turn_rate.push(w);
         }
+        self.flow_paths_into(ws, scene);
         // Time-major encoder inputs, [encoder_steps, N, 2]: local positions or displacements.
         zeroed(&mut ws.local, cfg.encoder_steps() * rows * 2);
         for (n, (a, f)) in scene.agents.iter().zip(&ws.frames).enumerate() {
@@ -385,6 +397,31 @@ impl Model {
         Ok(())
     }
 
+    /// The scene-flow prior's world paths from the scene's memory: each agent's prior velocity
+    /// (in the world frame) turned toward the flow. Nothing without that prior or with an empty
+    /// memory (the constant-velocity base then).
+    fn flow_paths_into(&self, ws: &mut Workspace, scene: &Scene) {
+        ws.prior_flow.clear();
+        let (Prior::SceneFlow, Some(memory)) = (self.config.prior, scene.memory.as_deref()) else {
+            return;
+        };
+        if memory.is_empty() {
+            // Constant velocity, bit for bit.
+            return;
+        }
+        let steps = self.config.fut_steps;
+        ws.prior_flow.resize(ws.frames.len() * steps, [0.0; 2]);
+        for ((frame, v), path) in ws
+            .frames
+            .iter()
+            .zip(&ws.prior_velocity)
+            .zip(ws.prior_flow.chunks_exact_mut(steps))
+        {
+            let world = frame.rotation * Vector2::new(v[0], v[1]);
+            memory.flow_path([frame.origin.x, frame.origin.y], [world.x, world.y], path);
+        }
+    }
+
     fn rollout_into(
         &self,
         ws: &mut Workspace,
@@ -447,11 +484,16 @@ impl Model {
                 true
             }
         };
+        let state = PriorState {
+            velocity: &ws.prior_velocity,
+            turn_rate: &ws.prior_turn_rate,
+            flow: &ws.prior_flow,
+            frames: &ws.frames,
+        };
         base_paths_into(
             cfg.prior,
             &self.params.y_mean,
-            &ws.prior_velocity,
-            &ws.prior_turn_rate,
+            &state,
             cfg.prior_turn_decay(),
             &mut ws.prior_base,
         );
@@ -526,7 +568,7 @@ impl Model {
                     let raw = &out.raw[i..i + 5];
                     out.gaussians.push(match cfg.prior {
                         Prior::None => LocalGaussian::from_raw(raw, ym, cfg.sigma),
-                        Prior::ConstantVelocity | Prior::ConstantTurnRate => {
+                        Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
                             LocalGaussian::from_raw_base(raw, ws.prior_base[n * t_n + t], cfg.sigma)
                         }
                     });

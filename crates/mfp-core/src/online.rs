@@ -23,6 +23,7 @@
 //! ```
 
 use std::collections::{HashMap, VecDeque};
+use std::sync::Arc;
 
 use nalgebra::Vector2;
 
@@ -30,6 +31,7 @@ use crate::error::Result as MfpResult;
 use crate::model::{Model, Rollout};
 use crate::prediction::Prediction;
 use crate::scene::Agent;
+use crate::scene_flow::{FlowSample, SceneMemory, MAX_CAPACITY};
 use crate::workspace::Workspace;
 
 pub use crate::agent_id::AgentId;
@@ -43,6 +45,8 @@ struct Track {
     last_ns: u64,
     last: Vector2<f64>,
     heading: Option<f64>,
+    /// Whether the scene memory remembers this agent's motion.
+    remembered: bool,
 }
 
 /// Per-agent bounded histories resampled to the model's tick grid. See the module docs.
@@ -53,6 +57,12 @@ pub struct Tracker {
     tracks: HashMap<AgentId, Track>,
     /// Agents in order of first appearance (stable scene order).
     order: Vec<AgentId>,
+    /// What moved, with a `scene_flow` config: shared with the scenes it lends it to.
+    memory: Option<Arc<SceneMemory>>,
+    /// The latest tick time the memory has seen.
+    memory_ns: Option<u64>,
+    /// One tick's samples (reused).
+    samples: Vec<FlowSample>,
 }
 
 impl Tracker {
@@ -65,12 +75,70 @@ impl Tracker {
         };
         config.hist_steps = config.hist_steps.max(1);
         config.keep_ticks = config.keep_ticks.max(config.hist_steps + 1);
+        config.memory_capacity = config.memory_capacity.clamp(1, MAX_CAPACITY);
+        // A model's validated config always gives valid parameters; others give no memory.
+        let memory = config
+            .scene_flow
+            .and_then(|p| SceneMemory::new(p, config.memory_capacity).ok())
+            .map(Arc::new);
         Tracker {
             config,
             dt_ns,
             tracks: HashMap::new(),
             order: Vec::new(),
+            memory,
+            memory_ns: None,
+            samples: Vec::new(),
         }
+    }
+
+    /// Keep agent `id`'s motion out of the scene memory (another class than the model
+    /// predicts: a pedestrian model's memory should not learn the road from the cars), until it
+    /// is dropped. Returns whether the agent is tracked.
+    pub fn exclude_from_memory(&mut self, id: &AgentId) -> bool {
+        self.tracks
+            .get_mut(id)
+            .map(|t| t.remembered = false)
+            .is_some()
+    }
+
+    /// The scene memory (with a `scene_flow` config), as the latest scene saw it.
+    pub fn memory(&self) -> Option<&SceneMemory> {
+        self.memory.as_deref()
+    }
+
+    /// Remember every agent's displacement over the tick ending at `time_ns` (once per tick
+    /// time, later ones only). The memory is copied first if a scene still holds it.
+    fn remember(&mut self, time_ns: u64) {
+        if self.memory.is_none() || self.memory_ns.is_some_and(|t| t >= time_ns) {
+            return;
+        }
+        self.memory_ns = Some(time_ns);
+        let mut samples = std::mem::take(&mut self.samples);
+        samples.clear();
+        for t in self
+            .order
+            .iter()
+            .filter_map(|id| self.tracks.get(id))
+            .filter(|t| t.remembered)
+        {
+            let now = self.position_for_scene(t, time_ns);
+            let before = time_ns
+                .checked_sub(self.dt_ns)
+                .and_then(|tp| self.position_for_scene(t, tp));
+            if let (Some(p), Some(q)) = (now, before) {
+                samples.push(FlowSample {
+                    time: time_ns as f64 * 1e-9,
+                    position: [p.x, p.y],
+                    velocity: [p.x - q.x, p.y - q.y],
+                });
+            }
+        }
+        if let Some(memory) = self.memory.as_mut() {
+            // Tracked positions are finite (observe refuses others), so this cannot fail.
+            let _ = Arc::make_mut(memory).observe(&samples);
+        }
+        self.samples = samples;
     }
 
     pub fn config(&self) -> &TrackerConfig {
@@ -131,6 +199,7 @@ impl Tracker {
                 last_ns: time_ns,
                 last: p,
                 heading,
+                remembered: true,
             });
         };
         match self.tracks.get_mut(&id) {
@@ -279,12 +348,16 @@ impl Tracker {
     /// `time_ns - (hist_steps-1)·dt, …, time_ns`), in order of first appearance. Agents seen
     /// for a shorter time are padded with their oldest position when `pad` is set, else
     /// counted as skipped. Agents beyond the timeout are dropped first.
+    ///
+    /// With a scene memory, first remembers every agent's last displacement at `time_ns` (once
+    /// per tick time), and the scene carries the memory.
     pub fn scene_at(&mut self, time_ns: u64) -> SceneAt {
         self.prune(time_ns);
+        self.remember(time_ns);
         self.peek_scene_at(time_ns)
     }
 
-    /// As [`scene_at`](Self::scene_at), without dropping timed-out agents.
+    /// As [`scene_at`](Self::scene_at), without dropping timed-out agents or remembering.
     pub fn peek_scene_at(&self, time_ns: u64) -> SceneAt {
         let h = self.config.hist_steps;
         let mut out = SceneAt::default();
@@ -335,6 +408,7 @@ impl Tracker {
             });
             out.ids.push(id.clone());
         }
+        out.scene.memory = self.memory.clone();
         out
     }
 }
@@ -370,178 +444,4 @@ fn secs_to_ns(s: f64) -> u64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::ModelConfig;
-
-    const MS: u64 = 1_000_000;
-
-    fn line(t_ns: u64) -> (f64, f64) {
-        let t = t_ns as f64 * 1e-9;
-        (3.0 + 1.5 * t, -2.0 + 0.5 * t)
-    }
-
-    #[test]
-    fn irregular_samples_of_a_line_resample_exactly_onto_it() {
-        let mut cfg = TrackerConfig::new(0.1, 5);
-        cfg.keep_ticks = 20;
-        let mut tr = Tracker::new(cfg);
-        // Irregular, off-grid sampling, some gaps longer than dt.
-        let times = [
-            13, 40, 155, 170, 333, 401, 420, 615, 700, 777, 912, 1003, 1250,
-        ];
-        for &t in &times {
-            let (x, y) = line(t * MS);
-            tr.observe(t * MS, 1u64, x, y, None).unwrap();
-        }
-        for tick in 1..=12u64 {
-            let p = tr.observed_at(&AgentId::Int(1), tick * 100 * MS).unwrap();
-            let (x, y) = line(tick * 100 * MS);
-            assert!((p.x - x).abs() < 1e-12 && (p.y - y).abs() < 1e-12, "{tick}");
-        }
-        assert!(tr.observed_at(&AgentId::Int(1), 0).is_none());
-        assert!(tr.observed_at(&AgentId::Int(1), 1300 * MS).is_none());
-        let at = tr.scene_at(1200 * MS);
-        assert_eq!(at.scene.len(), 1);
-        for (j, p) in at.scene.agents[0].history.iter().enumerate() {
-            let (x, y) = line((800 + 100 * j as u64) * MS);
-            assert!((p.x - x).abs() < 1e-12 && (p.y - y).abs() < 1e-12);
-        }
-        // Off-grid request times interpolate the same line.
-        let at = tr.scene_at(1234 * MS);
-        let (x, _) = line(1234 * MS);
-        assert!((at.scene.agents[0].position().x - x).abs() < 1e-12);
-        // Extrapolation up to one dt past the latest observation, at the line's velocity.
-        let at = tr.scene_at(1320 * MS);
-        let (x, y) = line(1320 * MS);
-        let p = at.scene.agents[0].position();
-        assert!((p.x - x).abs() < 1e-9 && (p.y - y).abs() < 1e-9);
-        let at = tr.scene_at(1400 * MS);
-        assert_eq!((at.scene.len(), at.skipped.stale), (0, 1));
-    }
-
-    #[test]
-    fn short_histories_are_skipped_or_padded() {
-        let mut tr = Tracker::new(TrackerConfig::new(0.1, 4));
-        for k in 0..6u64 {
-            tr.observe(k * 100 * MS, "a", k as f64, 0.0, Some(0.0))
-                .unwrap();
-        }
-        for k in 4..6u64 {
-            tr.observe(k * 100 * MS, "b", 10.0 + k as f64, 0.0, None)
-                .unwrap();
-        }
-        let at = tr.scene_at(500 * MS);
-        assert_eq!(at.ids, vec![AgentId::from("a")]);
-        assert_eq!(at.skipped.short_history, 1);
-        assert_eq!(at.scene.agents[0].heading, Some(0.0));
-        let xs: Vec<f64> = at.scene.agents[0].history.iter().map(|p| p.x).collect();
-        assert_eq!(xs, vec![2.0, 3.0, 4.0, 5.0]);
-
-        let mut cfg = TrackerConfig::new(0.1, 4);
-        cfg.pad = true;
-        let mut tr2 = Tracker::new(cfg);
-        for k in 4..6u64 {
-            tr2.observe(k * 100 * MS, 9u64, k as f64, 1.0, None)
-                .unwrap();
-        }
-        let at = tr2.scene_at(500 * MS);
-        let xs: Vec<f64> = at.scene.agents[0].history.iter().map(|p| p.x).collect();
-        assert_eq!(xs, vec![4.0, 4.0, 4.0, 5.0]);
-        at.scene.validate(4).unwrap();
-    }
-
-    #[test]
-    fn bad_observations_are_refused_and_change_nothing() {
-        let mut tr = Tracker::new(TrackerConfig::new(0.1, 2));
-        tr.observe(200 * MS, 1u64, 0.0, 0.0, None).unwrap();
-        assert_eq!(
-            tr.observe(100 * MS, 1u64, 5.0, 0.0, None),
-            Err(ObserveError::TimeBackwards {
-                last_ns: 200 * MS,
-                time_ns: 100 * MS
-            })
-        );
-        assert_eq!(
-            tr.observe(200 * MS, 1u64, 5.0, 0.0, None),
-            Err(ObserveError::Duplicate { time_ns: 200 * MS })
-        );
-        assert_eq!(
-            tr.observe(300 * MS, 1u64, f64::NAN, 0.0, None),
-            Err(ObserveError::NonFinite)
-        );
-        assert_eq!(
-            tr.observe(300 * MS, 2u64, 0.0, 0.0, Some(f64::INFINITY)),
-            Err(ObserveError::NonFinite)
-        );
-        assert_eq!(tr.len(), 1);
-        tr.observe(300 * MS, 1u64, 1.0, 0.0, None).unwrap();
-        let at = tr.scene_at(300 * MS);
-        let xs: Vec<f64> = at.scene.agents[0].history.iter().map(|p| p.x).collect();
-        assert_eq!(xs, vec![0.0, 1.0]);
-    }
-
-    #[test]
-    fn timeouts_drop_agents_and_gaps_restart_histories() {
-        let mut cfg = TrackerConfig::new(0.1, 3);
-        cfg.timeout = 0.5;
-        let mut tr = Tracker::new(cfg);
-        for k in 0..5u64 {
-            tr.observe(k * 100 * MS, 1u64, k as f64, 0.0, None).unwrap();
-            tr.observe(k * 100 * MS, 2u64, k as f64, 1.0, None).unwrap();
-        }
-        for k in 5..12u64 {
-            tr.observe(k * 100 * MS, 1u64, k as f64, 0.0, None).unwrap();
-        }
-        assert_eq!(tr.scene_at(1100 * MS).ids, vec![AgentId::Int(1)]);
-        assert_eq!(tr.len(), 1);
-        // Agent 1 vanishes for longer than the timeout, comes back: a fresh history.
-        tr.observe(2000 * MS, 1u64, 50.0, 0.0, None).unwrap();
-        let at = tr.scene_at(2000 * MS);
-        assert_eq!((at.scene.len(), at.skipped.short_history), (0, 1));
-    }
-
-    #[test]
-    fn predict_at_runs_the_model_on_the_tracked_scene() {
-        let mut config = ModelConfig::reference(2);
-        config.hist_steps = 3;
-        config.fut_steps = 4;
-        config.dt = 0.1;
-        let model = Model::random(&config, 1).unwrap();
-        let mut tr = Tracker::new(TrackerConfig::for_model(&config));
-        for k in 0..4u64 {
-            tr.observe(k * 100 * MS, 1u64, k as f64 * 0.1, 0.0, None)
-                .unwrap();
-            tr.observe(k * 100 * MS, "b", 0.0, k as f64 * 0.1, None)
-                .unwrap();
-        }
-        let (mut ws, mut out) = (Workspace::with_threads(1), Prediction::default());
-        let at = tr
-            .predict_at(&model, &mut ws, 300 * MS, Rollout::Interactive, &mut out)
-            .unwrap();
-        assert_eq!(at.ids, vec![AgentId::Int(1), AgentId::from("b")]);
-        let direct = model.predict(&at.scene, Rollout::Interactive).unwrap();
-        assert_eq!(out.mean(1, 0, 3), direct.mean(1, 0, 3));
-        assert!(tr
-            .predict_at(&model, &mut ws, 50_000 * MS, Rollout::Interactive, &mut out)
-            .is_err());
-    }
-
-    #[test]
-    fn memory_per_agent_is_bounded() {
-        let mut cfg = TrackerConfig::new(0.1, 3);
-        cfg.keep_ticks = 6;
-        let mut tr = Tracker::new(cfg);
-        for k in 0..10_000u64 {
-            tr.observe(k * 37 * MS, 1u64, k as f64, 0.0, None).unwrap();
-        }
-        let track = tr.tracks.get(&AgentId::Int(1)).unwrap();
-        assert!(track.ticks.len() <= 6 && track.ticks.capacity() < 64);
-        // A jump of many ticks inside the timeout keeps only the newest ones, consecutive.
-        tr.observe(10_000 * 37 * MS + 900 * MS, 1u64, 0.0, 0.0, None)
-            .unwrap();
-        let track = tr.tracks.get(&AgentId::Int(1)).unwrap();
-        let ks: Vec<i64> = track.ticks.iter().map(|t| t.0).collect();
-        assert!(ks.windows(2).all(|w| w[1] == w[0] + 1), "{ks:?}");
-    }
-}
+mod tests;

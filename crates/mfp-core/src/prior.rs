@@ -100,6 +100,16 @@ pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, decay: f64, out: &mut
     }
 }
 
+/// What an encoding knows of each agent's prior: the velocity and turn rate in its point of
+/// view, and (scene-flow prior with a memory) its flow path in the world frame.
+pub(crate) struct PriorState<'a> {
+    pub velocity: &'a [[f64; 2]],
+    pub turn_rate: &'a [f64],
+    /// `[N, fut_steps]` world positions; empty: no memory, constant velocity.
+    pub flow: &'a [[f64; 2]],
+    pub frames: &'a [Frame],
+}
+
 /// Every agent's base path, `[N, fut_steps]` row-major into `out`, once per prediction, so the
 /// rollout's feedback and the assembled means read it instead of summing rotations per step.
 /// Empty without a prior (the means are then relative to `y_mean` alone). `decay` is the
@@ -108,8 +118,7 @@ pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, decay: f64, out: &mut
 pub(crate) fn base_paths_into(
     prior: Prior,
     y_mean: &[[f32; 2]],
-    velocity: &[[f64; 2]],
-    turn_rate: &[f64],
+    state: &PriorState<'_>,
     decay: f64,
     out: &mut Vec<[f64; 2]>,
 ) {
@@ -118,12 +127,29 @@ pub(crate) fn base_paths_into(
     if prior == Prior::None || steps == 0 {
         return;
     }
-    out.resize(velocity.len() * steps, [0.0; 2]);
-    for (n, (v, path)) in velocity.iter().zip(out.chunks_exact_mut(steps)).enumerate() {
+    out.resize(state.velocity.len() * steps, [0.0; 2]);
+    let flows = (prior == Prior::SceneFlow && state.flow.len() == out.len())
+        .then(|| state.flow.chunks_exact(steps));
+    if let Some(flows) = flows {
+        // The flow path in each agent's point of view.
+        for ((path, flow), frame) in out.chunks_exact_mut(steps).zip(flows).zip(state.frames) {
+            for ((b, ym), p) in path.iter_mut().zip(y_mean).zip(flow) {
+                let l = frame.to_local(Vector2::new(p[0], p[1]));
+                *b = [ym[0] as f64 + l.x, ym[1] as f64 + l.y];
+            }
+        }
+        return;
+    }
+    for (n, (v, path)) in state
+        .velocity
+        .iter()
+        .zip(out.chunks_exact_mut(steps))
+        .enumerate()
+    {
         let w = match prior {
-            Prior::None | Prior::ConstantVelocity => 0.0,
+            Prior::None | Prior::ConstantVelocity | Prior::SceneFlow => 0.0,
             // An encoding built by hand may lack the rates: no turn then.
-            Prior::ConstantTurnRate => turn_rate.get(n).copied().unwrap_or(0.0),
+            Prior::ConstantTurnRate => state.turn_rate.get(n).copied().unwrap_or(0.0),
         };
         base_path(y_mean, *v, w, decay, path);
     }
@@ -395,18 +421,62 @@ mod tests {
     fn base_paths_follow_the_prior() {
         let y_mean = [[0.5, 0.25]; 3];
         let (v, w) = ([[1.0, 0.0], [0.0, 2.0]], [0.0, 0.4]);
+        let frames = [
+            Frame::translate(Vector2::new(3.0, 4.0)),
+            Frame::rotate(Vector2::new(-1.0, 2.0), FRAC_PI_2),
+        ];
+        let state = |flow| PriorState {
+            velocity: &v,
+            turn_rate: &w,
+            flow,
+            frames: &frames,
+        };
         let mut out = vec![[9.0; 2]; 1];
-        base_paths_into(Prior::None, &y_mean, &v, &w, 0.5, &mut out);
+        base_paths_into(Prior::None, &y_mean, &state(&[]), 0.5, &mut out);
         assert!(out.is_empty());
         // The constant-velocity prior ignores any turn rate and decay.
-        base_paths_into(Prior::ConstantVelocity, &y_mean, &v, &w, 0.5, &mut out);
+        base_paths_into(Prior::ConstantVelocity, &y_mean, &state(&[]), 0.5, &mut out);
         assert_eq!(out.len(), 6);
         assert_eq!(out[5], base(y_mean[2], v[1], 2));
+        let cv = out.clone();
         for decay in [1.0, 0.5] {
-            base_paths_into(Prior::ConstantTurnRate, &y_mean, &v, &w, decay, &mut out);
+            base_paths_into(
+                Prior::ConstantTurnRate,
+                &y_mean,
+                &state(&[]),
+                decay,
+                &mut out,
+            );
             let mut one = [[0.0; 2]; 3];
             base_path(&y_mean, v[1], w[1], decay, &mut one);
             assert_eq!((out[2], &out[3..]), (base(y_mean[2], v[0], 2), &one[..]));
+        }
+        // The scene-flow prior: without flow paths constant velocity bit for bit; with them,
+        // each world path in its agent's point of view (the second one rotated a quarter turn).
+        base_paths_into(Prior::SceneFlow, &y_mean, &state(&[]), 0.5, &mut out);
+        assert_eq!(out, cv);
+        let flow = [
+            [3.0, 5.0],
+            [3.0, 6.0],
+            [4.0, 7.0],
+            [-1.0, 3.0],
+            [-1.0, 4.0],
+            [-2.0, 5.0],
+        ];
+        base_paths_into(Prior::SceneFlow, &y_mean, &state(&flow), 0.5, &mut out);
+        let expected = [
+            [0.5, 1.25],
+            [0.5, 2.25],
+            [1.5, 3.25],
+            [1.5, 0.25],
+            [2.5, 0.25],
+            [3.5, 1.25],
+        ];
+        for (o, e) in out.iter().zip(expected) {
+            assert!(
+                (o[0] - e[0]).abs() < 1e-12 && (o[1] - e[1]).abs() < 1e-12,
+                "{o:?} vs {e:?}"
+            );
         }
     }
 }

@@ -255,7 +255,9 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
         feeds,
         prior_base: match cfg.prior {
             Prior::None => None,
-            Prior::ConstantVelocity | Prior::ConstantTurnRate => Some(prior_base),
+            Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
+                Some(prior_base)
+            }
         },
     };
     let threads: &Threads = threads;

@@ -3,11 +3,14 @@
 // Parses untrusted input: no indexing panics here (issue 7), checked by clippy.
 #![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
+use std::sync::Arc;
+
 use nalgebra::Vector2;
 
 use crate::config::NeighborPolicy;
 use crate::crop::ContextImage;
 use crate::error::{MfpError, Result};
+use crate::scene_flow::{FlowParams, SceneMemory};
 
 use crate::limits::MAX_EDGES;
 pub use crate::limits::MAX_NEIGHBOR_DISTANCE;
@@ -48,6 +51,9 @@ pub struct Scene {
     /// `contexts[n]`: agent n's raster-context crop, required by (and only accepted by) models
     /// with `use_context`.
     pub contexts: Option<Vec<ContextImage>>,
+    /// What the place has seen move, read by (and only accepted by) models with the
+    /// `scene_flow` prior. Shared: a tracker keeps one memory and lends it to each tick's scene.
+    pub memory: Option<Arc<SceneMemory>>,
 }
 
 impl Scene {
@@ -56,7 +62,13 @@ impl Scene {
             agents,
             neighbors: None,
             contexts: None,
+            memory: None,
         }
+    }
+    /// Attach the place's memory (models with the `scene_flow` prior).
+    pub fn with_memory(mut self, memory: Arc<SceneMemory>) -> Self {
+        self.memory = Some(memory);
+        self
     }
     /// Attach one context image per agent (agent order).
     pub fn with_contexts(mut self, contexts: Vec<ContextImage>) -> Self {
@@ -106,6 +118,26 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// Check the memory against a model's scene-flow parameters (`None`: the model has another
+    /// prior). A memory built for other parameters would give another prior, so it is refused.
+    pub fn validate_memory(&self, flow: Option<&FlowParams>) -> Result<()> {
+        match (flow, self.memory.as_deref()) {
+            (_, None) => Ok(()),
+            (None, Some(_)) => Err(MfpError::argument(
+                "memory",
+                "the model has no scene_flow prior; remove the scene memory",
+            )),
+            (Some(model), Some(m)) if m.params() != model => Err(MfpError::argument(
+                "memory",
+                format!(
+                    "the scene memory was built for {:?}, the model's scene_flow is {model:?}",
+                    m.params()
+                ),
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// Check the context images against a model's crop size (`None`: the model has no context).

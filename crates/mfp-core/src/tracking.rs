@@ -3,8 +3,9 @@
 use std::fmt;
 
 use crate::agent_id::AgentId;
-use crate::config::ModelConfig;
+use crate::config::{ModelConfig, Prior};
 use crate::scene::Scene;
+use crate::scene_flow::FlowParams;
 
 /// How a [`Tracker`](crate::online::Tracker) resamples and forgets.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,7 +25,17 @@ pub struct TrackerConfig {
     /// Seconds past an agent's latest observation that [`Tracker::scene_at`](crate::online::Tracker::scene_at) may extrapolate
     /// (constant velocity) its current position; beyond that the agent is stale and skipped.
     pub max_extrapolation: f64,
+    /// With a model's `scene_flow` prior: the tracker keeps a memory of what moved (every
+    /// agent's displacement over the last tick, each tick a scene is taken) and lends it to its
+    /// scenes. `None`: no memory.
+    pub scene_flow: Option<FlowParams>,
+    /// Samples the memory keeps at most (the oldest go first).
+    pub memory_capacity: usize,
 }
+
+/// Samples a tracker's scene memory keeps when the config does not say (a crowd of 100
+/// agents over 30 s at 0.4 s steps is 7 500).
+pub const DEFAULT_MEMORY_CAPACITY: usize = 1 << 16;
 
 impl TrackerConfig {
     /// `dt` seconds per tick, `hist_steps` positions per history; a 1 s timeout, no padding,
@@ -37,11 +48,17 @@ impl TrackerConfig {
             timeout: 1.0,
             pad: false,
             max_extrapolation: dt,
+            scene_flow: None,
+            memory_capacity: DEFAULT_MEMORY_CAPACITY,
         }
     }
-    /// The model's `dt` and `hist_steps`.
+    /// The model's `dt` and `hist_steps`, and a scene memory when its prior reads one.
     pub fn for_model(config: &ModelConfig) -> Self {
-        TrackerConfig::new(config.dt, config.hist_steps)
+        let mut c = TrackerConfig::new(config.dt, config.hist_steps);
+        if config.prior == Prior::SceneFlow {
+            c.scene_flow = config.scene_flow;
+        }
+        c
     }
 }
 

@@ -49,6 +49,11 @@ pub enum Prior {
     /// earlier, per step): a curving agent's zero-network path keeps curving, or with
     /// `prior_turn_decay` γ < 1 the rate shrinks by γ every step, so the turn ends.
     ConstantTurnRate,
+    /// As `ConstantVelocity`, but the velocity turns every future step toward the flow of what
+    /// the scene's memory saw move in the same place the same way, its speed kept
+    /// ([`crate::scene_flow`], parameters in the config's `scene_flow`). Without a memory, or
+    /// where nothing was seen, it is constant velocity.
+    SceneFlow,
 }
 
 impl Prior {

@@ -131,6 +131,9 @@ pub struct Workspace {
     pub(crate) prior_velocity: Vec<[f64; 2]>,
     /// Per agent the constant-turn-rate prior's turn per step (zeros with any other prior).
     pub(crate) prior_turn_rate: Vec<f64>,
+    /// `[N, fut_steps]` the scene-flow prior's world paths (empty without that prior or a
+    /// memory), filled by the encoder, which sees the scene's memory.
+    pub(crate) prior_flow: Vec<[f64; 2]>,
     /// `[N, fut_steps]` every agent's `base` path (empty without a prior), filled once per
     /// prediction for the rollout's feedback and the means.
     pub(crate) prior_base: Vec<[f64; 2]>,
@@ -191,6 +194,7 @@ impl Workspace {
             headings: Vec::new(),
             prior_velocity: Vec::new(),
             prior_turn_rate: Vec::new(),
+            prior_flow: Vec::new(),
             prior_base: Vec::new(),
             local: Vec::new(),
             history: Vec::new(),
@@ -274,6 +278,7 @@ impl Workspace {
             + self.prev.capacity() * 8
             + self.prior_velocity.capacity() * 16
             + self.prior_turn_rate.capacity() * 8
+            + self.prior_flow.capacity() * 16
             + self.prior_base.capacity() * 16
             + self.feeds.q.capacity() * 16
     }

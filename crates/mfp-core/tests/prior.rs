@@ -4,8 +4,12 @@
 //! world history by the normal equations of the line fit, independently of the engine's centred
 //! least squares, and for the turn rate from the world displacements (the angle between two
 //! displacements does not depend on the point of view); a decaying turn rate's angles by a running
-//! geometric sum, not the engine's closed form.
+//! geometric sum, not the engine's closed form. The scene-flow prior: without a memory the
+//! constant-velocity model itself; with one, the memory's flow path.
 
+use std::sync::Arc;
+
+use mfp_core::scene_flow::{FlowParams, FlowSample, SceneMemory};
 use mfp_core::weights::{serialize_model, tensor_layout};
 use mfp_core::{Agent, Model, ModelConfig, PointOfView, Prediction, Rollout, Scene, Workspace};
 
@@ -293,4 +297,131 @@ fn prior_feedback_is_the_same_on_any_thread_count() {
         let want: Vec<_> = hist.iter().map(|h| expected(h, 3)).collect();
         assert!(max_err(&a, &want) > 1e-3);
     }
+}
+
+/// A memory of samples 0.5 m beside every agent's constant-velocity path, moving along it but
+/// turned 0.3 rad to the left: where the agents go, the place's flow bends.
+fn bent_memory(hist: &[Vec<[f64; 2]>], fit: usize, params: FlowParams) -> SceneMemory {
+    let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+    let mut samples = Vec::new();
+    for h in hist {
+        let v = velocity(h, fit);
+        for p in expected(h, fit) {
+            samples.push(FlowSample {
+                time: 0.0,
+                position: [p[0] + 0.5, p[1] - 0.5],
+                velocity: [c * v[0] - s * v[1], s * v[0] + c * v[1]],
+            });
+        }
+    }
+    let mut memory = SceneMemory::new(params, samples.len()).expect("memory");
+    memory.observe(&samples).expect("finite");
+    memory
+}
+
+fn flow_params() -> FlowParams {
+    FlowParams {
+        radius: 3.0,
+        relax: 0.3,
+        ..FlowParams::PEDESTRIANS
+    }
+}
+
+#[test]
+fn the_scene_flow_prior_without_a_memory_is_the_constant_velocity_model_bit_for_bit() {
+    let scene = scene();
+    for pov in [PointOfView::Translate, PointOfView::Rotate] {
+        let cv = model(&config(pov, 2), false);
+        let flow = model(&config(pov, 2).with_scene_flow(2, flow_params()), false);
+        for rollout in [Rollout::Interactive, Rollout::Independent] {
+            let (a, b) = (
+                cv.predict(&scene, rollout).unwrap(),
+                flow.predict(&scene, rollout).unwrap(),
+            );
+            assert_eq!(a.raw(), b.raw(), "{pov:?}");
+            for n in 0..N {
+                assert_eq!(a.log_mode_probs(n), b.log_mode_probs(n), "{pov:?}");
+                for (k, t) in (0..3).flat_map(|k| (0..T).map(move |t| (k, t))) {
+                    assert_eq!(a.mean(n, k, t), b.mean(n, k, t), "{pov:?} agent {n}");
+                    assert_eq!(a.cov(n, k, t), b.cov(n, k, t), "{pov:?} agent {n}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_zero_output_layer_with_a_memory_predicts_the_flow_path() {
+    let scene = scene();
+    let hist = histories(&scene);
+    for pov in [PointOfView::Translate, PointOfView::Rotate] {
+        let params = flow_params();
+        let model = model(&config(pov, 2).with_scene_flow(2, params), true);
+        let memory = Arc::new(bent_memory(&hist, 2, params));
+        let want: Vec<Vec<[f64; 2]>> = hist
+            .iter()
+            .map(|h| {
+                let mut path = vec![[0.0; 2]; T];
+                memory.flow_path(h[H - 1], velocity(h, 2), &mut path);
+                path
+            })
+            .collect();
+        let cv: Vec<_> = hist.iter().map(|h| expected(h, 2)).collect();
+        let with = scene.clone().with_memory(Arc::clone(&memory));
+        for (what, pred) in three_rollouts(&model, &with, &want[0]) {
+            let err = max_err(&pred, &want);
+            println!("{pov:?} {what}: max |mean - flow path| {err:.2e} m");
+            // The flow path is rotated into each point of view and back: a few more roundings.
+            assert!(
+                err <= 4.0 * TOL,
+                "{pov:?} {what}: {err:e} m off the flow path"
+            );
+            assert!(
+                max_err(&pred, &cv) > 0.3,
+                "{pov:?} {what}: the memory bends nothing"
+            );
+        }
+        // The likelihood sees the same base: the flow path itself is likelier than CV's.
+        let lw = model.log_likelihood(&with, &want).unwrap();
+        let lc = model.log_likelihood(&with, &cv).unwrap();
+        assert!(
+            lw.trajectory.iter().zip(&lc.trajectory).all(|(w, c)| w > c),
+            "{pov:?}"
+        );
+    }
+}
+
+#[test]
+fn a_memory_is_refused_by_other_priors_and_for_other_parameters() {
+    let scene = scene();
+    let hist = histories(&scene);
+    let memory = Arc::new(bent_memory(&hist, 2, flow_params()));
+    let cv = model(&config(PointOfView::Rotate, 2), false);
+    let err = cv
+        .predict(
+            &scene.clone().with_memory(Arc::clone(&memory)),
+            Rollout::Interactive,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`memory`") && err.contains("no scene_flow prior"),
+        "{err}"
+    );
+    let other = FlowParams {
+        radius: 1.0,
+        ..flow_params()
+    };
+    let flow = model(
+        &config(PointOfView::Rotate, 2).with_scene_flow(2, other),
+        false,
+    );
+    let err = flow
+        .predict(&scene.with_memory(memory), Rollout::Interactive)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`memory`") && err.contains("built for"),
+        "{err}"
+    );
 }

@@ -3,7 +3,9 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 
+use mfp_core::scene_flow::{FlowParams, FlowSample, SceneMemory};
 use mfp_core::{Agent, Model, ModelConfig, Prediction, Rollout, Scene, Workspace};
 
 /// Counts allocations while `COUNTING` is set (on any thread).
@@ -92,10 +94,30 @@ fn steady_state_predictions_allocate_nothing_and_thread_count_changes_no_bit() {
             .collect(),
     );
     check(&Model::random(&corr, 3).unwrap());
+    // The scene-flow prior with a memory: its world paths live in the workspace too, and the
+    // memory's grid is read in place.
+    let flow = FlowParams {
+        radius: 3.0,
+        ..FlowParams::PEDESTRIANS
+    };
+    let mut memory = SceneMemory::new(flow, 4096).unwrap();
+    let samples: Vec<FlowSample> = (0..2000)
+        .map(|j| FlowSample {
+            time: 0.0,
+            position: [(j % 100) as f64 * 0.8, (j / 100) as f64 * 0.5],
+            velocity: [0.3, 0.1 * ((j % 7) as f64 - 3.0)],
+        })
+        .collect();
+    memory.observe(&samples).unwrap();
+    let model = Model::random(&config().with_scene_flow(2, flow), 3).unwrap();
+    check_scene(&model, scene(13).with_memory(Arc::new(memory)));
 }
 
 fn check(model: &Model) {
-    let s = scene(13);
+    check_scene(model, scene(13));
+}
+
+fn check_scene(model: &Model, s: Scene) {
     let fut: Vec<Vec<[f64; 2]>> = (0..13)
         .map(|i| (0..10).map(|t| [i as f64 + t as f64, 1.0]).collect())
         .collect();

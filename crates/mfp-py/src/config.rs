@@ -10,7 +10,7 @@ use mfp_core::{HistoryInput, ModelConfig, Prior};
 use crate::errors::value_error;
 
 /// Config as a Python dict (via the JSON format of `docs/model-format.md`), with `prior`,
-/// `prior_fit_steps`, `prior_turn_steps`, `prior_turn_decay`, `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
+/// `prior_fit_steps`, `prior_turn_steps`, `prior_turn_decay`, `scene_flow` (None without that prior), `history_input`, `displacement_mean` and `displacement_std` always present (the file omits them without a prior; passing the dict back
 /// to `Model.random` still writes the same file, since a fit without a prior is dropped, and
 /// so is a decay of 1).
 pub fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound<'py, PyAny>> {
@@ -21,8 +21,10 @@ pub fn config_dict<'py>(py: Python<'py>, config: &ModelConfig) -> PyResult<Bound
         Prior::None => "none",
         Prior::ConstantVelocity => "constant_velocity",
         Prior::ConstantTurnRate => "constant_turn_rate",
+        Prior::SceneFlow => "scene_flow",
     };
     d.call_method1("setdefault", ("prior", prior))?;
+    d.call_method1("setdefault", ("scene_flow", py.None()))?;
     d.call_method1("setdefault", ("prior_fit_steps", config.prior_fit_steps()))?;
     d.call_method1(
         "setdefault",

@@ -78,6 +78,12 @@ impl Job {
         Ok(self)
     }
 
+    /// Attach the `memory` argument (models with the scene_flow prior).
+    pub fn with_memory(mut self, memory: Option<PyRef<'_, crate::memory::PySceneMemory>>) -> Job {
+        self.scene = crate::memory::with_memory(std::mem::take(&mut self.scene), memory);
+        self
+    }
+
     /// Predict, where `threads` says.
     pub fn run(&self, model: &Model, threads: &Threads) -> Result<Prediction, MfpError> {
         let rollout = match self.kind {

@@ -8,7 +8,7 @@
 //! One module per Python class or concern: `model` (`mfp.Model`), `prediction`
 //! (`mfp.Prediction`), `errors`, `input` (arguments into core values), `output` (results into
 //! numpy arrays), `threads` (`threads=`), `job`, `config`, `raster` (`mfp.rasterize`),
-//! `random`, `params`, `finite`, `bundled`, `named`, `planning`, `replay`, `bench`. This file only
+//! `memory` (`mfp.SceneMemory`), `random`, `params`, `finite`, `bundled`, `named`, `planning`, `replay`, `bench`. This file only
 //! registers them.
 
 #![forbid(unsafe_code)]
@@ -22,6 +22,7 @@ mod errors;
 mod finite;
 mod input;
 mod job;
+mod memory;
 mod model;
 mod named;
 mod output;
@@ -38,6 +39,7 @@ mod threads;
 #[pymodule]
 fn _mfp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
+    m.add_class::<memory::PySceneMemory>()?;
     m.add_class::<prediction::PyPrediction>()?;
     m.add("ModelError", m.py().get_type::<errors::ModelError>())?;
     m.add_function(wrap_pyfunction!(random::random_model_bytes, m)?)?;

@@ -21,6 +21,7 @@ use crate::input::{
     parse_neighbors, parse_rollout, Kind,
 };
 use crate::job::{parse_scene, Job};
+use crate::memory::{with_memory, PySceneMemory};
 use crate::output::array;
 use crate::prediction::{Computed, PyPrediction};
 use crate::random::random_args;
@@ -38,6 +39,7 @@ pub struct PyModel {
 }
 
 impl PyModel {
+    #[allow(clippy::too_many_arguments)]
     fn likelihood(
         &self,
         py: Python<'_>,
@@ -46,6 +48,7 @@ impl PyModel {
         neighbors: Option<&Bound<'_, PyAny>>,
         headings: Option<&Bound<'_, PyAny>>,
         context: Option<&Bound<'_, PyAny>>,
+        memory: Option<PyRef<'_, PySceneMemory>>,
     ) -> PyResult<Likelihood> {
         let model = &*self.inner;
         let job = Job::parse(
@@ -56,7 +59,8 @@ impl PyModel {
             None,
             Kind::Interactive,
         )?
-        .with_context(model, context)?;
+        .with_context(model, context)?
+        .with_memory(memory);
         let fut = parse_futures(futures, job.scene.len(), model.fut_steps(), &[])?;
         let l = py
             .detach(|| model.log_likelihood(&job.scene, &fut))
@@ -237,11 +241,14 @@ impl PyModel {
     /// pad: False, or True to accept short histories (a sequence of [h, 2], 1 <= h <=
     ///     hist_steps, lengths may differ): each is lengthened by repeating its oldest
     ///     position, as `mfp-cli replay --pad` does.
+    /// memory: None, or the `mfp.SceneMemory` of the place, read by models with the scene_flow
+    ///     prior (each agent's path turns toward what the memory saw move there; without one
+    ///     such a model predicts from constant velocity). ValueError for other models.
     ///
     /// Returns a Prediction. Raises ValueError for malformed input.
-    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None, context=None, dt=None, pad=false))]
+    #[pyo3(signature = (histories, neighbors=None, rollout=None, given=None, headings=None, threads=None, context=None, dt=None, pad=false, memory=None))]
     #[pyo3(
-        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None, context=None, dt=None, pad=False)"
+        text_signature = "(self, histories, neighbors=None, rollout='interactive', given=None, headings=None, threads=None, context=None, dt=None, pad=False, memory=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn predict(
@@ -256,6 +263,7 @@ impl PyModel {
         context: Option<&Bound<'_, PyAny>>,
         dt: Option<f64>,
         pad: bool,
+        memory: Option<PyRef<'_, PySceneMemory>>,
     ) -> PyResult<PyPrediction> {
         let model = &*self.inner;
         // issue 17: dt= and pad= (named.rs)
@@ -267,7 +275,8 @@ impl PyModel {
         let kind = parse_rollout(rollout)?;
         let threads = parse_threads(threads)?;
         let job = Job::parse_prediction(model, histories, neighbors, headings, given, kind)?
-            .with_context(model, context)?;
+            .with_context(model, context)?
+            .with_memory(memory);
         let computed = py
             .detach(|| job.run(model, &threads).map(Computed::new))
             .map_err(input_error)?;
@@ -373,7 +382,8 @@ impl PyModel {
     /// log sum_k pi_k prod_t N(y_t | mu_kt, Sigma_kt), under the causal teacher-forced rollout.
     ///
     /// futures: array-like [N, fut_steps, 2] (world frame).
-    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None))]
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None, memory=None))]
+    #[allow(clippy::too_many_arguments)]
     fn log_likelihood<'py>(
         &self,
         py: Python<'py>,
@@ -382,15 +392,17 @@ impl PyModel {
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
         context: Option<&Bound<'py, PyAny>>,
+        memory: Option<PyRef<'py, PySceneMemory>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let l = self.likelihood(py, histories, futures, neighbors, headings, context)?;
+        let l = self.likelihood(py, histories, futures, neighbors, headings, context, memory)?;
         let n = l.trajectory.len();
         array(py, &[n], l.trajectory)
     }
 
     /// Marginal log-density of each agent's future position at each horizon, [N, T] float64
     /// (nats): log sum_k pi_k N(y_t | mu_kt, Sigma_kt). Arguments as in `log_likelihood`.
-    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None))]
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None, memory=None))]
+    #[allow(clippy::too_many_arguments)]
     fn marginal_log_density<'py>(
         &self,
         py: Python<'py>,
@@ -399,15 +411,17 @@ impl PyModel {
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
         context: Option<&Bound<'py, PyAny>>,
+        memory: Option<PyRef<'py, PySceneMemory>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let l = self.likelihood(py, histories, futures, neighbors, headings, context)?;
+        let l = self.likelihood(py, histories, futures, neighbors, headings, context, memory)?;
         let n = l.trajectory.len();
         array(py, &[n, self.inner.fut_steps()], l.marginal)
     }
 
     /// Posterior over modes given each agent's whole future, [N, K] float64 (rows sum to 1).
     /// Arguments as in `log_likelihood`.
-    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None))]
+    #[pyo3(signature = (histories, futures, neighbors=None, headings=None, context=None, memory=None))]
+    #[allow(clippy::too_many_arguments)]
     fn mode_posterior<'py>(
         &self,
         py: Python<'py>,
@@ -416,8 +430,9 @@ impl PyModel {
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
         context: Option<&Bound<'py, PyAny>>,
+        memory: Option<PyRef<'py, PySceneMemory>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let l = self.likelihood(py, histories, futures, neighbors, headings, context)?;
+        let l = self.likelihood(py, histories, futures, neighbors, headings, context, memory)?;
         let n = l.trajectory.len();
         array(py, &[n, self.inner.modes()], l.posterior)
     }
@@ -427,7 +442,7 @@ impl PyModel {
     ///
     /// futures: [N, fut_steps, 2]; the rows of given agents are ignored (may be NaN).
     /// given: {agent_index: plan [fut_steps, 2]}.
-    #[pyo3(signature = (histories, futures, given, neighbors=None, headings=None, context=None))]
+    #[pyo3(signature = (histories, futures, given, neighbors=None, headings=None, context=None, memory=None))]
     #[allow(clippy::too_many_arguments)]
     fn conditional_log_likelihood<'py>(
         &self,
@@ -438,6 +453,7 @@ impl PyModel {
         neighbors: Option<&Bound<'py, PyAny>>,
         headings: Option<&Bound<'py, PyAny>>,
         context: Option<&Bound<'py, PyAny>>,
+        memory: Option<PyRef<'py, PySceneMemory>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let model = &*self.inner;
         let hist = parse_histories(histories, model.hist_steps())?;
@@ -454,6 +470,7 @@ impl PyModel {
         if let Some(c) = parse_context(context, model, rows)? {
             scene = scene.with_contexts(c);
         }
+        let scene = with_memory(scene, memory);
         let l = py
             .detach(|| model.conditional_log_likelihood(&scene, &given, &fut))
             .map_err(input_error)?;

@@ -51,12 +51,21 @@ def load_case(path):
     return model, meta, tensors, neighbors, tensors.get("headings")
 
 
+def memory_of(model, t):
+    """The case's scene memory (mem_pos / mem_vel, scene_flow cases), else None."""
+    if "mem_pos" not in t:
+        return None
+    memory = mfp.SceneMemory(model, capacity=len(t["mem_pos"]))
+    memory.observe(t["mem_pos"], t["mem_vel"], 0.0)
+    return memory
+
+
 @pytest.mark.parametrize("path", case_params())
 @pytest.mark.parametrize("rollout", ["interactive", "independent"])
 def test_predict_matches_pytorch(path, rollout):
     model, meta, t, neighbors, headings = load_case(path)
     p = model.predict(t["hist"], neighbors=neighbors, rollout=rollout, headings=headings,
-                      context=t.get("context"))
+                      context=t.get("context"), memory=memory_of(model, t))
     assert p.means.shape == t[f"{rollout}.mean"].shape
     np.testing.assert_allclose(p.means, t[f"{rollout}.mean"], rtol=0, atol=MEAN_TOL)
     np.testing.assert_allclose(p.covs, t[f"{rollout}.cov"], rtol=1e-4, atol=COV_TOL)
@@ -67,7 +76,7 @@ def test_predict_matches_pytorch(path, rollout):
 def test_log_likelihood_matches_pytorch(path):
     model, meta, t, neighbors, headings = load_case(path)
     args = (t["hist"], t["fut"])
-    kw = dict(neighbors=neighbors, headings=headings, context=t.get("context"))
+    kw = dict(neighbors=neighbors, headings=headings, context=t.get("context"), memory=memory_of(model, t))
     np.testing.assert_allclose(
         model.log_likelihood(*args, **kw), t["causal.traj_loglik"], rtol=1e-6, atol=1e-4
     )
@@ -86,12 +95,13 @@ def test_hypothetical_matches_pytorch(path):
         pytest.skip("this case has no given agents")
     given = {i: t["fut"][i] for i in meta["given"]}
     free = ~np.isin(np.arange(meta["n_agents"]), meta["given"])
+    memory = memory_of(model, t)
     p = model.predict(t["hist"], neighbors=neighbors, given=given, headings=headings,
-                      context=t.get("context"))
+                      context=t.get("context"), memory=memory)
     assert p.fixed.tolist() == (~free).tolist()
     np.testing.assert_allclose(p.means[free], t["hypothetical.mean"][free], rtol=0, atol=MEAN_TOL)
     np.testing.assert_allclose(p.covs[free], t["hypothetical.cov"][free], rtol=1e-4, atol=COV_TOL)
     c = model.conditional_log_likelihood(t["hist"], t["fut"], given, neighbors=neighbors, headings=headings,
-                                         context=t.get("context"))
+                                         context=t.get("context"), memory=memory)
     assert np.isnan(c[~free]).all()
     np.testing.assert_allclose(c[free], t["hypothetical.traj_loglik"][free], rtol=1e-6, atol=1e-4)

@@ -303,6 +303,13 @@ impl Driver<'_, '_> {
                     if let Some(k) = a.kind {
                         sh.labels.insert(id.clone(), k);
                     }
+                    // A model's scene memory learns from its own classes only.
+                    let class = sh.class_of(&id);
+                    for s in std::iter::once(&mut *first).chain(rest.iter_mut()) {
+                        if s.tracker.memory().is_some() && !s.classes.contains(&class) {
+                            s.tracker.exclude_from_memory(&id);
+                        }
+                    }
                     if !sh.seen.contains(&id) {
                         sh.seen.insert(id);
                     }

@@ -255,3 +255,49 @@ fn unknown_keys_and_bad_variants_are_refused() {
     v["bogus"] = 1.into();
     assert!(ModelConfig::from_json(&v.to_string()).is_err());
 }
+
+#[test]
+fn the_scene_flow_prior_needs_its_parameters_and_only_it_keeps_them() {
+    use crate::scene_flow::FlowParams;
+    let c = ModelConfig::reference(2).with_scene_flow(2, FlowParams::PEDESTRIANS);
+    let json = c.to_json();
+    assert!(
+        json.contains(r#""prior":"scene_flow","prior_fit_steps":2"#),
+        "{json}"
+    );
+    assert!(json.contains(r#""scene_flow":{"radius":2.0,"relax":0.2,"direction_power":4.0,"confidence":1.0,"min_speed":0.05,"memory_seconds":30.0}"#), "{json}");
+    assert_eq!(ModelConfig::from_json(&json).unwrap(), c);
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    // Other priors drop the parameters: the file as before.
+    v["prior"] = "constant_velocity".into();
+    let cv = ModelConfig::from_json(&v.to_string()).unwrap();
+    assert_eq!(cv.scene_flow, None);
+    assert_eq!(
+        cv.to_json(),
+        ModelConfig::reference(2)
+            .with_constant_velocity(2)
+            .to_json()
+    );
+    // The prior without them, with a bad one, or with an unknown key is refused by name.
+    v["prior"] = "scene_flow".into();
+    let mut missing = v.clone();
+    missing.as_object_mut().unwrap().remove("scene_flow");
+    let err = ModelConfig::from_json(&missing.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("needs its parameters"), "{err}");
+    for (key, bad) in [("radius", -1.0), ("relax", 2.0), ("memory_seconds", 0.0)] {
+        let mut b = v.clone();
+        b["scene_flow"][key] = bad.into();
+        let err = ModelConfig::from_json(&b.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(&format!("scene_flow.{key}")), "{err}");
+    }
+    let mut extra = v.clone();
+    extra["scene_flow"]["kappa"] = 1.0.into();
+    let err = ModelConfig::from_json(&extra.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("kappa"), "{err}");
+}

@@ -2,9 +2,23 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use mfp_core::scene_flow::{FlowSample, SceneMemory};
 use mfp_core::{Agent, ContextImage, Model, Scene};
 use safetensors::{Dtype, SafeTensors};
+
+/// Scene-memory samples at time 0 of flat `[M, 2]` positions and velocities.
+pub fn flow_samples(pos: &[f64], vel: &[f64]) -> Vec<FlowSample> {
+    pos.chunks_exact(2)
+        .zip(vel.chunks_exact(2))
+        .map(|(p, v)| FlowSample {
+            time: 0.0,
+            position: [p[0], p[1]],
+            velocity: [v[0], v[1]],
+        })
+        .collect()
+}
 
 pub fn fixture_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
@@ -140,11 +154,31 @@ impl Case {
                     .collect()
             })
             .collect();
-        let scene = Scene::new(agents).with_neighbors(lists);
+        let mut scene = Scene::new(agents).with_neighbors(lists);
+        if let Some(memory) = self.memory() {
+            scene = scene.with_memory(Arc::new(memory));
+        }
         match self.contexts() {
             Some(c) => scene.with_contexts(c),
             None => scene,
         }
+    }
+
+    /// `mem_pos` / `mem_vel` (world frame) as the scene memory of the case model's
+    /// `scene_flow` parameters.
+    pub fn memory(&self) -> Option<SceneMemory> {
+        if !self.has("mem_pos") {
+            return None;
+        }
+        let params = self
+            .model()
+            .config()
+            .scene_flow
+            .expect("a memory needs a scene_flow model");
+        let samples = flow_samples(&self.f64s("mem_pos"), &self.f64s("mem_vel"));
+        let mut memory = SceneMemory::new(params, samples.len().max(1)).expect("memory");
+        memory.observe(&samples).expect("finite samples");
+        Some(memory)
     }
 
     /// `context` (`[N, 3, H, W]`, u8 or f32) as per-agent images.

@@ -118,6 +118,7 @@ class Model:
         context: Optional[ArrayLike] = None,
         dt: Optional[float] = None,
         pad: bool = False,
+        memory: Optional["SceneMemory"] = None,
     ) -> Prediction:
         """Predict every agent's mixture of futures; histories [N, hist_steps, 2].
 
@@ -131,6 +132,7 @@ class Model:
         may differ), lengthened by repeating the oldest position (as `mfp-cli replay --pad`).
         context: [N, 3, context_height, context_width] crops (uint8 or float, raw 0..255),
         required by use_context models (see `rasterize`).
+        memory: the place's SceneMemory, read by scene_flow models (ValueError for others).
 
         ValueError for malformed input; ModelError if the network overflows to non-finite
         values (a model file with absurd weights)."""
@@ -164,6 +166,7 @@ class Model:
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
         context: Optional[ArrayLike] = None,
+        memory: Optional["SceneMemory"] = None,
     ) -> npt.NDArray[np.float64]:
         """[N] exact trajectory log-likelihood (nats) of futures [N, fut_steps, 2], each within
         1e5 of its agent's current position."""
@@ -174,6 +177,7 @@ class Model:
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
         context: Optional[ArrayLike] = None,
+        memory: Optional["SceneMemory"] = None,
     ) -> npt.NDArray[np.float64]:
         """[N, T] per-horizon marginal log-density (nats)."""
     def mode_posterior(
@@ -183,6 +187,7 @@ class Model:
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
         context: Optional[ArrayLike] = None,
+        memory: Optional["SceneMemory"] = None,
     ) -> npt.NDArray[np.float64]:
         """[N, K] posterior over modes given the whole future."""
     def conditional_log_likelihood(
@@ -193,8 +198,24 @@ class Model:
         neighbors: Neighbors = None,
         headings: Optional[ArrayLike] = None,
         context: Optional[ArrayLike] = None,
+        memory: Optional["SceneMemory"] = None,
     ) -> npt.NDArray[np.float64]:
         """[N] log-likelihood of the others' futures given the plans (paper Eq. 6); NaN for given agents."""
+
+class SceneMemory:
+    """What a place has seen move, for models with the scene_flow prior: at most `capacity`
+    samples of the model's memory_seconds (the oldest go first)."""
+    def __init__(self, model: Model, capacity: int = 65536) -> None: ...
+    def observe(self, positions: ArrayLike, velocities: ArrayLike, times: Union[float, ArrayLike]) -> None:
+        """Remember [M, 2] world positions with their displacement over the last model step
+        [M, 2] at `times` (seconds, a number or [M]); slower than min_speed is skipped, older
+        than memory_seconds before the newest sample forgotten."""
+    def clear(self) -> None: ...
+    def __len__(self) -> int: ...
+    @property
+    def capacity(self) -> int: ...
+    @property
+    def params(self) -> Dict[str, float]: ...
 
 def random_model_bytes(config: Optional[Dict[str, Any]] = None, seed: int = 0) -> bytes:
     """Bytes of a model file with seeded random weights."""

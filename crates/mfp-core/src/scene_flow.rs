@@ -1,0 +1,278 @@
+//! The place's own past motion (`training/mfp_train/scene_flow.py`, weights/README.md "A lead"):
+//! a bounded memory of the motion seen in a scene, and the path of an agent that keeps its speed
+//! while its velocity turns, step by step, toward the flow of the remembered agents that passed
+//! the same place going the same way.
+//!
+//! At future step s the velocity `v_s` (a displacement per step, world frame) relaxes toward the
+//! kernel average `f(p_s)` of the remembered velocities `V_j` at positions `P_j`:
+//!
+//! ```text
+//! w_j = exp(-|p_s - P_j|² / 2h²) · max(0, cos∠(v_s, V_j))^m     (0 beyond `CUTOFF_RADII`·h)
+//! f = Σ w_j V_j / Σ w_j,   c = Σ w_j / (Σ w_j + κ)
+//! v_{s+1} = |v_0| · unit((1 − βc) v_s + βc f)
+//! ```
+//!
+//! An empty memory, a place nobody passed, or an agent slower than `min_speed` give constant
+//! velocity exactly. Samples slower than `min_speed` (parked, standing) are not remembered.
+//! Nothing here allocates once the memory has reached its capacity: the grid index is a sorted
+//! vector rebuilt in place after each batch of observations.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{MfpError, Result};
+
+/// Radii beyond which a remembered sample weighs nothing (`exp(-8)` ≈ 3e-4 at 4), so a query
+/// reads only the 3 × 3 grid cells around the agent.
+pub const CUTOFF_RADII: f64 = 4.0;
+
+/// Largest memory a caller may ask for (the grid index stores sample slots as `u32`).
+pub const MAX_CAPACITY: usize = 1 << 24;
+
+/// The prior's parameters, as `scene_flow` in a model file's config.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlowParams {
+    /// Kernel radius h, metres: how near a remembered sample must be.
+    pub radius: f64,
+    /// β in [0, 1]: how far each step turns toward the flow (0: constant velocity).
+    pub relax: f64,
+    /// m ≥ 0: only samples going the agent's way count (0: every direction alike).
+    pub direction_power: f64,
+    /// κ > 0: the kernel mass at which the flow is trusted half-way.
+    pub confidence: f64,
+    /// Metres per step below which an agent or a sample is not moving.
+    pub min_speed: f64,
+    /// Seconds a memory keeps (the model was trained with memories this long).
+    pub memory_seconds: f64,
+}
+
+impl FlowParams {
+    /// The parameters the pedestrian validation chose (h 2 m, β 0.2; 0.05 m per 0.4 s step).
+    pub const PEDESTRIANS: FlowParams = FlowParams {
+        radius: 2.0,
+        relax: 0.2,
+        direction_power: 4.0,
+        confidence: 1.0,
+        min_speed: 0.05,
+        memory_seconds: 30.0,
+    };
+
+    /// Refuses parameters outside their ranges, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &str, why: &str, v: f64| {
+            Err(MfpError::argument(
+                &format!("scene_flow.{field}"),
+                format!("{why}, got {v}"),
+            ))
+        };
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return bad("radius", "must be a positive number of metres", self.radius);
+        }
+        if !(0.0..=1.0).contains(&self.relax) {
+            return bad("relax", "must lie in [0, 1]", self.relax);
+        }
+        if !(self.direction_power.is_finite() && self.direction_power >= 0.0) {
+            return bad(
+                "direction_power",
+                "must be finite and >= 0",
+                self.direction_power,
+            );
+        }
+        if !(self.confidence.is_finite() && self.confidence > 0.0) {
+            return bad("confidence", "must be finite and > 0", self.confidence);
+        }
+        if !(self.min_speed.is_finite() && self.min_speed >= 0.0) {
+            return bad("min_speed", "must be finite and >= 0", self.min_speed);
+        }
+        if !(self.memory_seconds.is_finite() && self.memory_seconds > 0.0) {
+            return bad(
+                "memory_seconds",
+                "must be a positive number of seconds",
+                self.memory_seconds,
+            );
+        }
+        Ok(())
+    }
+
+    fn cell(&self) -> f64 {
+        CUTOFF_RADII * self.radius
+    }
+}
+
+/// One remembered observation: where an agent was at `time` and its displacement over the last
+/// model step (world frame, metres per step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowSample {
+    pub time: f64,
+    pub position: [f64; 2],
+    pub velocity: [f64; 2],
+}
+
+/// What a scene has seen move: at most `capacity` samples of the last `memory_seconds` (the
+/// oldest go first), indexed on a grid of cells `CUTOFF_RADII · radius` wide.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneMemory {
+    params: FlowParams,
+    capacity: usize,
+    samples: VecDeque<FlowSample>,
+    /// (cell x, cell y, slot in `samples`), sorted: a cell's samples are one contiguous run.
+    index: Vec<(i64, i64, u32)>,
+}
+
+impl SceneMemory {
+    /// An empty memory for `params`, keeping `params.memory_seconds` and at most `capacity`
+    /// samples (1..=[`MAX_CAPACITY`]), allocated up front.
+    pub fn new(params: FlowParams, capacity: usize) -> Result<Self> {
+        params.validate()?;
+        if capacity == 0 || capacity > MAX_CAPACITY {
+            return Err(MfpError::argument(
+                "capacity",
+                format!("must lie in 1..={MAX_CAPACITY}, got {capacity}"),
+            ));
+        }
+        Ok(SceneMemory {
+            params,
+            capacity,
+            samples: VecDeque::with_capacity(capacity),
+            index: Vec::with_capacity(capacity),
+        })
+    }
+
+    pub fn params(&self) -> &FlowParams {
+        &self.params
+    }
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+    /// Samples remembered now.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+    /// The remembered samples, oldest observed first.
+    pub fn samples(&self) -> impl Iterator<Item = &FlowSample> {
+        self.samples.iter()
+    }
+    /// Forget everything (a new scene or a relocalised map frame).
+    pub fn clear(&mut self) {
+        self.samples.clear();
+        self.index.clear();
+    }
+
+    /// Remember a batch of observations (one tick's agents, say), then forget what is older
+    /// than `memory_seconds` before the newest sample and what exceeds the capacity. Samples slower than
+    /// `min_speed` are skipped (they carry no direction). A non-finite sample refuses the whole
+    /// batch, naming its index, and leaves the memory as it was.
+    pub fn observe(&mut self, batch: &[FlowSample]) -> Result<()> {
+        for (i, s) in batch.iter().enumerate() {
+            let finite =
+                s.time.is_finite() && s.position.iter().chain(&s.velocity).all(|v| v.is_finite());
+            if !finite {
+                return Err(MfpError::argument(
+                    "samples",
+                    format!("sample {i} is not finite: {s:?}"),
+                ));
+            }
+        }
+        for s in batch {
+            if speed(s.velocity) > self.params.min_speed {
+                if self.samples.len() == self.capacity {
+                    self.samples.pop_front();
+                }
+                self.samples.push_back(*s);
+            }
+        }
+        if let Some(newest) = self.samples.iter().map(|s| s.time).reduce(f64::max) {
+            let oldest_kept = newest - self.params.memory_seconds;
+            self.samples.retain(|s| s.time >= oldest_kept);
+        }
+        self.reindex();
+        Ok(())
+    }
+
+    fn reindex(&mut self) {
+        let cell = self.params.cell();
+        self.index.clear();
+        self.index
+            .extend(self.samples.iter().enumerate().map(|(slot, s)| {
+                let (cx, cy) = cell_of(s.position, cell);
+                (cx, cy, slot as u32)
+            }));
+        self.index.sort_unstable();
+    }
+
+    /// The kernel mass and the weighted velocity sum (Σw, Σw·V) at `p` for an agent heading
+    /// along the unit vector `heading`.
+    fn flow_at(&self, p: [f64; 2], heading: [f64; 2]) -> (f64, [f64; 2]) {
+        let prm = &self.params;
+        let (cx, cy) = cell_of(p, prm.cell());
+        let reach2 = (CUTOFF_RADII * prm.radius).powi(2);
+        let inv_2h2 = 1.0 / (2.0 * prm.radius * prm.radius);
+        let (mut mass, mut sum) = (0.0, [0.0; 2]);
+        for x in cx.saturating_sub(1)..=cx.saturating_add(1) {
+            for y in cy.saturating_sub(1)..=cy.saturating_add(1) {
+                let lo = self.index.partition_point(|e| (e.0, e.1) < (x, y));
+                let run = self.index[lo..].iter().take_while(|e| e.0 == x && e.1 == y);
+                for &(_, _, slot) in run {
+                    let s = &self.samples[slot as usize];
+                    let d = [p[0] - s.position[0], p[1] - s.position[1]];
+                    let d2 = d[0] * d[0] + d[1] * d[1];
+                    if d2 > reach2 {
+                        continue;
+                    }
+                    let sv = speed(s.velocity);
+                    let cos = (heading[0] * s.velocity[0] + heading[1] * s.velocity[1]) / sv;
+                    let w = (-d2 * inv_2h2).exp() * cos.max(0.0).powf(prm.direction_power);
+                    mass += w;
+                    sum[0] += w * s.velocity[0];
+                    sum[1] += w * s.velocity[1];
+                }
+            }
+        }
+        (mass, sum)
+    }
+
+    /// `out[s]`: the position after s + 1 steps (world frame) of an agent now at `position`
+    /// with velocity `velocity` (metres per step), for as many steps as `out` holds.
+    pub fn flow_path(&self, position: [f64; 2], velocity: [f64; 2], out: &mut [[f64; 2]]) {
+        let prm = &self.params;
+        let speed0 = speed(velocity);
+        let turns = prm.relax > 0.0 && speed0 > prm.min_speed && !self.samples.is_empty();
+        let (mut p, mut v) = (position, velocity);
+        for o in out.iter_mut() {
+            if turns {
+                let n = speed(v).max(1e-12);
+                let (mass, sum) = self.flow_at(p, [v[0] / n, v[1] / n]);
+                let c = mass / (mass + prm.confidence);
+                if c > 0.0 {
+                    let flow = [sum[0] / mass, sum[1] / mass];
+                    let (a, b) = (1.0 - prm.relax * c, prm.relax * c);
+                    let turned = [a * v[0] + b * flow[0], a * v[1] + b * flow[1]];
+                    let norm = speed(turned);
+                    // Keep the speed; a blend that cancels (the flow exactly opposite) keeps v.
+                    if norm > 1e-12 {
+                        v = [turned[0] / norm * speed0, turned[1] / norm * speed0];
+                    }
+                }
+            }
+            p = [p[0] + v[0], p[1] + v[1]];
+            *o = p;
+        }
+    }
+}
+
+fn speed(v: [f64; 2]) -> f64 {
+    v[0].hypot(v[1])
+}
+
+/// The grid cell of `p` (saturating far from the origin: coordinates are finite here).
+fn cell_of(p: [f64; 2], cell: f64) -> (i64, i64) {
+    ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64)
+}
+
+#[cfg(test)]
+mod tests;

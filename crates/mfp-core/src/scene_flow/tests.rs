@@ -1,0 +1,225 @@
+use super::*;
+
+fn memory(capacity: usize) -> SceneMemory {
+    SceneMemory::new(FlowParams::PEDESTRIANS, capacity).unwrap()
+}
+
+fn sample(time: f64, position: [f64; 2], velocity: [f64; 2]) -> FlowSample {
+    FlowSample {
+        time,
+        position,
+        velocity,
+    }
+}
+
+/// Constant velocity as the path sums it, step by step.
+fn straight(p: [f64; 2], v: [f64; 2], steps: usize) -> Vec<[f64; 2]> {
+    let mut out = Vec::new();
+    let mut q = p;
+    for _ in 0..steps {
+        q = [q[0] + v[0], q[1] + v[1]];
+        out.push(q);
+    }
+    out
+}
+
+fn path(mem: &SceneMemory, p: [f64; 2], v: [f64; 2], steps: usize) -> Vec<[f64; 2]> {
+    let mut out = vec![[0.0; 2]; steps];
+    mem.flow_path(p, v, &mut out);
+    out
+}
+
+/// A field of samples flowing along +y around the origin.
+fn northward(mem: &mut SceneMemory) {
+    let mut batch = Vec::new();
+    for i in -5..=5 {
+        for j in -5..=20 {
+            batch.push(sample(0.0, [i as f64 * 0.5, j as f64 * 0.5], [0.0, 0.5]));
+        }
+    }
+    mem.observe(&batch).unwrap();
+}
+
+#[test]
+fn nothing_remembered_nobody_moving_or_no_relaxation_is_constant_velocity_bit_for_bit() {
+    let (p, v) = ([1.5, -2.0], [0.4, 0.1]);
+    assert_eq!(path(&memory(8), p, v, 12), straight(p, v, 12));
+    let mut mem = memory(1000);
+    northward(&mut mem);
+    // Standing (slower than min_speed): no direction to turn.
+    let slow = [0.03, 0.0];
+    assert_eq!(path(&mem, p, slow, 12), straight(p, slow, 12));
+    let mut params = FlowParams::PEDESTRIANS;
+    params.relax = 0.0;
+    let mut frozen = SceneMemory::new(params, 1000).unwrap();
+    northward(&mut frozen);
+    assert_eq!(path(&frozen, p, v, 12), straight(p, v, 12));
+}
+
+#[test]
+fn the_flow_turns_the_agent_and_keeps_its_speed() {
+    let mut mem = memory(1000);
+    northward(&mut mem);
+    // Heading north-east into a northward flow: the path bends north, every step as long as
+    // the first.
+    let v = [0.35, 0.35];
+    let out = path(&mem, [0.0, 0.0], v, 12);
+    let mut prev = [0.0, 0.0];
+    let speed0 = speed(v);
+    let mut angle_prev = std::f64::consts::FRAC_PI_4;
+    for (s, q) in out.iter().enumerate() {
+        let d = [q[0] - prev[0], q[1] - prev[1]];
+        assert!((speed(d) - speed0).abs() < 1e-12, "step {s}: {d:?}");
+        let angle = d[1].atan2(d[0]);
+        assert!(
+            angle > angle_prev - 1e-12,
+            "step {s} turns away from the flow"
+        );
+        angle_prev = angle;
+        prev = *q;
+    }
+    assert!(
+        angle_prev > 1.2,
+        "after 12 steps the heading is {angle_prev} rad"
+    );
+}
+
+#[test]
+fn samples_going_the_other_way_or_beyond_the_cutoff_do_not_count() {
+    let (p, v) = ([0.0, 0.0], [0.0, -0.5]);
+    let mut mem = memory(1000);
+    northward(&mut mem);
+    assert_eq!(path(&mem, p, v, 12), straight(p, v, 12));
+    // One sample going north-east, just inside and just outside the cutoff east of an agent
+    // going north (which stays on x = 0: the sample's pull is along +x).
+    let h = FlowParams::PEDESTRIANS.radius;
+    for (x, counts) in [
+        (CUTOFF_RADII * h - 1e-6, true),
+        (CUTOFF_RADII * h + 1e-6, false),
+    ] {
+        let mut one = memory(8);
+        one.observe(&[sample(0.0, [x, 0.0], [0.3, 0.3])]).unwrap();
+        let first = path(&one, [0.0, 0.0], [0.0, 0.4], 1)[0];
+        assert_eq!(first[0] > 0.0, counts, "sample at {x}: {first:?}");
+    }
+}
+
+#[test]
+fn the_grid_finds_what_a_search_of_every_sample_finds() {
+    // Pseudo-random samples over 60 m (many cells, negative coordinates included), compared
+    // with the kernel summed over every sample.
+    let mut state = 12345u64;
+    let mut rnd = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut batch = Vec::new();
+    for _ in 0..3000 {
+        let pos = [rnd() * 60.0 - 30.0, rnd() * 60.0 - 30.0];
+        let a: f64 = rnd() * 0.8 + 0.3;
+        batch.push(sample(0.0, pos, [0.5 * a.cos(), 0.5 * a.sin()]));
+    }
+    let mut mem = memory(4096);
+    mem.observe(&batch).unwrap();
+    let prm = FlowParams::PEDESTRIANS;
+    for q in 0..200 {
+        let p = [rnd() * 60.0 - 30.0, rnd() * 60.0 - 30.0];
+        let a: f64 = rnd() * std::f64::consts::TAU;
+        let heading = [a.cos(), a.sin()];
+        let (mass, sum) = mem.flow_at(p, heading);
+        let (mut m2, mut s2) = (0.0, [0.0; 2]);
+        for s in &batch {
+            let d2 = (p[0] - s.position[0]).powi(2) + (p[1] - s.position[1]).powi(2);
+            if d2 <= (CUTOFF_RADII * prm.radius).powi(2) {
+                let cos =
+                    (heading[0] * s.velocity[0] + heading[1] * s.velocity[1]) / speed(s.velocity);
+                let w = (-d2 / (2.0 * prm.radius.powi(2))).exp()
+                    * cos.max(0.0).powf(prm.direction_power);
+                m2 += w;
+                s2[0] += w * s.velocity[0];
+                s2[1] += w * s.velocity[1];
+            }
+        }
+        assert!(
+            (mass - m2).abs() <= 1e-12 * (1.0 + m2),
+            "query {q}: {mass} vs {m2}"
+        );
+        assert!(
+            (sum[0] - s2[0]).abs() <= 1e-12 * (1.0 + m2)
+                && (sum[1] - s2[1]).abs() <= 1e-12 * (1.0 + m2)
+        );
+    }
+}
+
+#[test]
+fn the_memory_keeps_its_span_and_its_capacity() {
+    let mut params = FlowParams::PEDESTRIANS;
+    params.memory_seconds = 2.0;
+    let mut mem = SceneMemory::new(params, 5).unwrap();
+    for t in 0..4 {
+        let tick: Vec<_> = (0..2)
+            .map(|i| sample(t as f64, [i as f64, t as f64], [0.0, 0.5]))
+            .collect();
+        mem.observe(&tick).unwrap();
+    }
+    // The capacity keeps the newest 5 of the 8 samples; the span (t >= 3 - 2) all of those.
+    let times: Vec<f64> = mem.samples().map(|s| s.time).collect();
+    assert_eq!(times, vec![1.0, 2.0, 2.0, 3.0, 3.0]);
+    mem.observe(&[sample(10.0, [0.0, 0.0], [0.5, 0.0])])
+        .unwrap();
+    assert_eq!(mem.len(), 1);
+    // Standing samples are not remembered.
+    mem.observe(&[sample(10.0, [0.0, 0.0], [0.01, 0.0])])
+        .unwrap();
+    assert_eq!(mem.len(), 1);
+    mem.clear();
+    assert!(mem.is_empty());
+    assert_eq!(
+        path(&mem, [0.0, 0.0], [0.5, 0.0], 3),
+        straight([0.0, 0.0], [0.5, 0.0], 3)
+    );
+}
+
+#[test]
+fn untrusted_input_is_refused_by_name_and_changes_nothing() {
+    let mut mem = memory(8);
+    mem.observe(&[sample(0.0, [0.0, 0.0], [0.5, 0.0])]).unwrap();
+    let err = mem
+        .observe(&[
+            sample(1.0, [0.0, 0.0], [0.5, 0.0]),
+            sample(1.0, [f64::NAN, 0.0], [0.5, 0.0]),
+        ])
+        .unwrap_err();
+    assert!(err.to_string().contains("sample 1 is not finite"), "{err}");
+    assert_eq!(mem.len(), 1);
+    let mut p = FlowParams::PEDESTRIANS;
+    p.radius = 0.0;
+    let err = SceneMemory::new(p, 8).unwrap_err().to_string();
+    assert!(err.contains("scene_flow.radius"), "{err}");
+    p = FlowParams::PEDESTRIANS;
+    p.relax = 1.5;
+    assert!(p
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("scene_flow.relax"));
+    p = FlowParams::PEDESTRIANS;
+    p.memory_seconds = f64::INFINITY;
+    assert!(p
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("scene_flow.memory_seconds"));
+    assert!(SceneMemory::new(FlowParams::PEDESTRIANS, 0)
+        .unwrap_err()
+        .to_string()
+        .contains("`capacity`"));
+    // Far from the origin the grid saturates rather than overflowing.
+    let mut far = memory(8);
+    far.observe(&[sample(0.0, [1e300, -1e300], [0.5, 0.0])])
+        .unwrap();
+    let out = path(&far, [1e300, -1e300], [0.5, 0.0], 2);
+    assert!(out.iter().all(|q| q[0].is_finite() && q[1].is_finite()));
+}
