@@ -41,6 +41,7 @@ pub fn run(data: &[u8]) {
         timeout: 1.0,
         frame_id: "map",
         hdr_samples: 64,
+        scene_memory: true,
     };
     let _ = replay::run(&args);
     // Nothing half-written: the directory holds the input and at most the finished output.

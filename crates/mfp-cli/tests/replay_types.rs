@@ -564,29 +564,25 @@ fn a_scene_flow_pedestrian_model_remembers_its_own_class_and_turns_with_it() {
         (s(&p), Model::load(&p).unwrap().hash().to_string())
     };
     let ((cv, cv_hash), (fl, fl_hash)) = (write("cv", &cv_config), write("flow", &flow_config));
-    let run = |bend: bool, car: Option<&str>, ped: &str, hash: &str| {
-        let tag = format!("{bend}-{car:?}-{}", ped.len());
+    let run_with = |bend: bool, car: Option<&str>, ped: &str, hash: &str, extra: &[&str]| {
+        let tag = format!("{bend}-{car:?}-{}-{}", ped.len(), extra.len());
         let (log, out) = (
             dir.join(format!("{tag}.mcap")),
             dir.join(format!("{tag}.mfp.mcap")),
         );
         walkway_log(&log, bend, car);
-        replay(
-            &log,
-            &out,
-            &[
-                "--model",
-                &format!("vehicle={veh}"),
-                "--model",
-                &format!("pedestrian={ped}"),
-            ],
-        );
+        let (vehicle, pedestrian) = (format!("vehicle={veh}"), format!("pedestrian={ped}"));
+        let mut flags = vec!["--model", vehicle.as_str(), "--model", pedestrian.as_str()];
+        flags.extend_from_slice(extra);
+        replay(&log, &out, &flags);
         // The walkers' means (the car, when it is a pedestrian, left out).
         let mut m = pedestrian_means(&out, hash);
         m.retain(|(_, id), _| id.starts_with('p'));
         assert!(!m.is_empty());
         m
     };
+    let run =
+        |bend: bool, car: Option<&str>, ped: &str, hash: &str| run_with(bend, car, ped, hash, &[]);
     let worst = |a: &BTreeMap<(u64, String), Vec<f64>>, b: &BTreeMap<(u64, String), Vec<f64>>| {
         assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
         a.iter()
@@ -611,6 +607,9 @@ fn a_scene_flow_pedestrian_model_remembers_its_own_class_and_turns_with_it() {
         d > 0.2,
         "bent walkway: the memory moved the means by only {d} m"
     );
+    // --no-scene-memory: the scene_flow model is the constant-velocity one again, bit for bit.
+    let plain = run_with(true, None, &fl, &fl_hash, &["--no-scene-memory"]);
+    assert_eq!(worst(&run(true, None, &cv, &cv_hash), &plain), 0.0);
     // The car crossing at 45° is in the pedestrian model's scene either way (a neighbour, rolled
     // out with the same prior); only as a pedestrian does it enter the memory and turn them.
     let as_car = run(false, Some("car"), &fl, &fl_hash);

@@ -58,6 +58,10 @@ pub struct Args {
     /// Leave the per-step covariances out of /mfp/predictions.
     #[arg(long)]
     pub no_covariances: bool,
+    /// Give `scene_flow` models (the pedestrian default) no scene memory: they then predict from
+    /// constant velocity, as on data where the memory does not help (weights/README.md).
+    #[arg(long)]
+    pub no_scene_memory: bool,
 }
 
 pub fn run(a: &Args) -> CliResult<Outcome> {
@@ -85,6 +89,7 @@ pub fn run(a: &Args) -> CliResult<Outcome> {
         timeout: a.timeout,
         frame_id: &a.frame_id,
         hdr_samples: a.hdr_samples,
+        scene_memory: !a.no_scene_memory,
     };
     replay::run_with(&args, profile, &replay::Stop::on_signals())
 }

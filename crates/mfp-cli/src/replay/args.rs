@@ -42,6 +42,8 @@ pub struct ReplayArgs<'a> {
     pub frame_id: &'a str,
     /// Monte-Carlo draws per HDR level (calibration).
     pub hdr_samples: usize,
+    /// Keep a scene memory for `scene_flow` models (false: they predict from constant velocity).
+    pub scene_memory: bool,
 }
 
 impl<'a> ReplayArgs<'a> {
@@ -61,6 +63,7 @@ impl<'a> ReplayArgs<'a> {
             timeout: 1.0,
             frame_id: "map",
             hdr_samples: mfp_core::calibration::DEFAULT_SAMPLES,
+            scene_memory: true,
         }
     }
 }

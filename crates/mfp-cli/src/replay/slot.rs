@@ -61,6 +61,9 @@ impl<'a> Slot<'a> {
         // Sensors rarely tick exactly at the model's rate: carry an agent up to two steps past
         // its latest observation (constant velocity) before calling it stale.
         tcfg.max_extrapolation = 2.0 * cfg.dt;
+        if !args.scene_memory {
+            tcfg.scene_flow = None;
+        }
         let dt_ns = (cfg.dt * 1e9).round().max(1.0);
         let score_lag = (args.timeout * 1e9 / dt_ns).ceil() as u64 + 1;
         tcfg.keep_ticks = cfg.hist_steps + cfg.fut_steps + score_lag as usize + 2;
