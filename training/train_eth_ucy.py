@@ -133,30 +133,33 @@ def main(argv=None):
     torch.manual_seed(args.seed)
     t0 = time.time()
     recordings = training_scenes(args.split)
-    va = load_windows(args.data, "val", recordings)
-    # Training windows with the recording each comes from (for --scene-balance), in file order.
-    tr, labels = [], []
-    for rec in recordings:
-        w = load_windows(args.data, "train", [rec])
-        tr += w
-        labels += [rec] * len(w)
-    if args.max_train_scenes:
-        # A seeded random subset across all training scenes (the first ones are all one file).
-        pick = sorted(np.random.default_rng(args.seed).permutation(len(tr))[: args.max_train_scenes])
-        tr, labels = [tr[i] for i in pick], [labels[i] for i in pick]
-    if args.time_aug:
-        n0 = len(tr)
+    tr_base = va_base = None
+    if not args.scene_flow:
+        # Training windows with the recording each comes from (for --scene-balance), in file order.
+        va = load_windows(args.data, "val", recordings)
+        tr, labels = [], []
         for rec in recordings:
-            w = time_scaled_windows(args.data, "train", [rec], args.time_aug)
+            w = load_windows(args.data, "train", [rec])
             tr += w
             labels += [rec] * len(w)
-        print(f"time-scale augmentation x{args.time_aug}: {len(tr) - n0} more train scenes", flush=True)
-    if args.reverse_aug:
-        # Walking is close to time-reversible: each window played backwards is one more scene.
-        tr += [w[:, ::-1].copy() for w in tr]
-        labels += labels
-    tr_base = va_base = None
-    if args.scene_flow:
+        if args.max_train_scenes:
+            # A seeded random subset across all training scenes (the first ones are all one file).
+            pick = sorted(np.random.default_rng(args.seed).permutation(len(tr))[: args.max_train_scenes])
+            tr, labels = [tr[i] for i in pick], [labels[i] for i in pick]
+        if args.time_aug:
+            n0 = len(tr)
+            for rec in recordings:
+                w = time_scaled_windows(args.data, "train", [rec], args.time_aug)
+                tr += w
+                labels += [rec] * len(w)
+            print(f"time-scale augmentation x{args.time_aug}: {len(tr) - n0} more train scenes", flush=True)
+        if args.reverse_aug:
+            # Walking is close to time-reversible: each window played backwards is one more scene.
+            tr += [w[:, ::-1].copy() for w in tr]
+            labels += labels
+    else:
+        # The same windows (every file, then its resampled copies), each with its path from the
+        # file's causal memory.
         fp = flow_params_from_config(flow_config(args)["scene_flow"])
         tr, labels, tr_base, va, va_base = [], [], [], [], []
         for rec in recordings:
