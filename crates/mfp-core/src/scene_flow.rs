@@ -14,8 +14,8 @@
 //!
 //! An empty memory, a place nobody passed, or an agent slower than `min_speed` give constant
 //! velocity exactly. Samples slower than `min_speed` (parked, standing) are not remembered.
-//! Nothing here allocates once the memory has reached its capacity: the grid index is a sorted
-//! vector rebuilt in place after each batch of observations.
+//! Nothing here allocates once the memory has reached its capacity (and seen its largest
+//! batch): the grid index is a sorted vector into which each batch is merged in place.
 
 use std::collections::VecDeque;
 
@@ -110,6 +110,34 @@ pub struct FlowSample {
     pub velocity: [f64; 2],
 }
 
+/// One sample as the grid index holds it: its cell and slot (the sort key) and what a query
+/// reads, inline, so that a query scans each cell's run contiguously instead of fetching the
+/// samples from all over the memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    cell: (i64, i64),
+    slot: u32,
+    position: [f64; 2],
+    velocity: [f64; 2],
+    /// 1 / |velocity| (stored samples are faster than `min_speed` ≥ 0, so finite).
+    inv_speed: f64,
+}
+
+impl Entry {
+    fn of(s: &FlowSample, slot: usize, cell: f64) -> Entry {
+        Entry {
+            cell: cell_of(s.position, cell),
+            slot: slot as u32,
+            position: s.position,
+            velocity: s.velocity,
+            inv_speed: 1.0 / speed(s.velocity),
+        }
+    }
+    fn key(&self) -> ((i64, i64), u32) {
+        (self.cell, self.slot)
+    }
+}
+
 /// What a scene has seen move: at most `capacity` samples of the last `memory_seconds` (the
 /// oldest go first), indexed on a grid of cells `CUTOFF_RADII · radius` wide.
 #[derive(Debug, Clone, PartialEq)]
@@ -117,8 +145,10 @@ pub struct SceneMemory {
     params: FlowParams,
     capacity: usize,
     samples: VecDeque<FlowSample>,
-    /// (cell x, cell y, slot in `samples`), sorted: a cell's samples are one contiguous run.
-    index: Vec<(i64, i64, u32)>,
+    /// Every sample, sorted by (cell, slot in `samples`): a cell's samples are one contiguous run.
+    index: Vec<Entry>,
+    /// The newest batch's index entries, sorted before they are merged into `index`.
+    fresh: Vec<Entry>,
 }
 
 impl SceneMemory {
@@ -137,6 +167,7 @@ impl SceneMemory {
             capacity,
             samples: VecDeque::with_capacity(capacity),
             index: Vec::with_capacity(capacity),
+            fresh: Vec::new(),
         })
     }
 
@@ -178,31 +209,86 @@ impl SceneMemory {
                 ));
             }
         }
+        let old_len = self.samples.len();
+        let (mut evicted, mut pushed) = (0, 0);
         for s in batch {
             if speed(s.velocity) > self.params.min_speed {
                 if self.samples.len() == self.capacity {
                     self.samples.pop_front();
+                    evicted += 1;
                 }
                 self.samples.push_back(*s);
+                pushed += 1;
             }
         }
+        let mut out_of_order = false;
         if let Some(newest) = self.samples.iter().map(|s| s.time).reduce(f64::max) {
             let oldest_kept = newest - self.params.memory_seconds;
-            self.samples.retain(|s| s.time >= oldest_kept);
+            // Observations arriving in time order expire from the front.
+            while self.samples.front().is_some_and(|s| s.time < oldest_kept) {
+                self.samples.pop_front();
+                evicted += 1;
+            }
+            if self.samples.iter().any(|s| s.time < oldest_kept) {
+                self.samples.retain(|s| s.time >= oldest_kept);
+                out_of_order = true;
+            }
         }
-        self.reindex();
+        if out_of_order || evicted >= old_len {
+            self.reindex();
+        } else {
+            // Only old samples left, all from the front: the old entries stay sorted.
+            self.merge_newest(evicted, pushed);
+        }
         Ok(())
+    }
+
+    /// The index after `evicted` samples left the front and the last `pushed` arrived: the
+    /// survivors' slots shift down, the newcomers' entries are sorted and merged in from the back
+    /// (linear in the memory, where a rebuild sorts it all).
+    fn merge_newest(&mut self, evicted: usize, pushed: usize) {
+        let cell = self.params.cell();
+        let gone = evicted as u32;
+        self.index.retain_mut(|e| {
+            let keep = e.slot >= gone;
+            e.slot = e.slot.wrapping_sub(gone);
+            keep
+        });
+        let first = self.samples.len() - pushed;
+        self.fresh.clear();
+        self.fresh.extend(
+            self.samples
+                .range(first..)
+                .enumerate()
+                .map(|(i, s)| Entry::of(s, first + i, cell)),
+        );
+        self.fresh.sort_unstable_by_key(Entry::key);
+        let (mut i, mut j) = (self.index.len(), self.fresh.len());
+        if let Some(&pad) = self.fresh.first() {
+            self.index.resize(i + j, pad);
+        }
+        while j > 0 {
+            let k = i + j - 1;
+            if i > 0 && self.index[i - 1].key() > self.fresh[j - 1].key() {
+                self.index[k] = self.index[i - 1];
+                i -= 1;
+            } else {
+                self.index[k] = self.fresh[j - 1];
+                j -= 1;
+            }
+        }
     }
 
     fn reindex(&mut self) {
         let cell = self.params.cell();
         self.index.clear();
-        self.index
-            .extend(self.samples.iter().enumerate().map(|(slot, s)| {
-                let (cx, cy) = cell_of(s.position, cell);
-                (cx, cy, slot as u32)
-            }));
-        self.index.sort_unstable();
+        self.index.extend(
+            self.samples
+                .iter()
+                .enumerate()
+                .map(|(slot, s)| Entry::of(s, slot, cell)),
+        );
+        self.index.sort_unstable_by_key(Entry::key);
     }
 
     /// The kernel mass and the weighted velocity sum (Σw, Σw·V) at `p` for an agent heading
@@ -213,24 +299,27 @@ impl SceneMemory {
         let reach2 = (CUTOFF_RADII * prm.radius).powi(2);
         let inv_2h2 = 1.0 / (2.0 * prm.radius * prm.radius);
         let (mut mass, mut sum) = (0.0, [0.0; 2]);
+        let (y0, y1) = (cy.saturating_sub(1), cy.saturating_add(1));
         for x in cx.saturating_sub(1)..=cx.saturating_add(1) {
-            for y in cy.saturating_sub(1)..=cy.saturating_add(1) {
-                let lo = self.index.partition_point(|e| (e.0, e.1) < (x, y));
-                let run = self.index[lo..].iter().take_while(|e| e.0 == x && e.1 == y);
-                for &(_, _, slot) in run {
-                    let s = &self.samples[slot as usize];
-                    let d = [p[0] - s.position[0], p[1] - s.position[1]];
-                    let d2 = d[0] * d[0] + d[1] * d[1];
-                    if d2 > reach2 {
-                        continue;
-                    }
-                    let sv = speed(s.velocity);
-                    let cos = (heading[0] * s.velocity[0] + heading[1] * s.velocity[1]) / sv;
-                    let w = (-d2 * inv_2h2).exp() * cos.max(0.0).powf(prm.direction_power);
-                    mass += w;
-                    sum[0] += w * s.velocity[0];
-                    sum[1] += w * s.velocity[1];
+            // Cells (x, y0..=y1) are one contiguous run of the sorted index.
+            let lo = self.index.partition_point(|e| e.cell < (x, y0));
+            let run = self.index[lo..]
+                .iter()
+                .take_while(|e| e.cell.0 == x && e.cell.1 <= y1);
+            for e in run {
+                let d = [p[0] - e.position[0], p[1] - e.position[1]];
+                let d2 = d[0] * d[0] + d[1] * d[1];
+                if d2 > reach2 {
+                    continue;
                 }
+                let cos = (heading[0] * e.velocity[0] + heading[1] * e.velocity[1]) * e.inv_speed;
+                if cos <= 0.0 && prm.direction_power > 0.0 {
+                    continue; // going the other way or across: weight 0
+                }
+                let w = (-d2 * inv_2h2).exp() * direction_weight(cos.max(0.0), prm.direction_power);
+                mass += w;
+                sum[0] += w * e.velocity[0];
+                sum[1] += w * e.velocity[1];
             }
         }
         (mass, sum)
@@ -262,6 +351,16 @@ impl SceneMemory {
             p = [p[0] + v[0], p[1] + v[1]];
             *o = p;
         }
+    }
+}
+
+/// `cos^m`; the usual m = 4 by two squarings (a tenth of `powf`'s time).
+fn direction_weight(cos: f64, m: f64) -> f64 {
+    if m == 4.0 {
+        let c2 = cos * cos;
+        c2 * c2
+    } else {
+        cos.powf(m)
     }
 }
 

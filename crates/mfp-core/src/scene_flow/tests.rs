@@ -154,6 +154,47 @@ fn the_grid_finds_what_a_search_of_every_sample_finds() {
 }
 
 #[test]
+fn merging_each_batch_into_the_index_gives_what_a_rebuild_gives() {
+    // Batches of 0-40 samples (a sixth standing), mostly in time order, now and then late
+    // (expiring from the middle) or larger than the whole memory; capacity and span both bind.
+    let mut state = 777u64;
+    let mut rnd = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut params = FlowParams::PEDESTRIANS;
+    params.memory_seconds = 3.0;
+    let mut mem = SceneMemory::new(params, 64).unwrap();
+    let (mut t, mut merged) = (0.0, 0);
+    for round in 0..400 {
+        t += 0.1;
+        let n = if round % 97 == 96 {
+            90
+        } else {
+            (rnd() * 40.0) as usize
+        };
+        let late = round % 13 == 12;
+        let batch: Vec<_> = (0..n)
+            .map(|i| {
+                let time = if late { t - 2.5 - rnd() } else { t };
+                let v = if i % 6 == 0 { 0.01 } else { 0.4 };
+                sample(time, [rnd() * 40.0 - 20.0, rnd() * 40.0 - 20.0], [v, 0.1])
+            })
+            .collect();
+        let before = mem.len();
+        mem.observe(&batch).unwrap();
+        let mut rebuilt = mem.clone();
+        rebuilt.reindex();
+        assert_eq!(mem.index, rebuilt.index, "round {round}");
+        assert_eq!(mem.index.len(), mem.len());
+        merged += usize::from(before > 0 && !late && n < 64);
+    }
+    assert!(merged > 300, "only {merged} batches took the merge path");
+}
+
+#[test]
 fn the_memory_keeps_its_span_and_its_capacity() {
     let mut params = FlowParams::PEDESTRIANS;
     params.memory_seconds = 2.0;
