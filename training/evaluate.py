@@ -86,9 +86,7 @@ class CliBackend:
     def __init__(self, path):
         self.path = path
         self.time_corr = file_time_correlation(path)
-        if memory_seconds(path, None) is not None:
-            sys.exit(f"{path}: a scene_flow model reads a scene memory, which `mfp-cli predict` has no "
-                     "input for; use --backend mfp or torch")
+        self.flow = memory_seconds(path, None) is not None
         for prof in ("release", "debug"):
             exe = os.path.join(REPO, "target", prof, "mfp-cli")
             if os.path.exists(exe):
@@ -98,18 +96,22 @@ class CliBackend:
             sys.exit("mfp-cli not built: cargo build -p mfp-cli")
         self.tmp = tempfile.mkdtemp()
 
-    def _scene(self, hist, headings=None):
+    def _scene(self, hist, headings=None, memory=None):
         path = os.path.join(self.tmp, "scene.json")
         agents = [{"id": str(i), "history": h.tolist()} for i, h in enumerate(hist)]
         if headings is not None:
             for a, hd in zip(agents, headings):
                 a["heading"] = float(hd)
+        doc = {"agents": agents}
+        if self.flow and memory is not None and len(memory[0]):
+            # SCENE.json's memory (README "mfp-cli"): the samples of a scene_flow model's memory.
+            doc["memory"] = {"positions": np.asarray(memory[0]).tolist(), "velocities": np.asarray(memory[1]).tolist()}
         with open(path, "w") as f:
-            json.dump({"agents": agents}, f)
+            json.dump(doc, f)
         return path
 
     def predict(self, hist, rollout, seed, headings=None, memory=None):
-        out = subprocess.run([self.exe, "predict", "--model", self.path, "--scene", self._scene(hist, headings),
+        out = subprocess.run([self.exe, "predict", "--model", self.path, "--scene", self._scene(hist, headings, memory),
                               "--rollout", rollout], check=True, capture_output=True, text=True).stdout
         doc = json.loads(out)
         probs = np.array([a["mode_probs"] for a in doc["agents"]], np.float64)
@@ -125,7 +127,7 @@ class CliBackend:
         fpath = os.path.join(self.tmp, "fut.json")
         with open(fpath, "w") as f:
             json.dump({"futures": {str(i): y.tolist() for i, y in enumerate(fut)}}, f)
-        out = subprocess.run([self.exe, "loglik", "--model", self.path, "--scene", self._scene(hist, headings),
+        out = subprocess.run([self.exe, "loglik", "--model", self.path, "--scene", self._scene(hist, headings, memory),
                               "--futures", fpath], check=True, capture_output=True, text=True).stdout
         return np.array([a["trajectory_loglik"] for a in json.loads(out)["agents"]], np.float64)
 
@@ -415,9 +417,12 @@ def nuscenes_ped_windows(split, data_dir, stride=10, memory_seconds=30.0):
 def evaluate_vehicles(args):
     """The vehicle model on real nuScenes scenes (TEST held out; VAL chose the model) and on the
     simulator's held-out seeds; the pedestrian default on nuScenes pedestrians (never trained on)."""
-    from mfp_train import nuscenes
+    from mfp_train import nuscenes, vehicle_memory
     out = {}
     path = os.path.join(args.weights, "vehicles.safetensors")
+    # A scene_flow model's memory: the scene's vehicle tracks up to each window's present.
+    seconds = memory_seconds(path) if os.path.exists(path) else 30.0
+    strip = (lambda items: [t[:3] for t in items]) if args.no_memory else (lambda items: items)
     real = args.real_data if os.path.isdir(args.real_data) else None
     if os.path.exists(path):
         backend = BACKENDS[args.backend](path)
@@ -427,7 +432,8 @@ def evaluate_vehicles(args):
         if real:
             cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in nuscenes.load_windows("train", real)])
             for split, label in (("test", "nuScenes TEST (held out)"), ("val", "nuScenes VAL (model selection)")):
-                test = [(w["hist"], w["fut"], w["headings"]) for w in nuscenes.load_windows(split, real)]
+                test = strip([(w["hist"], w["fut"], w["headings"], w["memory"])
+                              for w in vehicle_memory.nuscenes_windows(split, real, seconds)])
                 t1 = time.time()
                 model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.2)
                 results[label] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
@@ -437,8 +443,12 @@ def evaluate_vehicles(args):
             import pickle
             with open(args.vehicle_data, "rb") as f:
                 d = pickle.load(f)
-            for sc in sorted({w["scenario"] for w in d["windows"]["test"]}):
-                test = [(w["hist"], w["fut"], w["headings"]) for w in d["windows"]["test"] if w["scenario"] == sc]
+            windows = d["windows"]["test"]
+            if "tracks" in d:
+                windows = vehicle_memory.attach_simulated(windows, d["tracks"], seconds)
+            for sc in sorted({w["scenario"] for w in windows}):
+                test = strip([(w["hist"], w["fut"], w["headings"], w.get("memory")) for w in windows
+                              if w["scenario"] == sc])
                 cv_var = fit_cv_sigma([(w["hist"], w["fut"]) for w in d["windows"]["train"] if w["scenario"] == sc])
                 model, cv, n = evaluate_split(backend, test, cv_var, args.seed, dt=0.2)
                 results[f"simulated {sc}"] = dict(model=model, cv=cv, n_agents=n, n_windows=len(test),
@@ -503,7 +513,7 @@ def stage_line(a):
             parts.append("time-reversal augmentation")
         if a.get("scene_flow"):
             h, beta = a["scene_flow"].split(",")
-            parts.append(f"scene_flow prior (h {h} m, beta {beta}, each window's causal memory of its file's last "
+            parts.append(f"scene_flow prior (h {h} m, beta {beta}, each window's causal memory of its recording's last "
                          f"{a.get('scene_flow_seconds', 30.0):g} s)")
         if a.get("wta"):
             parts.append(f"WTA {a.get('wta')} ({a.get('wta_mode')})")
@@ -534,8 +544,9 @@ def recipe_line(info):
     tc = info.get("time_correlation")
     if tc:
         shrink = f", shrunk by {tc['shrink']:g} toward independent steps" if tc.get("shrink") else ""
+        on = tc["fitted_on"].removeprefix("the ")
         tc = (" Then the correlation of its steps across the horizon (time_correlation) fitted on the "
-              f"{tc['fitted_on']}{shrink}.")
+              f"{on}{shrink}.")
     else:
         tc = ""
     return f"{text}, {minutes} min on 1 CPU thread (torch {info.get('torch', '?')}).{tc}"

@@ -34,7 +34,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from mfp_train import nuscenes  # noqa: E402
+from mfp_train import nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.eth_ucy import default_data_dir, training_scenes  # noqa: E402
 from evaluate import eth_items, memory_seconds, scene_memory  # noqa: E402
 from mfp_train.metrics import ade_fde, sample_mixture, traj_and_marginal  # noqa: E402
@@ -48,13 +48,18 @@ def eth_ucy_pairs(data_dir, split, part, memory_seconds):
     return eth_items(data_dir, training_scenes(split), memory_seconds, part)
 
 
-def vehicle_pairs(sim_path, real_dir, part):
-    """part 'train' or 'val': the simulator's seeds of that split and the nuScenes scenes of it."""
+def vehicle_pairs(sim_path, real_dir, part, memory_seconds):
+    """part 'train' or 'val': the simulator's seeds of that split and the nuScenes scenes of it,
+    each window with its scene's causal memory (read by scene_flow models only)."""
     with open(sim_path, "rb") as f:
-        sim = pickle.load(f)["windows"][part]
-    out = [(w["hist"], w["fut"], w.get("headings"), None) for w in sim]
+        d = pickle.load(f)
+    sim = d["windows"][part]
+    if "tracks" in d:
+        sim = vehicle_memory.attach_simulated(sim, d["tracks"], memory_seconds)
+    out = [(w["hist"], w["fut"], w.get("headings"), w.get("memory")) for w in sim]
     if real_dir and os.path.isdir(real_dir):
-        out += [(w["hist"], w["fut"], w["headings"], None) for w in nuscenes.load_windows(part, real_dir)]
+        out += [(w["hist"], w["fut"], w["headings"], w["memory"])
+                for w in vehicle_memory.nuscenes_windows(part, real_dir, memory_seconds)]
     return out
 
 
@@ -116,7 +121,8 @@ def main(argv=None):
         sys.exit("--vehicles needs --data (the simulator's data.pkl from train_vehicles.sh)")
     model = mfp.Model.load(args.model)
     if args.vehicles:
-        train, val = (vehicle_pairs(args.data, args.real_data, p) for p in ("train", "val"))
+        seconds = memory_seconds(args.model)
+        train, val = (vehicle_pairs(args.data, args.real_data, p, seconds) for p in ("train", "val"))
     else:
         d = args.data or default_data_dir()
         train, val = (eth_ucy_pairs(d, args.split, p, memory_seconds(args.model)) for p in ("train", "val"))

@@ -24,7 +24,8 @@ What is simulated (one random world per seed; details and measured realism in UR
   the windows).
 
 Output (pickle), the structure of make_highway_data.py: ``{"windows": {split: [window]},
-"test_tracks": {(scenario, seed): tracks}, "hz": 10, "args": ...}``, a window being
+"test_tracks": {(scenario, seed): tracks}, "tracks": {str(seed): vehicle tracks}, "hz": 10, "args": ...}``
+("tracks": every seed's vehicles, for scene-flow memories, mfp_train/vehicle_memory.py), a window being
 ``{"hist": [N,16,2], "fut": [N,25,2], "ids", "types", "headings" [N], "moved" [N], "scenario", "t0"}``
 (3 s history at 0.2 s: frames t-30..t step 2; 5 s future: t+2..t+50; a window every 10 frames;
 agents = vehicles present throughout the 81 frames; scenario "urban" or "highway").
@@ -83,6 +84,7 @@ def main(argv=None):
         raise SystemExit("--out is required")
     data = {"train": [], "val": [], "test": []}
     test_tracks = {}
+    vehicle_tracks = {}
     stat_tracks = {}
     t0 = time.time()
     for split, base, count in (("train", 0, args.train_seeds), ("val", 1000, args.val_seeds),
@@ -92,6 +94,7 @@ def main(argv=None):
                               exact_static=args.exact_static)
             ws = scene_windows(tr, seed, args.stride)
             data[split].extend(ws)
+            vehicle_tracks[str(seed)] = {k: t for k, t in tr.items() if t["type"] == "vehicle"}
             if split == "test":
                 test_tracks[("urban", seed)] = tr
             if split == "train" and args.stats:
@@ -100,7 +103,7 @@ def main(argv=None):
                   f"{sum(len(w['ids']) for w in ws)} agent windows ({time.time() - t0:.0f} s)", flush=True)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "wb") as f:
-        pickle.dump({"windows": data, "test_tracks": test_tracks, "hz": HZ, "args": vars(args)}, f)
+        pickle.dump({"windows": data, "test_tracks": test_tracks, "tracks": vehicle_tracks, "hz": HZ, "args": vars(args)}, f)
     print(f"wrote {args.out} in {time.time() - t0:.0f} s: " + ", ".join(
         f"{k} {len(v)} scenes / {sum(len(w['ids']) for w in v)} agents" for k, v in data.items()))
     if args.stats:

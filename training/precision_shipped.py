@@ -28,7 +28,7 @@ except ImportError:
 
 from evaluate import (ade_fde, eth_items, file_time_correlation, memory_seconds, nuscenes_ped_windows,  # noqa: E402
                       scene_memory, traj_and_marginal)
-from mfp_train import nuscenes  # noqa: E402
+from mfp_train import nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.eth_ucy import SPLITS, default_data_dir  # noqa: E402
 
 PRECISIONS = ("f16", "bf16")
@@ -51,7 +51,9 @@ def test_sets(eth_dir: str, real_dir: str, n: int, weights: str) -> list:
         ped = nuscenes_ped_windows("test", real_dir,
                                    memory_seconds=memory_seconds(os.path.join(weights, "pedestrian.safetensors")))
         out.append(("nuScenes-mini pedestrians, test", "pedestrian", spaced(ped, n)))
-        veh = [(w["hist"], w["fut"], w["headings"], None) for w in nuscenes.load_windows("test", real_dir)]
+        span = memory_seconds(os.path.join(weights, "vehicles.safetensors"))
+        veh = [(w["hist"], w["fut"], w["headings"], w["memory"])
+               for w in vehicle_memory.nuscenes_windows("test", real_dir, span)]
         out.append(("nuScenes-mini vehicles, test", "vehicles", spaced(veh, n)))
     return out
 

@@ -4,6 +4,7 @@ place earlier, speed kept) against constant velocity, no network. Validation dat
 
     python training/scene_flow_headroom.py --pedestrians [--split zara1] [--memory past|train+past]
     python training/scene_flow_headroom.py --vehicles
+    python training/scene_flow_headroom.py --nuscenes-pedestrians [--exclude-own]
 
 Pedestrians: every protocol window (8 observed -> 12 predicted at 0.4 s) of the split's validation
 files; the memory at a window is every pair of consecutive annotated positions of the same file
@@ -28,7 +29,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from mfp_train import nuscenes  # noqa: E402
+from mfp_train import nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.eth_ucy import DT, OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
 from mfp_train.scene_flow import causal, flow_extrapolate, grid, track_samples  # noqa: E402
 
@@ -59,15 +60,29 @@ def pedestrian_cases(data_dir: str, split: str, memory: str, seconds: float = np
 
 def vehicle_cases(data_dir: str, stride: int = 10, seconds: float = np.inf) -> Dict[str, List[Case]]:
     out = {}
-    for scene in nuscenes.SPLITS["train"] + nuscenes.SPLITS["val"]:
-        tracks = nuscenes.read_tracks(os.path.join(data_dir, scene + ".csv"))
-        times = np.concatenate([t["frames"] for t in tracks.values()]).astype(np.float64)
-        ids = np.concatenate([np.full(len(t["frames"]), i) for i, t in enumerate(tracks.values())])
-        xy = np.concatenate([t["xyh"][:, :2] for t in tracks.values()])
-        mem = track_samples(times, ids, xy, nuscenes.SUB)
-        out[scene] = [(w["hist"], w["fut"], ~nuscenes.parked_mask(w["hist"]),
-                       causal(mem, w["t0"] + nuscenes.HIST_FRAMES, seconds * nuscenes.HZ), w["headings"])
-                      for w in nuscenes.windows_from_tracks(tracks, scene, stride)]
+    for split in ("train", "val"):
+        for w in vehicle_memory.nuscenes_windows(split, data_dir, seconds, stride):
+            out.setdefault(w["scenario"], []).append((w["hist"], w["fut"], ~nuscenes.parked_mask(w["hist"]),
+                                                      w["memory"], w["headings"]))
+    return out
+
+
+def nuscenes_pedestrian_cases(data_dir: str, seconds: float = 30.0) -> Dict[str, List[Case]]:
+    """The nuScenes TRAIN and VAL pedestrian windows of evaluate.py (0.4 s grid, 8 -> 12), each
+    with its scene's pedestrian memory; by split."""
+    from evaluate import nuscenes_ped_windows
+    return {split: [(h, f, np.ones(len(h), bool), m, None) for h, f, _, m in nuscenes_ped_windows(split, data_dir,
+                                                                                              memory_seconds=seconds)]
+            for split in ("train", "val")}
+
+
+def own_trail_excluded(hist: np.ndarray, mp: np.ndarray, mv: np.ndarray, steps: int, params) -> np.ndarray:
+    """flow_extrapolate with each agent's own history samples left out of its memory (the memory's
+    samples sit exactly on the annotated positions, so an agent's own are those on its history)."""
+    out = np.empty((len(hist), steps, 2))
+    for i, h in enumerate(hist):
+        keep = (np.abs(mp[:, None, :] - h[None]).sum(-1).min(1) > 1e-9) if len(mp) else np.zeros(0, bool)
+        out[i] = flow_extrapolate(h[None], mp[keep], mv[keep], steps, params)[0]
     return out
 
 
@@ -79,7 +94,7 @@ def most_likely(model, hist: np.ndarray, headings=None) -> np.ndarray:
     return means[np.arange(len(hist)), probs.argmax(1)]
 
 
-def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, model=None):
+def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, model=None, exclude_own=False):
     """{name: (ADE, FDE, CV ADE, CV FDE, agents)}. With a model (a constant-velocity-prior model):
     its most likely mode with the constant-velocity path under it replaced by the flow path, i.e.
     the network's correction on top of the scene-flow prior (its rollout fed back CV-based
@@ -93,7 +108,7 @@ def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, m
             if not keep.any():
                 continue
             cv = flow_extrapolate(hist[keep], mp[:0], mv[:0], steps, params)
-            pr = flow_extrapolate(hist[keep], mp, mv, steps, params)
+            pr = (own_trail_excluded if exclude_own else flow_extrapolate)(hist[keep], mp, mv, steps, params)
             if model is not None:
                 ml = most_likely(model, hist, headings)[keep]
                 cv, pr = ml, ml - cv + pr
@@ -104,14 +119,14 @@ def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, m
     return res
 
 
-def report(title: str, cases, sets, steps: int, moving_only: bool, model=None) -> None:
+def report(title: str, cases, sets, steps: int, moving_only: bool, model=None, exclude_own=False) -> None:
     names = list(cases)
     print(f"\n{title}\n")
     base = "the model's most likely mode" if model is not None else "CV"
     print(f"| parameters | pooled ADE / FDE ({base}) | M | " + " | ".join(names) + " |")
     print("|---|---|---|" + "---|" * len(names))
     for label, params in sets.items():
-        res = score(cases, params, steps, moving_only, model)
+        res = score(cases, params, steps, moving_only, model, exclude_own)
         tot = sum(r[4] for r in res.values())
         pooled = [sum(r[i] * r[4] for r in res.values()) / max(tot, 1) for i in range(4)]
         ratios = [(r[0] + r[1]) / (r[2] + r[3]) for r in res.values() if r[4]]
@@ -125,6 +140,8 @@ def main(argv=None):
     kind = ap.add_mutually_exclusive_group(required=True)
     kind.add_argument("--pedestrians", action="store_true")
     kind.add_argument("--vehicles", action="store_true")
+    kind.add_argument("--nuscenes-pedestrians", action="store_true",
+                      help="the nuScenes TRAIN and VAL pedestrian windows (the TEST scenes are never read here)")
     ap.add_argument("--split", default="zara1", help="pedestrians: whose validation files (never its test scene)")
     ap.add_argument("--memory", choices=["past", "train+past"], default="past")
     ap.add_argument("--data", default=None, help="ETH/UCY or nuScenes mini directory (default ../shared/data/...)")
@@ -134,6 +151,8 @@ def main(argv=None):
                     help="forget what was observed longer ago than this (default: remember everything)")
     ap.add_argument("--params", default=None, metavar="H,BETA",
                     help="one parameter set (radius in metres, relaxation) instead of the sweep")
+    ap.add_argument("--exclude-own", action="store_true",
+                    help="leave each agent's own history samples out of its memory")
     ap.add_argument("--model", default=None,
                     help="a constant-velocity-prior model file: score its most likely mode against the same mode "
                          "on top of the flow path (needs `pip install ./crates/mfp-py`)")
@@ -142,11 +161,12 @@ def main(argv=None):
     if args.model:
         import mfp
         model = mfp.Model.load(args.model)
-    min_speed = 0.05 if args.pedestrians else 0.2
+    pedestrians = args.pedestrians or args.nuscenes_pedestrians
+    min_speed = 0.05 if pedestrians else 0.2
     if args.params:
         h, beta = (float(v) for v in args.params.split(","))
         sets = grid([h], [beta], [4.0], min_speed)
-    elif args.pedestrians:
+    elif pedestrians:
         sets = grid([0.5, 1.0, 2.0], [0.1, 0.2, 0.3], [4.0], min_speed)
     else:
         sets = grid([1.0, 2.0, 4.0], [0.1, 0.3, 0.5, 0.7, 1.0], [4.0], min_speed)
@@ -154,12 +174,17 @@ def main(argv=None):
     if args.pedestrians:
         cases = pedestrian_cases(args.data or default_data_dir(), args.split, args.memory, args.memory_seconds)
         report(f"ETH/UCY, {args.split} split, validation files, memory {args.memory}: (ADE + FDE) / {vs} per recording",
-               cases, sets, PRED, False, model)
+               cases, sets, PRED, False, model, args.exclude_own)
+    elif args.nuscenes_pedestrians:
+        cases = nuscenes_pedestrian_cases(args.data or nuscenes.default_data_dir(),
+                                          30.0 if np.isinf(args.memory_seconds) else args.memory_seconds)
+        report(f"nuScenes mini pedestrians, TRAIN and VAL: (ADE + FDE) / {vs} per split", cases, sets, PRED, False,
+               model, args.exclude_own)
     else:
         cases = vehicle_cases(args.data or nuscenes.default_data_dir(), args.stride, args.memory_seconds)
         report(f"nuScenes mini TRAIN + VAL, moving vehicles (>= 0.5 m over the history), a window every {args.stride} "
                f"frames: (ADE + FDE) / {vs} per scene",
-               cases, sets, 25, True, model)
+               cases, sets, 25, True, model, args.exclude_own)
 
 
 if __name__ == "__main__":

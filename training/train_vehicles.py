@@ -23,13 +23,16 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
-from mfp_train import em, nuscenes  # noqa: E402
+from mfp_train import em, nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
+from mfp_train.scene_flow import flow_extrapolate, params_from_config  # noqa: E402
 
 
-def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True):
+def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True, flow=None):
+    """Training scenes of windows; with ``flow`` (FlowParams) each has its scene-flow "base" path
+    from the window's "memory" (vehicle_memory.py)."""
     rng = np.random.default_rng(seed)
     out = []
     for w in windows:
@@ -39,17 +42,37 @@ def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True):
             f = f + rng.normal(0.0, noise, f.shape)
         out.append(dict(hist=h, fut=f, nbrs=radius_neighbours(h[:, -1], radius),
                         headings=w.get("headings") if use_headings else None,
-                        scenario=w.get("scenario", "")))
+                        scenario=w.get("scenario", ""),
+                        **({} if flow is None else {"base": flow_extrapolate(h, *w["memory"], f.shape[1], flow)})))
     return out
 
 
-def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=True):
+def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=True, flow=None, flow_seconds=30.0):
     """Simulated windows of one split (make_urban_data.py output; noise already applied there)."""
     with open(path, "rb") as f:
         d = pickle.load(f)
     ws = [w for w in d["windows"][split] if scenarios is None or w["scenario"] in scenarios]
+    if flow is not None:
+        if "tracks" not in d:
+            raise SystemExit(f"{path}: no tracks for scene-flow memories; regenerate it with make_urban_data.py")
+        ws = vehicle_memory.attach_simulated(ws, d["tracks"], flow_seconds)
     return with_neighbours(ws, radius, noise, seed={"train": 0, "val": 1, "test": 2}[split],
-                           use_headings=use_headings)
+                           use_headings=use_headings, flow=flow)
+
+
+def real_windows(split, args, flow):
+    """The nuScenes windows of ``split`` (with their memories for the scene_flow prior)."""
+    if flow is None:
+        return nuscenes.load_windows(split, args.real_data)
+    return vehicle_memory.nuscenes_windows(split, args.real_data, args.scene_flow_seconds)
+
+
+def flow_config(args) -> dict:
+    """The scene_flow prior's config keys for ``--scene-flow H,BETA`` (m 4, kappa 1, vehicles
+    slower than 0.2 m per 0.2 s step count as standing)."""
+    h, beta = (float(v) for v in args.scene_flow.split(","))
+    return dict(prior="scene_flow", scene_flow=dict(radius=h, relax=beta, direction_power=4.0, confidence=1.0,
+                                                    min_speed=0.2, memory_seconds=args.scene_flow_seconds))
 
 
 def model_params(args, name):
@@ -63,6 +86,7 @@ def model_params(args, name):
         "rbf_kernel": "l2", "rbf_scale": 1.0, "point_of_view": "rotate", "sigma": "inverse_std",
         "neighbors": {"policy": "radius", "radius": args.radius},
         **prior_params(args),
+        **(flow_config(args) if args.scene_flow else {}),
     }
 
 
@@ -129,26 +153,38 @@ def main(argv=None):
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture) instead of "
                          "a fresh network: a second training stage")
+    ap.add_argument("--scene-flow", default=None, metavar="H,BETA",
+                    help="the scene_flow prior: the means are deviations from the scene-flow path of each "
+                         "window's causal memory (its scene's vehicle tracks) instead of constant velocity")
+    ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
+    if args.scene_flow and (not args.prior_cv or args.turn_rate or args.prior_fit_steps != 2):
+        ap.error("--scene-flow needs the constant-velocity prior fitted to 2 points, without --turn-rate")
+    flow = params_from_config(flow_config(args)["scene_flow"]) if args.scene_flow else None
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
-    tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise, args.headings)
+    tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise, args.headings, flow,
+                     args.scene_flow_seconds)
     n_sim = len(tr)
     if args.real_train_repeat:
-        real_tr = with_neighbours(nuscenes.load_windows("train", args.real_data), args.radius,
-                                  use_headings=args.headings)
+        real_tr = with_neighbours(real_windows("train", args, flow), args.radius, use_headings=args.headings,
+                                  flow=flow)
         tr = tr + real_tr * args.real_train_repeat
     if args.val == "real":
-        va = with_neighbours(nuscenes.load_windows("val", args.real_data), args.radius,
-                             use_headings=args.headings)
+        va = with_neighbours(real_windows("val", args, flow), args.radius, use_headings=args.headings, flow=flow)
     else:
-        va = load_scenes(args.data, "val", args.radius, args.scenarios, args.noise, args.headings)
+        va = load_scenes(args.data, "val", args.radius, args.scenarios, args.noise, args.headings, flow,
+                         args.scene_flow_seconds)
     print(f"train: {n_sim} simulated scenes + {len(tr) - n_sim} real (repeated); val ({args.val}): {len(va)} scenes",
           flush=True)
-    for sc in tr + va:
+    # Once per scene object: `real_tr * repeat` holds each real scene `repeat` times (dividing in
+    # place there divided the nuScenes TRAIN windows by scale ** 21 before the thirteenth session).
+    for sc in {id(sc): sc for sc in tr + va}.values():
         sc["hist"] = sc["hist"] / args.scale
         sc["fut"] = sc["fut"] / args.scale
+        if "base" in sc:
+            sc["base"] = sc["base"] / args.scale
     name = args.name or os.path.basename(args.out).split(".")[0]
     params = model_params(args, name)
     if args.history_input == "displacement":

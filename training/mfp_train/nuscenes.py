@@ -106,17 +106,27 @@ def windows_from_tracks(tracks: Dict[str, dict], scenario: str, stride: int = 10
     return out
 
 
-def load_windows(split: str, data_dir: Optional[str] = None, types: Optional[Sequence[str]] = ("vehicle",),
-                 stride: int = 10) -> List[dict]:
-    """All windows of the scenes of ``split`` ('train', 'val', 'test') or of an explicit scene name."""
+def split_tracks(split: str, data_dir: Optional[str] = None,
+                 types: Optional[Sequence[str]] = ("vehicle",)) -> Dict[str, Dict[str, dict]]:
+    """{scene: read_tracks(scene)} of the scenes of ``split`` ('train', 'val', 'test') or of an
+    explicit scene name."""
     d = data_dir or default_data_dir()
     scenes = SPLITS[split] if split in SPLITS else [split]
-    out = []
+    out = {}
     for sc in scenes:
         path = os.path.join(d, sc + ".csv")
         if not os.path.exists(path):
             raise ValueError(f"{path}: nuScenes mini scene not found (see ../shared/data/nuscenes_mini/README.md)")
-        out.extend(windows_from_tracks(read_tracks(path, types), sc, stride))
+        out[sc] = read_tracks(path, types)
+    return out
+
+
+def load_windows(split: str, data_dir: Optional[str] = None, types: Optional[Sequence[str]] = ("vehicle",),
+                 stride: int = 10) -> List[dict]:
+    """All windows of the scenes of ``split`` ('train', 'val', 'test') or of an explicit scene name."""
+    out = []
+    for sc, tracks in split_tracks(split, data_dir, types).items():
+        out.extend(windows_from_tracks(tracks, sc, stride))
     return out
 
 

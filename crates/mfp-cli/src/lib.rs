@@ -32,5 +32,6 @@ pub mod replay_models;
 pub mod replay_output;
 pub mod ros2;
 pub mod scene_json;
+pub mod scene_memory;
 pub mod score;
 pub mod viz;

@@ -53,6 +53,8 @@ pub struct SceneFile {
     index: HashMap<String, usize>,
     /// Per agent, the `context` PNG as written and resolved against the scene's directory.
     pub context_files: Vec<Option<(String, String)>>,
+    /// The `memory` samples (crate::scene_memory), attached for a scene_flow model.
+    pub memory: Vec<mfp_core::scene_flow::FlowSample>,
 }
 
 impl SceneFile {
@@ -67,6 +69,8 @@ impl SceneFile {
     pub fn read_for_model(path: &str, model: &Model) -> CliResult<Self> {
         let mut sf = Self::read(path, model.hist_steps())?;
         sf.load_contexts(model)?;
+        let scene = std::mem::take(&mut sf.scene);
+        sf.scene = crate::scene_memory::attach(path, &sf.memory, model, scene)?;
         Ok(sf)
     }
 
@@ -112,7 +116,7 @@ impl SceneFile {
 
     pub fn from_value(file: &str, v: &Value, hist_steps: usize) -> CliResult<Self> {
         let top = object(v, file, "the scene")?;
-        check_keys(top, &["agents", "neighbors"], file, "")?;
+        check_keys(top, &["agents", "neighbors", "memory"], file, "")?;
         let agents = match top.get("agents") {
             Some(Value::Array(a)) => a,
             Some(other) => fail!("{file}: `agents` is {}, expected a list", kind(other)),
@@ -182,6 +186,10 @@ impl SceneFile {
             ids,
             index,
             context_files,
+            memory: match top.get("memory") {
+                None | Some(Value::Null) => Vec::new(),
+                Some(m) => crate::scene_memory::parse(file, m)?,
+            },
         };
         match top.get("neighbors") {
             None | Some(Value::Null) => {}

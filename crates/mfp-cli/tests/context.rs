@@ -56,18 +56,6 @@ fn history(y: f64) -> Vec<[f64; 2]> {
     (0..4).map(|t| [t as f64 * 2.0, y]).collect()
 }
 
-fn means(doc: &Value) -> Vec<f64> {
-    let mut out = Vec::new();
-    for a in doc["agents"].as_array().unwrap() {
-        for m in a["modes"].as_array().unwrap() {
-            for p in m["mean"].as_array().unwrap() {
-                out.extend(p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()));
-            }
-        }
-    }
-    out
-}
-
 #[test]
 fn import_predict_with_pngs_and_rasterize() {
     let dir = tmp_dir("all");
@@ -158,14 +146,8 @@ fn import_predict_with_pngs_and_rasterize() {
                 .collect(),
         );
     let pred = model.predict(&scene, Rollout::Interactive).unwrap();
-    let want: Vec<f64> = (0..2)
-        .flat_map(|n| (0..2).flat_map(move |k| (0..5).map(move |t| (n, k, t))))
-        .flat_map(|(n, k, t)| {
-            let m = pred.mean(n, k, t);
-            [m.x, m.y]
-        })
-        .collect();
-    let got = means(&doc);
+    let want = common::prediction_means(&pred);
+    let got = common::json_means(&doc);
     assert_eq!(got.len(), want.len());
     let d = got
         .iter()

@@ -11,6 +11,7 @@ use crate::input::{
     build_scene, parse_context, parse_given, parse_headings, parse_histories_of, parse_neighbors,
     Kind,
 };
+use crate::memory::PySceneMemory;
 use crate::threads::Threads;
 
 /// One validated prediction request.
@@ -79,7 +80,7 @@ impl Job {
     }
 
     /// Attach the `memory` argument (models with the scene_flow prior).
-    pub fn with_memory(mut self, memory: Option<PyRef<'_, crate::memory::PySceneMemory>>) -> Job {
+    pub fn with_memory(mut self, memory: Option<PyRef<'_, PySceneMemory>>) -> Job {
         self.scene = crate::memory::with_memory(std::mem::take(&mut self.scene), memory);
         self
     }
@@ -97,7 +98,14 @@ impl Job {
     }
 }
 
-const SCENE_KEYS: [&str; 5] = ["histories", "neighbors", "headings", "given", "context"];
+const SCENE_KEYS: [&str; 6] = [
+    "histories",
+    "neighbors",
+    "headings",
+    "given",
+    "context",
+    "memory",
+];
 
 pub fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyResult<Job> {
     let Ok(dict) = scene.cast::<PyDict>() else {
@@ -123,7 +131,18 @@ pub fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyRes
     let headings = get("headings")?;
     let given = get("given")?;
     let context = get("context")?;
-    Job::parse_prediction(
+    let memory = match get("memory")? {
+        None => None,
+        Some(m) => Some(m.extract::<PyRef<'_, PySceneMemory>>().map_err(|_| {
+            value_error(format!(
+                "memory: expected an mfp.SceneMemory, got {}",
+                m.get_type()
+                    .name()
+                    .map_or_else(|_| "?".into(), |n| n.to_string())
+            ))
+        })?),
+    };
+    let job = Job::parse_prediction(
         model,
         &histories,
         neighbors.as_ref(),
@@ -131,5 +150,6 @@ pub fn parse_scene(model: &Model, scene: &Bound<'_, PyAny>, kind: Kind) -> PyRes
         given.as_ref(),
         kind,
     )?
-    .with_context(model, context.as_ref())
+    .with_context(model, context.as_ref())?;
+    Ok(job.with_memory(memory))
 }

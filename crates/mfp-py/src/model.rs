@@ -341,7 +341,7 @@ impl PyModel {
     /// Predict many scenes in parallel (rayon, GIL released); returns a list of Prediction.
     ///
     /// Each scene is a dict {"histories": ..., "neighbors": ..., "headings": ..., "given": ...,
-    /// "context": ...}
+    /// "context": ..., "memory": ...}
     /// (only "histories" required; same meaning as in `predict`) or just a histories array.
     /// All scenes use `rollout`. Errors name the scene: "scenes[3]: histories: ...".
     #[pyo3(signature = (scenes, rollout=None))]

@@ -204,15 +204,17 @@ fn count_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64) -> PyResult<u64> {
 /// rollout: "interactive" or "independent". timeout: seconds without an observation before
 /// an agent is dropped. frame_id: of the published scene. hdr_samples: Monte-Carlo draws
 /// per calibration level. metrics_json: also write the summary there, as the CLI does.
+/// scene_memory: False gives scene_flow models no memory of the log's past motion
+/// (`--no-scene-memory`: their base is then constant velocity).
 ///
 /// Raises OSError (FileNotFoundError, ...) when a file cannot be read or written and
 /// ValueError for a file that is not a usable log or model and for bad arguments, with the
 /// command line's messages.
 #[pyfunction]
 #[pyo3(
-    text_signature = "(path, out=None, models=None, threads=1, every=1, topic=None, pad=False, rollout='interactive', timeout=1.0, frame_id='map', hdr_samples=None, metrics_json=None)"
+    text_signature = "(path, out=None, models=None, threads=1, every=1, topic=None, pad=False, rollout='interactive', timeout=1.0, frame_id='map', hdr_samples=None, metrics_json=None, scene_memory=True)"
 )]
-#[pyo3(signature = (path, out=None, models=None, threads=Some(1), every=1, topic=None, pad=false, rollout="interactive", timeout=1.0, frame_id="map", hdr_samples=None, metrics_json=None))]
+#[pyo3(signature = (path, out=None, models=None, threads=Some(1), every=1, topic=None, pad=false, rollout="interactive", timeout=1.0, frame_id="map", hdr_samples=None, metrics_json=None, scene_memory=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn replay<'py>(
     py: Python<'py>,
@@ -228,6 +230,7 @@ pub fn replay<'py>(
     frame_id: &str,
     hdr_samples: Option<&Bound<'py, PyAny>>,
     metrics_json: Option<&Bound<'py, PyAny>>,
+    scene_memory: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let input = path_arg(path, "path")?;
     let out = out
@@ -285,6 +288,7 @@ pub fn replay<'py>(
             args.timeout = timeout;
             args.frame_id = &frame_id;
             args.hdr_samples = hdr_samples;
+            args.scene_memory = scene_memory;
             let summary = cli_replay::replay(&args)?;
             let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
             if let Some(p) = &metrics_json {

@@ -155,3 +155,21 @@ def test_bad_arguments(log, model_file, tmp_path):
         mfp.replay(log, out=log, models=model_file)
     with pytest.raises(OSError, match=r"cannot write"):
         mfp.replay(log, out=tmp_path / "no" / "such" / "dir.mcap", models=model_file)
+
+
+def test_scene_memory_false_gives_a_scene_flow_model_no_memory(tmp_path, log):
+    """`scene_memory=False` (`--no-scene-memory`): the scene_flow model scores as the same weights
+    with the constant-velocity prior, number for number; with the memory (the default) the lanes'
+    past motion moves its predictions."""
+    flow = dict(radius=3.0, relax=0.3, direction_power=4.0, confidence=1.0, min_speed=0.05, memory_seconds=30.0)
+    base = dict(SMALL_REPLAY, prior="constant_velocity", prior_fit_steps=2, point_of_view="rotate",
+                remove_y_mean=False)
+    paths = {}
+    for name, config in (("cv", base), ("flow", dict(base, prior="scene_flow", scene_flow=flow))):
+        paths[name] = tmp_path / f"{name}.safetensors"
+        paths[name].write_bytes(mfp.random_model_bytes(config, seed=5))
+    run = lambda name, **kw: mfp.replay(log, out=tmp_path / f"{name}-{len(kw)}.mcap", models=paths[name], **kw)["metrics"]
+    cv, without, with_memory = run("cv"), run("flow", scene_memory=False), run("flow")
+    assert without == cv
+    assert with_memory["scored"] == cv["scored"]
+    assert abs(with_memory["mfp"]["ade"] - cv["mfp"]["ade"]) > 1e-6

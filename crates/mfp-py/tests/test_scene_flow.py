@@ -88,3 +88,19 @@ def test_bad_memories_are_value_errors_naming_the_argument():
         mfp.Model.random(SMALL, seed=1).predict(hist, memory=memory)
     with pytest.raises(ValueError, match="scene_flow"):
         mfp.Model.random(dict(CONFIG, scene_flow=None))
+
+
+def test_predict_many_reads_each_scenes_memory():
+    model = mfp.Model.random(CONFIG, seed=3)
+    hist = walkers()
+    memory = bent_memory(model, hist)
+    many = model.predict_many([{"histories": hist, "memory": memory}, {"histories": hist}, hist])
+    np.testing.assert_array_equal(many[0].means, model.predict(hist, memory=memory).means)
+    np.testing.assert_array_equal(many[1].means, model.predict(hist).means)
+    np.testing.assert_array_equal(many[2].means, model.predict(hist).means)
+    assert np.abs(many[0].means - many[1].means).max() > 0.3
+    with pytest.raises(ValueError, match=r"scenes\[1\]: memory: expected an mfp.SceneMemory, got list"):
+        model.predict_many([hist, {"histories": hist, "memory": [[0.0, 0.0]]}])
+    cv = mfp.Model.random(dict(CONFIG, prior="constant_velocity", scene_flow=None), seed=3)
+    with pytest.raises(ValueError, match=r"scenes\[0\]: .*memory"):
+        cv.predict_many([{"histories": hist, "memory": memory}])

@@ -40,3 +40,28 @@ pub fn tmp_dir(tag: &str) -> PathBuf {
 pub fn s(p: &Path) -> String {
     p.to_str().unwrap().to_string()
 }
+
+/// Every mean of a PRED.json document, agent by agent, mode by mode, step by step: x, y.
+pub fn json_means(doc: &serde_json::Value) -> Vec<f64> {
+    let mut out = Vec::new();
+    for a in doc["agents"].as_array().unwrap() {
+        for m in a["modes"].as_array().unwrap() {
+            for p in m["mean"].as_array().unwrap() {
+                out.extend(p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()));
+            }
+        }
+    }
+    out
+}
+
+/// The same means of an in-process prediction, in the same order.
+pub fn prediction_means(pred: &mfp_core::Prediction) -> Vec<f64> {
+    let (agents, modes, steps) = (pred.n_agents(), pred.modes(), pred.fut_steps());
+    (0..agents)
+        .flat_map(|n| (0..modes).flat_map(move |k| (0..steps).map(move |t| (n, k, t))))
+        .flat_map(|(n, k, t)| {
+            let m = pred.mean(n, k, t);
+            [m.x, m.y]
+        })
+        .collect()
+}

@@ -139,7 +139,8 @@ class Model:
     def predict_many(
         self, scenes: Sequence[Scene], rollout: Rollout = "interactive"
     ) -> List[Prediction]:
-        """Predict many scenes in parallel (rayon, GIL released)."""
+        """Predict many scenes in parallel (rayon, GIL released). A scene is a histories array or
+        a dict of `predict`'s arguments: histories, neighbors, headings, given, context, memory."""
     # --- planning (issue 16) ---
     def score_plans(
         self,
@@ -258,5 +259,7 @@ def replay(
     frame_id: str = "map",
     hdr_samples: Optional[int] = None,
     metrics_json: Optional[Union[str, PathLike[str]]] = None,
+    scene_memory: bool = True,
 ) -> Dict[str, Any]:
-    """Replay an MCAP log as `mfp-cli replay` does; returns its `--metrics-json` document."""
+    """Replay an MCAP log as `mfp-cli replay` does; returns its `--metrics-json` document.
+    `scene_memory=False` is `--no-scene-memory`."""
