@@ -33,6 +33,7 @@ from mfp_train.eth_ucy import (OBS, DT, PRED, default_data_dir, load_windows, ra
 from mfp_train.reference import MFPNet  # noqa: E402
 from mfp_train.scene_flow import flow_extrapolate  # noqa: E402
 from mfp_train.scene_flow import params_from_config as flow_params_from_config  # noqa: E402
+from mfp_train.scene_flow import model_config as scene_flow_config  # noqa: E402
 
 
 def to_scenes(windows, radius, bases=None):
@@ -78,11 +79,8 @@ def model_params(args) -> dict:
 
 
 def flow_config(args) -> dict:
-    """The scene_flow prior's config keys for ``--scene-flow H,BETA`` (pedestrian defaults for
-    the rest: m 4, kappa 1, 0.05 m per step)."""
-    h, beta = (float(v) for v in args.scene_flow.split(","))
-    return dict(prior="scene_flow", scene_flow=dict(radius=h, relax=beta, direction_power=4.0, confidence=1.0,
-                                                    min_speed=0.05, memory_seconds=args.scene_flow_seconds))
+    """The scene_flow config keys of ``--scene-flow H,BETA`` (pedestrians: 0.05 m per 0.4 s step standing)."""
+    return scene_flow_config(args.scene_flow, 0.05, args.scene_flow_seconds)
 
 
 def main(argv=None):

@@ -28,6 +28,7 @@ from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noq
 from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 from mfp_train.scene_flow import flow_extrapolate, params_from_config  # noqa: E402
+from mfp_train.scene_flow import model_config as scene_flow_config  # noqa: E402
 
 
 def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True, flow=None):
@@ -68,11 +69,8 @@ def real_windows(split, args, flow):
 
 
 def flow_config(args) -> dict:
-    """The scene_flow prior's config keys for ``--scene-flow H,BETA`` (m 4, kappa 1, vehicles
-    slower than 0.2 m per 0.2 s step count as standing)."""
-    h, beta = (float(v) for v in args.scene_flow.split(","))
-    return dict(prior="scene_flow", scene_flow=dict(radius=h, relax=beta, direction_power=4.0, confidence=1.0,
-                                                    min_speed=0.2, memory_seconds=args.scene_flow_seconds))
+    """The scene_flow config keys of ``--scene-flow H,BETA`` (vehicles slower than 0.2 m per 0.2 s step standing)."""
+    return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds)
 
 
 def model_params(args, name):

@@ -67,6 +67,15 @@ def causal(memory: Tuple[np.ndarray, ...], now, span=np.inf) -> Tuple[np.ndarray
 CONFIG_KEYS = ("radius", "relax", "direction_power", "confidence", "min_speed", "memory_seconds")
 
 
+def model_config(spec: str, min_speed: float, seconds: float) -> dict:
+    """A model config's prior keys for the scene_flow prior ``spec`` = "H,BETA" (radius in metres,
+    relaxation; m 4, kappa 1), agents slower than ``min_speed`` metres per step standing, a memory
+    of ``seconds``."""
+    h, beta = (float(v) for v in spec.split(","))
+    return dict(prior="scene_flow", scene_flow=dict(radius=h, relax=beta, direction_power=4.0, confidence=1.0,
+                                                    min_speed=min_speed, memory_seconds=seconds))
+
+
 def params_from_config(d: dict) -> FlowParams:
     """The path's parameters of a config's ``scene_flow`` dict (its memory_seconds is the
     memory's span, :func:`causal`'s business)."""

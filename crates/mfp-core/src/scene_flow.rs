@@ -149,6 +149,9 @@ pub struct SceneMemory {
     index: Vec<Entry>,
     /// The newest batch's index entries, sorted before they are merged into `index`.
     fresh: Vec<Entry>,
+    /// `samples` are in time order (the usual case: each tick after the last), so the newest is
+    /// the back and the expired ones are a prefix: `observe` then scans nothing.
+    in_order: bool,
 }
 
 impl SceneMemory {
@@ -168,6 +171,7 @@ impl SceneMemory {
             samples: VecDeque::with_capacity(capacity),
             index: Vec::with_capacity(capacity),
             fresh: Vec::new(),
+            in_order: true,
         })
     }
 
@@ -192,6 +196,7 @@ impl SceneMemory {
     pub fn clear(&mut self) {
         self.samples.clear();
         self.index.clear();
+        self.in_order = true;
     }
 
     /// Remember a batch of observations (one tick's agents, say), then forget what is older
@@ -217,22 +222,38 @@ impl SceneMemory {
                     self.samples.pop_front();
                     evicted += 1;
                 }
+                if self.samples.back().is_some_and(|b| s.time < b.time) {
+                    self.in_order = false;
+                }
                 self.samples.push_back(*s);
                 pushed += 1;
             }
         }
         let mut out_of_order = false;
-        if let Some(newest) = self.samples.iter().map(|s| s.time).reduce(f64::max) {
+        let newest = if self.in_order {
+            self.samples.back().map(|s| s.time)
+        } else {
+            self.samples.iter().map(|s| s.time).reduce(f64::max)
+        };
+        if let Some(newest) = newest {
             let oldest_kept = newest - self.params.memory_seconds;
             // Observations arriving in time order expire from the front.
             while self.samples.front().is_some_and(|s| s.time < oldest_kept) {
                 self.samples.pop_front();
                 evicted += 1;
             }
-            if self.samples.iter().any(|s| s.time < oldest_kept) {
+            if !self.in_order && self.samples.iter().any(|s| s.time < oldest_kept) {
                 self.samples.retain(|s| s.time >= oldest_kept);
                 out_of_order = true;
             }
+        }
+        if !self.in_order {
+            // Rare (late observations): whether what is left is in order again.
+            let mut times = self.samples.iter().map(|s| s.time);
+            let first = times.next();
+            self.in_order = times
+                .try_fold(first.unwrap_or(0.0), |prev, t| (t >= prev).then_some(t))
+                .is_some();
         }
         if out_of_order || evicted >= old_len {
             self.reindex();

@@ -167,6 +167,8 @@ fn merging_each_batch_into_the_index_gives_what_a_rebuild_gives() {
     let mut params = FlowParams::PEDESTRIANS;
     params.memory_seconds = 3.0;
     let mut mem = SceneMemory::new(params, 64).unwrap();
+    // The rules of `observe` as written, with no shortcuts: what the memory must hold.
+    let mut want: Vec<FlowSample> = Vec::new();
     let (mut t, mut merged) = (0.0, 0);
     for round in 0..400 {
         t += 0.1;
@@ -185,6 +187,23 @@ fn merging_each_batch_into_the_index_gives_what_a_rebuild_gives() {
             .collect();
         let before = mem.len();
         mem.observe(&batch).unwrap();
+        for s in batch
+            .iter()
+            .filter(|s| speed(s.velocity) > params.min_speed)
+        {
+            if want.len() == 64 {
+                want.remove(0);
+            }
+            want.push(*s);
+        }
+        if let Some(newest) = want.iter().map(|s| s.time).reduce(f64::max) {
+            want.retain(|s| s.time >= newest - params.memory_seconds);
+        }
+        assert_eq!(
+            mem.samples().copied().collect::<Vec<_>>(),
+            want,
+            "round {round}"
+        );
         let mut rebuilt = mem.clone();
         rebuilt.reindex();
         assert_eq!(mem.index, rebuilt.index, "round {round}");
