@@ -27,6 +27,7 @@ from mfp_train.reference import (  # noqa: E402
     KEY_DIM, KEY_HIDDEN, LEAKY_SLOPE, NUM_LAYERS, NUM_SLOTS, SLOT_HIDDEN, MFPNet, resolve_params,
 )
 from mfp_train.scene_flow import CONFIG_KEYS as FLOW_CONFIG_KEYS  # noqa: E402
+from mfp_train.scene_flow import OPTIONAL_KEYS as FLOW_OPTIONAL_KEYS  # noqa: E402
 
 FORMAT_VERSION = 1
 
@@ -79,6 +80,9 @@ def make_config(params: dict, name: str) -> dict:
             config["prior_turn_decay"] = float(p["prior_turn_decay"])
     if p["prior"] == "scene_flow":
         config["scene_flow"] = {k: float(p["scene_flow"][k]) for k in FLOW_CONFIG_KEYS}
+        # Optional keys only when they differ from their defaults (earlier files stay byte-identical).
+        config["scene_flow"].update({k: float(p["scene_flow"][k]) for k, v in FLOW_OPTIONAL_KEYS.items()
+                                     if float(p["scene_flow"].get(k, v)) != v})
     if p["history_input"] != "position":
         # Written only with displacement inputs, so files of position-input models stay byte-identical.
         config["history_input"] = str(p["history_input"])

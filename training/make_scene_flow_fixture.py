@@ -1,12 +1,14 @@
-"""Write crates/mfp-core/tests/fixtures/scene_flow.flow.safetensors: the scene-flow path of
-mfp_train/scene_flow.py (numpy, the definition) for a synthetic place, so that the engine's
+"""Write crates/mfp-core/tests/fixtures/scene_flow{,_speed}.flow.safetensors: the scene-flow path
+of mfp_train/scene_flow.py (numpy, the definition) for a synthetic place, so that the engine's
 SceneMemory::flow_path is checked against it (crates/mfp-core/tests/scene_flow_parity.rs).
 
-    python training/make_scene_flow_fixture.py [--out FILE]
+    python training/make_scene_flow_fixture.py [--out-dir DIR]
 
 The place: a walkway bending through a quarter circle (radius 8 m) walked both ways, a straight
 crossing, a few standing people, all with noise; the agents asked about stand on and off it,
-heading with and against it, one standing. Seeded; float64 throughout.
+heading with and against it, one standing. The second file has the speed ratio on (speed_power
+0.75) and the walkers on the bend slowing from 1.2 to 0.4 times their pace along it. Seeded;
+float64 throughout.
 """
 
 from __future__ import annotations
@@ -24,12 +26,14 @@ sys.path.insert(0, os.path.join(HERE, "mfp_train"))
 
 from scene_flow import FlowParams, flow_extrapolate  # noqa: E402
 
-DEFAULT_OUT = os.path.join(HERE, "..", "crates", "mfp-core", "tests", "fixtures", "scene_flow.flow.safetensors")
+DEFAULT_OUT_DIR = os.path.join(HERE, "..", "crates", "mfp-core", "tests", "fixtures")
 PARAMS = FlowParams(radius=2.0, relax=0.2, direction_power=4.0, confidence=1.0, min_speed=0.05)
+SPEED_PARAMS = FlowParams(radius=2.0, relax=0.2, direction_power=4.0, confidence=1.0, min_speed=0.05,
+                          speed_power=0.75)
 STEPS = 12
 
 
-def place(rng: np.random.Generator):
+def place(rng: np.random.Generator, slowing: bool = False):
     pos, vel = [], []
     # The bend: centre (0, 8), from (0, 0) heading +x round to (8, 8) heading +y; 0.5 m per step.
     for _ in range(40):
@@ -37,6 +41,8 @@ def place(rng: np.random.Generator):
         a = np.arange(-np.pi / 2, 0.0, 0.5 / r) + rng.uniform(0, 0.5 / r)
         p = np.stack([r * np.cos(a), 8.0 + r * np.sin(a)], 1)
         v = np.diff(p, axis=0)
+        if slowing:                        # 1.2 -> 0.4 times the pace along the arc
+            v = v * np.linspace(1.2, 0.4, len(v))[:, None]
         back = rng.random() < 0.3
         pos.append(p[1:] if not back else p[:-1][::-1])
         vel.append(v if not back else -v[::-1])
@@ -60,23 +66,29 @@ def agents(rng: np.random.Generator):
     return p + rng.normal(0, 0.01, p.shape), v
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=DEFAULT_OUT)
-    args = ap.parse_args(argv)
+def write(path: str, params: FlowParams, slowing: bool) -> None:
     rng = np.random.default_rng(20261217)
-    mem_pos, mem_vel = place(rng)
+    mem_pos, mem_vel = place(rng, slowing)
     pos, vel = agents(rng)
     hist = np.stack([pos - vel, pos], 1)
-    expected = flow_extrapolate(hist, mem_pos, mem_vel, STEPS, PARAMS)
-    meta = {"params": {**{k: getattr(PARAMS, k) for k in ("radius", "relax", "direction_power", "confidence",
-                                                          "min_speed")}, "memory_seconds": 30.0},
-            "cutoff_radii": PARAMS.cutoff, "steps": STEPS}
+    expected = flow_extrapolate(hist, mem_pos, mem_vel, STEPS, params)
+    keys = ["radius", "relax", "direction_power", "confidence", "min_speed"] + (["speed_power"] if params.speed_power
+                                                                                 else [])
+    meta = {"params": {**{k: getattr(params, k) for k in keys}, "memory_seconds": 30.0},
+            "cutoff_radii": params.cutoff, "steps": STEPS}
     save_file({"mem_pos": mem_pos, "mem_vel": mem_vel, "agent_pos": pos, "agent_vel": vel, "expected": expected},
-              args.out, metadata={"mfp.scene_flow": json.dumps(meta)})
+              path, metadata={"mfp.scene_flow": json.dumps(meta)})
     cv = pos[:, None] + vel[:, None] * np.arange(1, STEPS + 1)[None, :, None]
-    print(f"wrote {os.path.relpath(args.out)}: {len(mem_pos)} samples, {len(pos)} agents; final distance from "
+    print(f"wrote {os.path.relpath(path)}: {len(mem_pos)} samples, {len(pos)} agents; final distance from "
           f"constant velocity per agent (m): {np.round(np.linalg.norm(expected[:, -1] - cv[:, -1], axis=1), 3)}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out-dir", default=DEFAULT_OUT_DIR)
+    args = ap.parse_args(argv)
+    write(os.path.join(args.out_dir, "scene_flow.flow.safetensors"), PARAMS, False)
+    write(os.path.join(args.out_dir, "scene_flow_speed.flow.safetensors"), SPEED_PARAMS, True)
 
 
 if __name__ == "__main__":

@@ -80,7 +80,7 @@ def model_params(args) -> dict:
 
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (pedestrians: 0.05 m per 0.4 s step standing)."""
-    return scene_flow_config(args.scene_flow, 0.05, args.scene_flow_seconds)
+    return scene_flow_config(args.scene_flow, 0.05, args.scene_flow_seconds, args.scene_flow_speed)
 
 
 def main(argv=None):
@@ -117,10 +117,13 @@ def main(argv=None):
                          "0.5 square-root balance, 1 every recording alike")
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture): a second stage")
-    ap.add_argument("--scene-flow", default=None, metavar="H,BETA",
+    ap.add_argument("--scene-flow", default=None, metavar="H,BETA[,KAPPA]",
                     help="the scene_flow prior: the means are deviations from the scene-flow path "
                          "(mfp_train/scene_flow.py) of each window's causal memory instead of constant velocity")
     ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
+    ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
+                    help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
+                         "remembered speeds along the path to where the agent is, to this power (0: kept)")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
     if args.scene_flow and (args.reverse_aug or args.max_train_scenes or not args.prior_cv or args.turn_rate

@@ -70,7 +70,7 @@ def real_windows(split, args, flow):
 
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (vehicles slower than 0.2 m per 0.2 s step standing)."""
-    return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds)
+    return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds, args.scene_flow_speed)
 
 
 def model_params(args, name):
@@ -151,10 +151,13 @@ def main(argv=None):
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture) instead of "
                          "a fresh network: a second training stage")
-    ap.add_argument("--scene-flow", default=None, metavar="H,BETA",
+    ap.add_argument("--scene-flow", default=None, metavar="H,BETA[,KAPPA]",
                     help="the scene_flow prior: the means are deviations from the scene-flow path of each "
                          "window's causal memory (its scene's vehicle tracks) instead of constant velocity")
     ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
+    ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
+                    help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
+                         "remembered speeds along the path to where the agent is, to this power (0: kept)")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
     if args.scene_flow and (not args.prior_cv or args.turn_rate or args.prior_fit_steps != 2):

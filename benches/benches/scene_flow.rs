@@ -20,6 +20,7 @@ const VEHICLES: FlowParams = FlowParams {
     confidence: 1.0,
     min_speed: 0.2,
     memory_seconds: 30.0,
+    speed_power: 0.0,
 };
 
 /// One tick of `n` vehicles driving along four lanes 400 m long (2-4 m per step), at `time`.

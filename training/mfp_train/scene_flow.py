@@ -18,6 +18,16 @@ other way or across never count, a place nobody passed (c = 0) gives constant ve
 and so does an agent slower than ``min_speed`` (parked, standing). Samples farther than
 ``cutoff`` radii weigh nothing (exp(-8) = 3e-4 at 4 radii), so the engine need only look in the
 grid cells around an agent.
+
+With ``speed_power`` gamma > 0 the speed follows the place too, relative to the agent's own: with
+S(p) = sum_j w_j |V_j| / sum_j w_j the remembered speed where the agent is (S_0, c_0 at its
+present position, S_s, c_s at step s, both with the weights above),
+
+    v_{s+1} = |v_0| (1 + c_0 c_s ((S_s / S_0)^gamma - 1)) * unit((1 - beta c_s) v_s + beta c_s f)
+
+so an agent heading where the others slowed down (a door, a crossing, a queue) slows by the same
+ratio, whatever its own pace; gamma = 0 is the speed-keeping prior above, bit for bit, and a step
+with c_s = 0 keeps the velocity it had.
 """
 
 from __future__ import annotations
@@ -36,6 +46,7 @@ class FlowParams:
     confidence: float = 1.0    # kappa: kernel mass at which the flow is trusted half-way
     min_speed: float = 0.05    # metres per step below which an agent (or a sample) is not moving
     cutoff: float = 4.0        # radii beyond which a sample weighs nothing (the engine's grid cells)
+    speed_power: float = 0.0   # gamma: how the speed follows the place's speed ratio (0: kept)
 
 
 def track_samples(times: np.ndarray, ids: np.ndarray, xy: np.ndarray, step) -> Tuple[np.ndarray, ...]:
@@ -63,25 +74,36 @@ def causal(memory: Tuple[np.ndarray, ...], now, span=np.inf) -> Tuple[np.ndarray
     return pos[keep], vel[keep]
 
 
-# The keys of a model file's `scene_flow` config (docs/model-format.md), in order.
+# The keys of a model file's `scene_flow` config (docs/model-format.md), in order; the optional
+# ones may be left out (their defaults: files written before them keep their meaning).
 CONFIG_KEYS = ("radius", "relax", "direction_power", "confidence", "min_speed", "memory_seconds")
+OPTIONAL_KEYS = {"speed_power": 0.0}
 
 
-def model_config(spec: str, min_speed: float, seconds: float) -> dict:
-    """A model config's prior keys for the scene_flow prior ``spec`` = "H,BETA" (radius in metres,
-    relaxation; m 4, kappa 1), agents slower than ``min_speed`` metres per step standing, a memory
-    of ``seconds``."""
-    h, beta = (float(v) for v in spec.split(","))
-    return dict(prior="scene_flow", scene_flow=dict(radius=h, relax=beta, direction_power=4.0, confidence=1.0,
-                                                    min_speed=min_speed, memory_seconds=seconds))
+def model_config(spec: str, min_speed: float, seconds: float, speed_power: float = 0.0) -> dict:
+    """A model config's prior keys for the scene_flow prior ``spec`` = "H,BETA[,KAPPA]" (radius in
+    metres, relaxation, confidence constant, default 1; m 4), agents slower than ``min_speed``
+    metres per step standing, a memory of ``seconds``, the speed ratio's power ``speed_power``
+    (written only when not 0)."""
+    values = [float(v) for v in spec.split(",")]
+    if len(values) not in (2, 3):
+        raise ValueError(f"scene_flow spec {spec!r}: expected H,BETA or H,BETA,KAPPA")
+    h, beta, kappa = values if len(values) == 3 else (*values, 1.0)
+    flow = dict(radius=h, relax=beta, direction_power=4.0, confidence=kappa, min_speed=min_speed,
+                memory_seconds=seconds)
+    if speed_power:
+        flow["speed_power"] = float(speed_power)
+    return dict(prior="scene_flow", scene_flow=flow)
 
 
 def params_from_config(d: dict) -> FlowParams:
     """The path's parameters of a config's ``scene_flow`` dict (its memory_seconds is the
     memory's span, :func:`causal`'s business)."""
-    if set(d) != set(CONFIG_KEYS):
-        raise ValueError(f"scene_flow needs exactly the keys {CONFIG_KEYS}, got {sorted(d)}")
-    return FlowParams(*(float(d[k]) for k in CONFIG_KEYS[:5]))
+    if not set(CONFIG_KEYS) <= set(d) <= set(CONFIG_KEYS) | set(OPTIONAL_KEYS):
+        raise ValueError(f"scene_flow needs exactly the keys {CONFIG_KEYS} (optionally {sorted(OPTIONAL_KEYS)}), "
+                         f"got {sorted(d)}")
+    return FlowParams(*(float(d[k]) for k in CONFIG_KEYS[:5]),
+                      **{k: float(d.get(k, v)) for k, v in OPTIONAL_KEYS.items()})
 
 
 def flow_extrapolate(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray, steps: int,
@@ -101,10 +123,11 @@ def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, m
     moving_agent = speed0 > params.min_speed
     ms = np.linalg.norm(mem_vel, axis=1) if len(mem_vel) else np.zeros(0)
     keep = ms > params.min_speed
-    P, V = mem_pos[keep], mem_vel[keep]
-    V_unit = V / ms[keep][:, None] if len(V) else V
+    P, V, S = mem_pos[keep], mem_vel[keep], ms[keep]
+    V_unit = V / S[:, None] if len(V) else V
     use = params.relax > 0 and len(P) > 0 and moving_agent.any()
     out = np.empty((len(p), steps, 2))
+    speed_start = conf_start = None
     for s in range(steps):
         if use:
             d2 = ((p[:, None, :] - P[None, :, :]) ** 2).sum(-1)                # [N, M]
@@ -113,11 +136,18 @@ def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, m
             w = np.where(d2 <= (params.cutoff * params.radius) ** 2, w, 0.0)
             mass = w.sum(1)
             flow = (w @ V) / np.maximum(mass, 1e-300)[:, None]
-            c = np.where(moving_agent, mass / (mass + params.confidence), 0.0)[:, None]
-            turned = (1 - params.relax * c) * v + params.relax * c * flow
+            c = np.where(moving_agent, mass / (mass + params.confidence), 0.0)
+            speed = speed0
+            if params.speed_power:
+                here = (w @ S) / np.maximum(mass, 1e-300)                      # the place's speed S_s
+                if s == 0:
+                    speed_start, conf_start = here, c
+                ratio = np.where((c > 0) & (conf_start > 0), here / np.maximum(speed_start, 1e-300), 1.0)
+                speed = speed0 * (1 + conf_start * c * (ratio ** params.speed_power - 1))
+            turned = (1 - params.relax * c[:, None]) * v + params.relax * c[:, None] * flow
             norm = np.linalg.norm(turned, axis=1, keepdims=True)
             # Keep the speed; an agent whose blend cancels (flow exactly opposite) keeps its velocity.
-            v = np.where((c > 0) & (norm > 1e-12), turned / np.maximum(norm, 1e-12) * speed0[:, None], v)
+            v = np.where((c[:, None] > 0) & (norm > 1e-12), turned / np.maximum(norm, 1e-12) * speed[:, None], v)
         p = p + v
         out[:, s] = p
     return out

@@ -100,3 +100,28 @@ def test_samples_across_rows_in_between_and_in_any_row_order():
     t, pos, vel = track_samples(times, ids, xy, 2)
     got = sorted(zip(t.tolist(), pos[:, 1].tolist(), vel.tolist()))      # (time, which track by y, velocity)
     assert got == [(2.0, 0.0, [4.0, 0.0]), (2.0, 9.0, [0.0, 4.0]), (3.0, 0.0, [8.0, 0.0]), (4.0, 0.0, [12.0, 0.0])]
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.5, 1.0, 2.0])
+def test_with_a_speed_power_a_walker_slows_where_the_place_slowed_by_the_same_ratio(gamma):
+    # A lane along +y (a sample every 5 cm at x = 0): 0.8 m per step before y = 0, 0.4 after.
+    # h 0.5 m (cutoff 2 m) and kappa tiny (c = 1 within 1e-9): from y = -3 the walker sees only
+    # 0.8, from y = 2 on only 0.4, so its pace there is exactly 0.5 (0.4 / 0.8)^gamma.
+    y = np.arange(-100, 201) * 0.05
+    pos = np.stack([np.zeros_like(y), y], 1)
+    vel = np.stack([np.zeros_like(y), np.where(y < 0, 0.8, 0.4)], 1)
+    params = FlowParams(radius=0.5, relax=0.2, confidence=1e-12, min_speed=0.05, speed_power=gamma)
+    hist = np.array([[[0.0, -3.5], [0.0, -3.0]]])
+    path = np.concatenate([hist[:, -1:], flow_extrapolate(hist, pos, vel, 40, params)], 1)[0]
+    steps = np.diff(path, axis=0)[path[:-1, 1] >= 2.0]
+    assert len(steps) > 5
+    np.testing.assert_allclose(steps[:, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(steps[:, 1], 0.5 * 0.5 ** gamma, atol=1e-9)
+
+
+def test_a_speed_power_where_the_place_kept_one_pace_keeps_the_walkers_speed():
+    hist = agents()
+    pos, vel = field(10.0, speed=0.7)
+    got = flow_extrapolate(hist, pos, vel, 12, FlowParams(1.0, 0.3, 4.0, 1.0, 0.05, speed_power=1.0))
+    plain = flow_extrapolate(hist, pos, vel, 12, PARAMS)
+    np.testing.assert_allclose(got, plain, atol=1e-12)

@@ -12,6 +12,12 @@
 //! v_{s+1} = |v_0| · unit((1 − βc) v_s + βc f)
 //! ```
 //!
+//! With `speed_power` γ > 0 the speed follows the place as well, relative to the agent's own
+//! pace: with `S = Σ w_j |V_j| / Σ w_j` the remembered speed where the agent is (`S_0`, `c_0` at
+//! its present position), step s moves at `|v_0| · (1 + c_0 c_s ((S_s / S_0)^γ − 1))`, so an agent
+//! heading where the others slowed down (a crossing, a queue, a door) slows by the same ratio;
+//! γ = 0 keeps the speed, and a step with `c_s = 0` keeps the velocity it had.
+//!
 //! An empty memory, a place nobody passed, or an agent slower than `min_speed` give constant
 //! velocity exactly. Samples slower than `min_speed` (parked, standing) are not remembered.
 //! Nothing here allocates once the memory has reached its capacity (and seen its largest
@@ -46,6 +52,14 @@ pub struct FlowParams {
     pub min_speed: f64,
     /// Seconds a memory keeps (the model was trained with memories this long).
     pub memory_seconds: f64,
+    /// γ ≥ 0: how the speed follows the ratio of the place's remembered speeds (0: kept; absent
+    /// from files written before it, and not written when 0, so those stay byte-identical).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub speed_power: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl FlowParams {
@@ -57,6 +71,7 @@ impl FlowParams {
         confidence: 1.0,
         min_speed: 0.05,
         memory_seconds: 30.0,
+        speed_power: 0.0,
     };
 
     /// Refuses parameters outside their ranges, naming the field.
@@ -85,6 +100,9 @@ impl FlowParams {
         }
         if !(self.min_speed.is_finite() && self.min_speed >= 0.0) {
             return bad("min_speed", "must be finite and >= 0", self.min_speed);
+        }
+        if !(self.speed_power.is_finite() && self.speed_power >= 0.0) {
+            return bad("speed_power", "must be finite and >= 0", self.speed_power);
         }
         if !(self.memory_seconds.is_finite() && self.memory_seconds > 0.0) {
             return bad(
@@ -119,7 +137,8 @@ struct Entry {
     slot: u32,
     position: [f64; 2],
     velocity: [f64; 2],
-    /// 1 / |velocity| (stored samples are faster than `min_speed` ≥ 0, so finite).
+    /// |velocity| and its inverse (stored samples are faster than `min_speed` ≥ 0, so finite).
+    speed: f64,
     inv_speed: f64,
 }
 
@@ -130,6 +149,7 @@ impl Entry {
             slot: slot as u32,
             position: s.position,
             velocity: s.velocity,
+            speed: speed(s.velocity),
             inv_speed: 1.0 / speed(s.velocity),
         }
     }
@@ -312,14 +332,14 @@ impl SceneMemory {
         self.index.sort_unstable_by_key(Entry::key);
     }
 
-    /// The kernel mass and the weighted velocity sum (Σw, Σw·V) at `p` for an agent heading
-    /// along the unit vector `heading`.
-    fn flow_at(&self, p: [f64; 2], heading: [f64; 2]) -> (f64, [f64; 2]) {
+    /// The kernel mass, the weighted velocity sum and the weighted speed sum (Σw, Σw·V, Σw·|V|)
+    /// at `p` for an agent heading along the unit vector `heading`.
+    fn flow_at(&self, p: [f64; 2], heading: [f64; 2]) -> Flow {
         let prm = &self.params;
         let (cx, cy) = cell_of(p, prm.cell());
         let reach2 = (CUTOFF_RADII * prm.radius).powi(2);
         let inv_2h2 = 1.0 / (2.0 * prm.radius * prm.radius);
-        let (mut mass, mut sum) = (0.0, [0.0; 2]);
+        let mut f = Flow::default();
         let (y0, y1) = (cy.saturating_sub(1), cy.saturating_add(1));
         for x in cx.saturating_sub(1)..=cx.saturating_add(1) {
             // Cells (x, y0..=y1) are one contiguous run of the sorted index.
@@ -338,12 +358,13 @@ impl SceneMemory {
                     continue; // going the other way or across: weight 0
                 }
                 let w = (-d2 * inv_2h2).exp() * direction_weight(cos.max(0.0), prm.direction_power);
-                mass += w;
-                sum[0] += w * e.velocity[0];
-                sum[1] += w * e.velocity[1];
+                f.mass += w;
+                f.sum[0] += w * e.velocity[0];
+                f.sum[1] += w * e.velocity[1];
+                f.speed_sum += w * e.speed;
             }
         }
-        (mass, sum)
+        f
     }
 
     /// `out[s]`: the position after s + 1 steps (world frame) of an agent now at `position`
@@ -353,19 +374,34 @@ impl SceneMemory {
         let speed0 = speed(velocity);
         let turns = prm.relax > 0.0 && speed0 > prm.min_speed && !self.samples.is_empty();
         let (mut p, mut v) = (position, velocity);
+        // The place's speed S_0 and confidence c_0 where the agent is now (the speed ratio's base).
+        let mut start: Option<(f64, f64)> = None;
         for o in out.iter_mut() {
             if turns {
                 let n = speed(v).max(1e-12);
-                let (mass, sum) = self.flow_at(p, [v[0] / n, v[1] / n]);
-                let c = mass / (mass + prm.confidence);
+                let f = self.flow_at(p, [v[0] / n, v[1] / n]);
+                let c = f.mass / (f.mass + prm.confidence);
+                let mut pace = speed0;
+                if prm.speed_power > 0.0 {
+                    let here = if f.mass > 0.0 {
+                        f.speed_sum / f.mass
+                    } else {
+                        0.0
+                    };
+                    let (s0, c0) = *start.get_or_insert((here, c));
+                    if c > 0.0 && c0 > 0.0 {
+                        let ratio = here / s0.max(1e-300);
+                        pace = speed0 * (1.0 + c0 * c * (ratio.powf(prm.speed_power) - 1.0));
+                    }
+                }
                 if c > 0.0 {
-                    let flow = [sum[0] / mass, sum[1] / mass];
+                    let flow = [f.sum[0] / f.mass, f.sum[1] / f.mass];
                     let (a, b) = (1.0 - prm.relax * c, prm.relax * c);
                     let turned = [a * v[0] + b * flow[0], a * v[1] + b * flow[1]];
                     let norm = speed(turned);
-                    // Keep the speed; a blend that cancels (the flow exactly opposite) keeps v.
+                    // Keep the pace; a blend that cancels (the flow exactly opposite) keeps v.
                     if norm > 1e-12 {
-                        v = [turned[0] / norm * speed0, turned[1] / norm * speed0];
+                        v = [turned[0] / norm * pace, turned[1] / norm * pace];
                     }
                 }
             }
@@ -373,6 +409,14 @@ impl SceneMemory {
             *o = p;
         }
     }
+}
+
+/// What [`SceneMemory::flow_at`] sums over the samples near a point.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Flow {
+    mass: f64,
+    sum: [f64; 2],
+    speed_sum: f64,
 }
 
 /// `cos^m`; the usual m = 4 by two squarings (a tenth of `powf`'s time).

@@ -1,5 +1,6 @@
 //! The engine's scene-flow path against its definition, `training/mfp_train/scene_flow.py`
-//! (numpy, float64), on the synthetic place of `training/make_scene_flow_fixture.py`.
+//! (numpy, float64), on the synthetic place of `training/make_scene_flow_fixture.py`: the
+//! speed-keeping prior, and the speed ratio on a place whose walkers slow along the bend.
 
 use std::path::Path;
 
@@ -21,14 +22,25 @@ fn f64s(st: &SafeTensors<'_>, name: &str) -> Vec<f64> {
 
 #[test]
 fn the_engine_walks_the_path_numpy_walks() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/scene_flow.flow.safetensors");
+    walks_the_path_numpy_walks("scene_flow.flow.safetensors", false);
+}
+
+#[test]
+fn the_engine_walks_the_path_numpy_walks_with_the_speed_ratio() {
+    walks_the_path_numpy_walks("scene_flow_speed.flow.safetensors", true);
+}
+
+fn walks_the_path_numpy_walks(file: &str, speed_ratio: bool) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(file);
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let (_, header) = SafeTensors::read_metadata(&bytes).unwrap();
     let meta: serde_json::Value =
         serde_json::from_str(&header.metadata().as_ref().unwrap()["mfp.scene_flow"]).unwrap();
     assert_eq!(meta["cutoff_radii"].as_f64(), Some(CUTOFF_RADII));
     let params: FlowParams = serde_json::from_value(meta["params"].clone()).unwrap();
+    assert_eq!(params.speed_power > 0.0, speed_ratio, "{file}: {params:?}");
     let steps = meta["steps"].as_u64().unwrap() as usize;
     let st = SafeTensors::deserialize(&bytes).unwrap();
     let batch = common::flow_samples(&f64s(&st, "mem_pos"), &f64s(&st, "mem_vel"));
@@ -48,6 +60,9 @@ fn the_engine_walks_the_path_numpy_walks() {
             worst = worst.max((q[0] - e[0]).abs()).max((q[1] - e[1]).abs());
         }
     }
-    eprintln!("worst deviation from numpy: {worst:e} m");
-    assert!(worst < 1e-9, "worst deviation from numpy: {worst:e} m");
+    eprintln!("{file}: worst deviation from numpy: {worst:e} m");
+    assert!(
+        worst < 1e-9,
+        "{file}: worst deviation from numpy: {worst:e} m"
+    );
 }

@@ -84,6 +84,73 @@ fn the_flow_turns_the_agent_and_keeps_its_speed() {
     );
 }
 
+/// A lane along +y: samples every 5 cm at x = 0, 0.8 m per step for y < 0 and 0.4 beyond.
+fn slowing_lane(params: FlowParams) -> SceneMemory {
+    let mut mem = SceneMemory::new(params, 1000).unwrap();
+    let batch: Vec<FlowSample> = (-100..=200)
+        .map(|j| {
+            let y = j as f64 * 0.05;
+            sample(0.0, [0.0, y], [0.0, if y < 0.0 { 0.8 } else { 0.4 }])
+        })
+        .collect();
+    mem.observe(&batch).unwrap();
+    mem
+}
+
+#[test]
+fn with_a_speed_power_the_agent_slows_where_the_place_slowed_by_the_same_ratio() {
+    // h 0.5 m (cutoff 2 m), kappa tiny (c = 1 within 1e-9): an agent at y = -3 sees only the
+    // 0.8 m/step samples, from y = 2 on only the 0.4 ones, so its pace there is exactly
+    // |v_0| (0.4 / 0.8)^gamma; it goes along the lane, so it never turns.
+    for gamma in [0.0, 0.5, 1.0, 2.0] {
+        let mut params = FlowParams::PEDESTRIANS;
+        (params.radius, params.confidence, params.speed_power) = (0.5, 1e-12, gamma);
+        let mem = slowing_lane(params);
+        let out = path(&mem, [0.0, -3.0], [0.0, 0.5], 40);
+        let want = 0.5 * 0.5f64.powf(gamma);
+        let mut checked = 0;
+        for w in out.windows(2).filter(|w| w[0][1] >= 2.0) {
+            let step = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
+            assert!(step[0].abs() < 1e-12, "gamma {gamma}: {step:?}");
+            assert!(
+                (step[1] - want).abs() < 1e-9,
+                "gamma {gamma}: {} vs {want}",
+                step[1]
+            );
+            checked += 1;
+        }
+        assert!(
+            checked > 5,
+            "gamma {gamma}: only {checked} steps past y = 2"
+        );
+    }
+    // Where the place kept one pace the ratio is 1: the agent keeps its own speed.
+    let mut params = FlowParams::PEDESTRIANS;
+    params.speed_power = 1.0;
+    let mut mem = SceneMemory::new(params, 1000).unwrap();
+    northward(&mut mem);
+    for w in path(&mem, [0.0, 0.0], [0.0, 0.3], 12).windows(2) {
+        let (a, b) = (w[0], w[1]);
+        assert!(((b[1] - a[1]) - 0.3).abs() < 1e-12 && (b[0] - a[0]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn speed_power_is_optional_in_a_file_and_written_only_when_used() {
+    let old = r#"{"radius":2.0,"relax":0.2,"direction_power":4.0,"confidence":1.0,"min_speed":0.05,"memory_seconds":30.0}"#;
+    let params: FlowParams = serde_json::from_str(old).unwrap();
+    assert_eq!(params, FlowParams::PEDESTRIANS);
+    assert_eq!(serde_json::to_string(&params).unwrap(), old);
+    let mut with = params;
+    with.speed_power = 0.5;
+    let text = serde_json::to_string(&with).unwrap();
+    assert!(text.ends_with(r#","speed_power":0.5}"#), "{text}");
+    assert_eq!(serde_json::from_str::<FlowParams>(&text).unwrap(), with);
+    with.speed_power = -1.0;
+    let err = SceneMemory::new(with, 8).unwrap_err().to_string();
+    assert!(err.contains("scene_flow.speed_power"), "{err}");
+}
+
 #[test]
 fn samples_going_the_other_way_or_beyond_the_cutoff_do_not_count() {
     let (p, v) = ([0.0, 0.0], [0.0, -0.5]);
@@ -119,7 +186,8 @@ fn the_grid_finds_what_a_search_of_every_sample_finds() {
     for _ in 0..3000 {
         let pos = [rnd() * 60.0 - 30.0, rnd() * 60.0 - 30.0];
         let a: f64 = rnd() * 0.8 + 0.3;
-        batch.push(sample(0.0, pos, [0.5 * a.cos(), 0.5 * a.sin()]));
+        let pace = 0.2 + 0.6 * rnd(); // speeds vary, so the speed sum is not the mass times one pace
+        batch.push(sample(0.0, pos, [pace * a.cos(), pace * a.sin()]));
     }
     let mut mem = memory(4096);
     mem.observe(&batch).unwrap();
@@ -128,8 +196,8 @@ fn the_grid_finds_what_a_search_of_every_sample_finds() {
         let p = [rnd() * 60.0 - 30.0, rnd() * 60.0 - 30.0];
         let a: f64 = rnd() * std::f64::consts::TAU;
         let heading = [a.cos(), a.sin()];
-        let (mass, sum) = mem.flow_at(p, heading);
-        let (mut m2, mut s2) = (0.0, [0.0; 2]);
+        let f = mem.flow_at(p, heading);
+        let (mut m2, mut s2, mut v2) = (0.0, [0.0; 2], 0.0);
         for s in &batch {
             let d2 = (p[0] - s.position[0]).powi(2) + (p[1] - s.position[1]).powi(2);
             if d2 <= (CUTOFF_RADII * prm.radius).powi(2) {
@@ -140,16 +208,16 @@ fn the_grid_finds_what_a_search_of_every_sample_finds() {
                 m2 += w;
                 s2[0] += w * s.velocity[0];
                 s2[1] += w * s.velocity[1];
+                v2 += w * speed(s.velocity);
             }
         }
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + m2);
+        assert!(close(f.mass, m2), "query {q}: {} vs {m2}", f.mass);
         assert!(
-            (mass - m2).abs() <= 1e-12 * (1.0 + m2),
-            "query {q}: {mass} vs {m2}"
+            close(f.sum[0], s2[0]) && close(f.sum[1], s2[1]),
+            "query {q}"
         );
-        assert!(
-            (sum[0] - s2[0]).abs() <= 1e-12 * (1.0 + m2)
-                && (sum[1] - s2[1]).abs() <= 1e-12 * (1.0 + m2)
-        );
+        assert!(close(f.speed_sum, v2), "query {q}: {} vs {v2}", f.speed_sum);
     }
 }
 
