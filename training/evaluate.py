@@ -512,9 +512,11 @@ def stage_line(a):
         if a.get("reverse_aug"):
             parts.append("time-reversal augmentation")
         if a.get("scene_flow"):
-            h, beta = a["scene_flow"].split(",")
-            parts.append(f"scene_flow prior (h {h} m, beta {beta}, each window's causal memory of its recording's last "
-                         f"{a.get('scene_flow_seconds', 30.0):g} s)")
+            h, beta, *kappa = a["scene_flow"].split(",")
+            extra = f", kappa {kappa[0]}" if kappa else ""
+            extra += f", speed power {a['scene_flow_speed']:g}" if a.get("scene_flow_speed") else ""
+            parts.append(f"scene_flow prior (h {h} m, beta {beta}{extra}, each window's causal memory of its recording's "
+                         f"last {a.get('scene_flow_seconds', 30.0):g} s)")
         if a.get("wta"):
             parts.append(f"WTA {a.get('wta')} ({a.get('wta_mode')})")
         if a.get("wta_posterior"):

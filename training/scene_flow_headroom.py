@@ -1,6 +1,7 @@
 """How much a scene's own past motion knows about the future: the scene-flow prior of
 mfp_train/scene_flow.py (constant velocity turned toward the flow of the agents that passed the same
-place earlier, speed kept) against constant velocity, no network. Validation data only.
+place earlier, its speed kept or, with a speed power, following the place's speeds) against
+constant velocity, no network. Validation data only.
 
     python training/scene_flow_headroom.py --pedestrians [--split zara1] [--memory past|train+past]
     python training/scene_flow_headroom.py --vehicles
@@ -31,7 +32,7 @@ sys.path.insert(0, HERE)
 
 from mfp_train import nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.eth_ucy import DT, OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
-from mfp_train.scene_flow import causal, flow_extrapolate, grid, track_samples  # noqa: E402
+from mfp_train.scene_flow import FlowParams, causal, flow_extrapolate, grid, track_samples  # noqa: E402
 
 Case = Tuple[np.ndarray, np.ndarray, np.ndarray, tuple, object]   # hist, fut, moving, (mem_pos, mem_vel), headings
 
@@ -135,6 +136,16 @@ def report(title: str, cases, sets, steps: int, moving_only: bool, model=None, e
                                                 for r in res.values()) + " |", flush=True)
 
 
+def one_set(spec: str, min_speed: float) -> FlowParams:
+    """The parameters of ``--params`` "H,BETA[,KAPPA[,GAMMA]]" (direction power 4)."""
+    v = [float(x) for x in spec.split(",")]
+    if not 2 <= len(v) <= 4:
+        raise SystemExit(f"--params {spec!r}: expected H,BETA[,KAPPA[,GAMMA]]")
+    kappa = v[2] if len(v) > 2 else 1.0
+    gamma = v[3] if len(v) > 3 else 0.0
+    return FlowParams(v[0], v[1], 4.0, kappa, min_speed, speed_power=gamma)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     kind = ap.add_mutually_exclusive_group(required=True)
@@ -149,8 +160,9 @@ def main(argv=None):
                     help="vehicles: frames between windows (10: one a second, the protocol; 1: every tick, as replay)")
     ap.add_argument("--memory-seconds", type=float, default=np.inf,
                     help="forget what was observed longer ago than this (default: remember everything)")
-    ap.add_argument("--params", default=None, metavar="H,BETA",
-                    help="one parameter set (radius in metres, relaxation) instead of the sweep")
+    ap.add_argument("--params", default=None, metavar="H,BETA[,KAPPA[,GAMMA]]",
+                    help="one parameter set (radius in metres, relaxation, confidence constant (1), speed "
+                         "power (0)) instead of the sweep")
     ap.add_argument("--exclude-own", action="store_true",
                     help="leave each agent's own history samples out of its memory")
     ap.add_argument("--model", default=None,
@@ -164,8 +176,7 @@ def main(argv=None):
     pedestrians = args.pedestrians or args.nuscenes_pedestrians
     min_speed = 0.05 if pedestrians else 0.2
     if args.params:
-        h, beta = (float(v) for v in args.params.split(","))
-        sets = grid([h], [beta], [4.0], min_speed)
+        sets = {args.params: one_set(args.params, min_speed)}
     elif pedestrians:
         sets = grid([0.5, 1.0, 2.0], [0.1, 0.2, 0.3], [4.0], min_speed)
     else:

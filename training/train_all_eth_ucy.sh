@@ -14,7 +14,8 @@
 # defaults leave both off, the vehicle trainer uses neither.
 # Every pedestrian job uses the scene_flow prior (--scene-flow 2,0.2: the means are deviations from
 # each agent's path turned toward the flow of what its recording showed moving there in the last
-# 30 s; weights/README.md, "The place's own past motion").
+# 30 s; weights/README.md, "The place's own past motion"), its speed following the ratio of the
+# speeds seen there (--scene-flow-speed 0.5; "Following the place's speed").
 # The univ split trains on a third as many agent windows (its held-out files are the biggest), so
 # it gets three times the epochs for a comparable number of updates.
 set -euo pipefail
@@ -26,7 +27,7 @@ export EPOCHS=${EPOCHS:-6}
 mkdir -p "$LOG_DIR" weights
 printf '%s\n' "eth eth_ucy_eth" "univ eth_ucy_univ --int-epochs $((3 * EPOCHS))" "hotel eth_ucy_hotel" \
   "zara2 eth_ucy_zara2" "zara1 eth_ucy_zara1" "all pedestrian" | xargs -P 2 -I{} sh -c \
-  'set -- {}; s=$1; out=$2; shift 2; "$PY" training/train_eth_ucy.py --split $s --name $out --data "$DATA" --out weights/$out.safetensors --ckpt-dir "$LOG_DIR" --pre-epochs 0 --int-epochs $EPOCHS --scale-aug 2 --time-aug 1.333 1.667 --scene-flow 2,0.2 "$@" $TRAIN_ARGS > "$LOG_DIR/$s.log" 2>&1'
+  'set -- {}; s=$1; out=$2; shift 2; "$PY" training/train_eth_ucy.py --split $s --name $out --data "$DATA" --out weights/$out.safetensors --ckpt-dir "$LOG_DIR" --pre-epochs 0 --int-epochs $EPOCHS --scale-aug 2 --time-aug 1.333 1.667 --scene-flow 2,0.2 --scene-flow-speed 0.5 "$@" $TRAIN_ARGS > "$LOG_DIR/$s.log" 2>&1'
 # Each model's correlation of its errors across the horizon, fitted on its own training windows
 # (weights/README.md, "Steps that move together"); needs the engine's Python package.
 printf '%s\n' "eth eth_ucy_eth" "univ eth_ucy_univ" "hotel eth_ucy_hotel" "zara2 eth_ucy_zara2" \

@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the scene_flow prior: what remembering one tick costs
 //! (`SceneMemory::observe` at a full memory: evict, push, merge into the index), the flow paths
-//! of 16 agents alone, and a whole prediction (16 vehicles, reference architecture K = 3) against the constant-velocity
+//! of 16 agents alone (speed kept, and following the place's speeds as the shipped model's), and
+//! a whole prediction (16 vehicles, reference architecture K = 3) against the constant-velocity
 //! prior with the same weights, for memories of 0, 4 096 and 65 536 samples (the tracker's
 //! default capacity). `cargo bench -p mfp-benches --bench scene_flow`.
 
@@ -23,6 +24,14 @@ const VEHICLES: FlowParams = FlowParams {
     speed_power: 0.0,
 };
 
+/// The shipped vehicle model's: κ 0.25 and the speed following the place's (γ 0.75), which
+/// sums the remembered speeds as well.
+const VEHICLES_SPEED: FlowParams = FlowParams {
+    confidence: 0.25,
+    speed_power: 0.75,
+    ..VEHICLES
+};
+
 /// One tick of `n` vehicles driving along four lanes 400 m long (2-4 m per step), at `time`.
 fn tick(n: usize, time: f64) -> Vec<FlowSample> {
     (0..n)
@@ -40,7 +49,11 @@ fn tick(n: usize, time: f64) -> Vec<FlowSample> {
 
 /// A memory holding `samples` samples (ticks of 256 vehicles at 10 Hz).
 fn memory(samples: usize, capacity: usize) -> SceneMemory {
-    let mut m = SceneMemory::new(VEHICLES, capacity).expect("memory");
+    memory_with(VEHICLES, samples, capacity)
+}
+
+fn memory_with(params: FlowParams, samples: usize, capacity: usize) -> SceneMemory {
+    let mut m = SceneMemory::new(params, capacity).expect("memory");
     let mut t = 0.0;
     while m.len() < samples {
         let batch = tick(256.min(samples - m.len()), t);
@@ -83,15 +96,17 @@ fn paths(c: &mut Criterion) {
         })
         .collect();
     let mut out = vec![[0.0; 2]; 25];
-    for samples in [4096, 65_536] {
-        let m = memory(samples, 65_536);
-        g.bench_with_input(BenchmarkId::new("agents_16", samples), &m, |b, m| {
-            b.iter(|| {
-                for &(p, v) in &starts {
-                    m.flow_path(p, v, &mut out);
-                }
-            })
-        });
+    for (name, params) in [("agents_16", VEHICLES), ("agents_16_speed", VEHICLES_SPEED)] {
+        for samples in [4096, 65_536] {
+            let m = memory_with(params, samples, 65_536);
+            g.bench_with_input(BenchmarkId::new(name, samples), &m, |b, m| {
+                b.iter(|| {
+                    for &(p, v) in &starts {
+                        m.flow_path(p, v, &mut out);
+                    }
+                })
+            });
+        }
     }
     g.finish();
 }
