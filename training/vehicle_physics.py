@@ -8,7 +8,10 @@ two differ for turn rates: nuScenes tracks are 2 Hz keyframes interpolated to 10
 every 1 s always ends on a keyframe, so its last displacement is a whole keyframe segment; a tick
 between keyframes sees a kink instead. Predictors: constant velocity (last displacement), the
 constant-turn-rate prior over k steps, and the same with the turn rate decaying by a factor per
-future step (`prior_turn_decay`). The paths are the models' own (`mfp_train/reference.py`), so a
+future step (`prior_turn_decay`); then, split by scene set, constant velocity held still below a
+speed (a standstill deadband: the last displacement scaled by clip((|v| - a) / a, 0, 1), so agents
+slower than a metres per step stay where they are and those faster than 2a keep their velocity),
+for the parked vehicles' annotation jitter. The prior paths are the models' own (`mfp_train/reference.py`), so a
 zero output layer predicts exactly these; weights/README.md quotes the table. TEST is never read.
 """
 
@@ -43,6 +46,17 @@ def path(hist: np.ndarray, k: int, decay: float) -> np.ndarray:
     return hist[:, -1][:, None, :] + prior_path(vel, turn, T, decay).numpy()
 
 
+STANDSTILL = (0.02, 0.05, 0.1)   # metres per 0.2 s step: 0.1, 0.25, 0.5 m/s
+
+
+def standstill(hist: np.ndarray, a: float) -> np.ndarray:
+    """[N, T, 2] constant velocity with the deadband of the module docstring (a = 0: CV)."""
+    vel = hist[:, -1] - hist[:, -2]
+    speed = np.linalg.norm(vel, axis=1, keepdims=True)
+    scale = np.clip((speed - a) / a, 0.0, 1.0) if a > 0 else np.ones_like(speed)
+    return hist[:, -1][:, None, :] + (vel * scale)[:, None, :] * np.arange(1, T + 1)[None, :, None]
+
+
 def windows(split: str, data_dir: str, stride: int):
     ws = nuscenes.load_windows(split, data_dir, stride=stride)
     return np.concatenate([w["hist"] for w in ws]), np.concatenate([w["fut"] for w in ws])
@@ -52,10 +66,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--real-data", default=nuscenes.default_data_dir())
     args = ap.parse_args(argv)
-    sets = {}
+    sets, by_split = {}, {}
     for stride, label in ((10, "windows"), (1, "every tick")):
         parts = [windows(s, args.real_data, stride) for s in SPLITS]
         sets[label] = (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+        by_split.update({f"{s.upper()} {label}": p for s, p in zip(SPLITS, parts)})
     print("nuScenes TRAIN + VAL vehicles, ADE / FDE in metres (ratio to constant velocity); "
           + ", ".join(f"{k}: {len(v[0])} agent windows" for k, v in sets.items()) + "\n")
     print("| predictor | protocol windows (every 1 s) | every tick (as replay) |")
@@ -69,6 +84,18 @@ def main(argv=None):
             cv.setdefault(label, (ade, fde))
             cells.append(f"{ade:.3f} / {fde:.3f} ({ade / cv[label][0]:.2f} / {fde / cv[label][1]:.2f})")
         print(f"| {name} | " + " | ".join(cells) + " |")
+
+    print("\nStandstill below a (m per step): ADE / FDE of all vehicles; of the parked ones (moved < 0.5 m "
+          "over the history) in brackets\n")
+    print("| a | " + " | ".join(by_split) + " |")
+    print("|---|" + "---|" * len(by_split))
+    for a in (0.0,) + STANDSTILL:
+        cells = []
+        for h, f in by_split.values():
+            e = np.linalg.norm(standstill(h, a) - f, axis=-1)
+            parked = np.linalg.norm(h[:, -1] - h[:, 0], axis=1) < 0.5
+            cells.append(f"{e.mean():.3f} / {e[:, -1].mean():.3f} ({e[parked].mean():.3f} / {e[parked, -1].mean():.3f})")
+        print(f"| {a:g}{' (CV)' if a == 0 else ''} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
