@@ -328,7 +328,7 @@ def main(argv=None):
                     help="make_urban_data.py output (its test seeds are the simulated vehicle test set)")
     ap.add_argument("--real-data", default=os.path.join(REPO, "..", "shared", "data", "nuscenes_mini"),
                     help="nuScenes mini CSVs (vehicle TEST/VAL scenes, pedestrians)")
-    ap.add_argument("--json", default=None, help="also write the raw results here")
+    ap.add_argument("--json", default=None, help="also write the raw results here: the ETH/UCY splits, and \"vehicles\" and \"pedestrian\" (the pedestrian default on nuScenes) by table row")
     ap.add_argument("--no-memory", action="store_true",
                     help="give scene_flow models no memory (their base is then constant velocity); implies --no-readme")
     args = ap.parse_args(argv)
@@ -376,10 +376,15 @@ def main(argv=None):
     print(table)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({k: {**v, "model": {r: {m: np.asarray(x).tolist() for m, x in d.items()} for r, d in v["model"].items()},
-                           "cv": {m: np.asarray(x).tolist() for m, x in v["cv"].items()}} for k, v in results.items()}, f, indent=1)
+            json.dump({**raw_results(results), **{k: raw_results(v["results"]) for k, v in veh.items()}}, f, indent=1)
     if not args.no_readme and results:
         write_readme(args, results, table, time.time() - t0, veh)
+
+
+def raw_results(results: dict) -> dict:
+    """``results`` ({split: {"model": {rollout: {metric: array}}, "cv": {metric: array}, ...}}) as JSON."""
+    return {k: {**v, "model": {r: {m: np.asarray(x).tolist() for m, x in d.items()} for r, d in v["model"].items()},
+                "cv": {m: np.asarray(x).tolist() for m, x in v["cv"].items()}} for k, v in results.items()}
 
 
 def nuscenes_ped_windows(split, data_dir, stride=10, memory_seconds=30.0):
