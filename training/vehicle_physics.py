@@ -11,8 +11,9 @@ constant-turn-rate prior over k steps, and the same with the turn rate decaying 
 future step (`prior_turn_decay`); then, split by scene set, constant velocity held still below a
 speed (a standstill deadband: the last displacement scaled by clip((|v| - a) / a, 0, 1), so agents
 slower than a metres per step stay where they are and those faster than 2a keep their velocity),
-for the parked vehicles' annotation jitter. The prior paths are the models' own (`mfp_train/reference.py`), so a
-zero output layer predicts exactly these; weights/README.md quotes the table. TEST is never read.
+for the parked vehicles' annotation jitter. The prior paths are the models' own
+(`mfp_train/reference.py`), so a zero output layer predicts exactly these; weights/README.md
+quotes both tables. TEST is never read.
 """
 
 from __future__ import annotations
