@@ -32,7 +32,8 @@ sys.path.insert(0, HERE)
 
 from mfp_train import nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.eth_ucy import DT, OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
-from mfp_train.scene_flow import FlowParams, causal, flow_extrapolate, grid, track_samples  # noqa: E402
+from mfp_train.scene_flow import (FlowParams, causal, flow_extrapolate, grid, model_config,  # noqa: E402
+                                  params_from_config, track_samples)
 
 Case = Tuple[np.ndarray, np.ndarray, np.ndarray, tuple, object]   # hist, fut, moving, (mem_pos, mem_vel), headings
 
@@ -137,13 +138,13 @@ def report(title: str, cases, sets, steps: int, moving_only: bool, model=None, e
 
 
 def one_set(spec: str, min_speed: float) -> FlowParams:
-    """The parameters of ``--params`` "H,BETA[,KAPPA[,GAMMA]]" (direction power 4)."""
-    v = [float(x) for x in spec.split(",")]
-    if not 2 <= len(v) <= 4:
+    """The parameters of ``--params`` "H,BETA[,KAPPA[,GAMMA]]": the trainers' ``--scene-flow`` spec
+    and ``--scene-flow-speed``, read as the model config would hold them."""
+    parts = spec.split(",")
+    if not 2 <= len(parts) <= 4:
         raise SystemExit(f"--params {spec!r}: expected H,BETA[,KAPPA[,GAMMA]]")
-    kappa = v[2] if len(v) > 2 else 1.0
-    gamma = v[3] if len(v) > 3 else 0.0
-    return FlowParams(v[0], v[1], 4.0, kappa, min_speed, speed_power=gamma)
+    gamma = float(parts[3]) if len(parts) == 4 else 0.0
+    return params_from_config(model_config(",".join(parts[:3]), min_speed, np.inf, gamma)["scene_flow"])
 
 
 def main(argv=None):

@@ -51,11 +51,11 @@ STANDSTILL = (0.02, 0.05, 0.1)   # metres per 0.2 s step: 0.1, 0.25, 0.5 m/s
 
 
 def standstill(hist: np.ndarray, a: float) -> np.ndarray:
-    """[N, T, 2] constant velocity with the deadband of the module docstring (a = 0: CV)."""
-    vel = hist[:, -1] - hist[:, -2]
-    speed = np.linalg.norm(vel, axis=1, keepdims=True)
+    """[N, T, 2] the constant-velocity path with the deadband of the module docstring (a = 0: CV)."""
+    speed = np.linalg.norm(hist[:, -1] - hist[:, -2], axis=1)
     scale = np.clip((speed - a) / a, 0.0, 1.0) if a > 0 else np.ones_like(speed)
-    return hist[:, -1][:, None, :] + (vel * scale)[:, None, :] * np.arange(1, T + 1)[None, :, None]
+    last = hist[:, -1][:, None, :]
+    return last + scale[:, None, None] * (path(hist, 0, 1.0) - last)
 
 
 def windows(split: str, data_dir: str, stride: int):
@@ -94,7 +94,7 @@ def main(argv=None):
         cells = []
         for h, f in by_split.values():
             e = np.linalg.norm(standstill(h, a) - f, axis=-1)
-            parked = np.linalg.norm(h[:, -1] - h[:, 0], axis=1) < 0.5
+            parked = nuscenes.parked_mask(h)
             cells.append(f"{e.mean():.3f} / {e[:, -1].mean():.3f} ({e[parked].mean():.3f} / {e[parked, -1].mean():.3f})")
         print(f"| {a:g}{' (CV)' if a == 0 else ''} | " + " | ".join(cells) + " |")
 
