@@ -81,8 +81,8 @@ def make_config(params: dict, name: str) -> dict:
     if p["prior"] == "scene_flow":
         config["scene_flow"] = {k: float(p["scene_flow"][k]) for k in FLOW_CONFIG_KEYS}
         # Optional keys only when they differ from their defaults (earlier files stay byte-identical).
-        config["scene_flow"].update({k: float(p["scene_flow"][k]) for k, v in FLOW_OPTIONAL_KEYS.items()
-                                     if float(p["scene_flow"].get(k, v)) != v})
+        config["scene_flow"].update({k: type(v)(p["scene_flow"][k]) for k, v in FLOW_OPTIONAL_KEYS.items()
+                                     if type(v)(p["scene_flow"].get(k, v)) != v})
     if p["history_input"] != "position":
         # Written only with displacement inputs, so files of position-input models stay byte-identical.
         config["history_input"] = str(p["history_input"])

@@ -317,6 +317,29 @@ def case_specs():
                          "along every agent's true future, their velocities turned by 0.25 rad and "
                          "the same samples reversed (which never count), 2 m to the side too; agent 3 "
                          "stopped (no flow: constant velocity); prior_velocity holds the fitted values"),
+        # The scene-flow prior's speed trend (issue 12): the flow path's speed keeps changing by the
+        # slope of each agent's last step speeds; with the memory above, and without any memory.
+        dict(name="small_k3_uni_rotate_flow_trend", seed=212, sizes=SMALL_SIZES, modes=3, bi=False, n=5,
+             nbrs="all", given=[1], y_mean=None, heading_spread=None, headings="estimated",
+             special={3: "stopped"}, speeds=(3.0, 12.0), memory="bent_futures",
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="scene_flow", prior_fit_steps=2,
+                        scene_flow=dict(radius=3.0, relax=0.3, direction_power=4.0, confidence=1.0,
+                                        min_speed=0.05, memory_seconds=30.0, speed_power=0.5,
+                                        trend_fit=5, trend_steps=4)),
+             description="as small_k3_uni_rotate_flow (its memory kind) with the speed ratio (speed_power "
+                         "0.5) and a speed trend (trend_fit 5, trend_steps 4): every agent accelerates or "
+                         "brakes (unicycles with a random acceleration), agent 3 stopped (standing: no "
+                         "trend, no flow)"),
+        dict(name="small_k3_bi_rotate_trend", seed=213, sizes=SMALL_SIZES, modes=3, bi=True, n=4,
+             nbrs="all", given=[], y_mean=None, heading_spread=None, headings="given",
+             special={2: "stationary"}, speeds=(3.0, 12.0),
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="scene_flow", prior_fit_steps=2,
+                        scene_flow=dict(radius=1.0, relax=1.0, direction_power=4.0, confidence=0.25,
+                                        min_speed=0.2, memory_seconds=30.0, trend_fit=10, trend_steps=5)),
+             description="small sizes, K=3, bidirectional, rotate point of view with given headings, the "
+                         "scene_flow prior with the vehicle default's parameters and speed trend (trend_fit "
+                         "10, trend_steps 5) and no memory: the base is constant velocity with each agent's "
+                         "speed trend; agent 2 stationary"),
         dict(name="small_k2_uni_translate_disp", seed=210, sizes=SMALL_SIZES, modes=2, bi=False, n=5,
              nbrs="all", given=[0, 2], y_mean=ym, heading_spread=0.6, yaw_rate_std=0.3,
              extra=dict(history_input="displacement", displacement_mean=[0.3, -0.2],

@@ -1,4 +1,4 @@
-"""Write crates/mfp-core/tests/fixtures/scene_flow{,_speed}.flow.safetensors: the scene-flow path
+"""Write crates/mfp-core/tests/fixtures/scene_flow{,_speed,_trend}.flow.safetensors: the scene-flow path
 of mfp_train/scene_flow.py (numpy, the definition) for a synthetic place, so that the engine's
 SceneMemory::flow_path is checked against it (crates/mfp-core/tests/scene_flow_parity.rs).
 
@@ -7,8 +7,10 @@ SceneMemory::flow_path is checked against it (crates/mfp-core/tests/scene_flow_p
 The place: a walkway bending through a quarter circle (radius 8 m) walked both ways, a straight
 crossing, a few standing people, all with noise; the agents asked about stand on and off it,
 heading with and against it, one standing. The second file has the speed ratio on (speed_power
-0.75) and the walkers on the bend slowing from 1.2 to 0.4 times their pace along it. Seeded;
-float64 throughout.
+0.75) and the walkers on the bend slowing from 1.2 to 0.4 times their pace along it. The third adds
+the speed trend (trend_fit 10, trend_steps 5) and gives each agent a history of 11 positions whose
+speed ramps (braking to a stop, pulling away, steady), stored as agent_hist. Seeded; float64
+throughout.
 """
 
 from __future__ import annotations
@@ -30,7 +32,10 @@ DEFAULT_OUT_DIR = os.path.join(HERE, "..", "crates", "mfp-core", "tests", "fixtu
 PARAMS = FlowParams(radius=2.0, relax=0.2, direction_power=4.0, confidence=1.0, min_speed=0.05)
 SPEED_PARAMS = FlowParams(radius=2.0, relax=0.2, direction_power=4.0, confidence=1.0, min_speed=0.05,
                           speed_power=0.75)
+TREND_PARAMS = FlowParams(radius=2.0, relax=0.2, direction_power=4.0, confidence=1.0, min_speed=0.05,
+                          speed_power=0.75, trend_fit=10, trend_steps=5)
 STEPS = 12
+HIST = 11
 
 
 def place(rng: np.random.Generator, slowing: bool = False):
@@ -66,18 +71,35 @@ def agents(rng: np.random.Generator):
     return p + rng.normal(0, 0.01, p.shape), v
 
 
+def ramped_histories(rng: np.random.Generator, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Histories [N, HIST, 2] ending at ``pos`` with last displacement ``vel``, the step speeds
+    before it ramping by a per-agent rate (some braking hard, some pulling away, one steady)."""
+    rates = np.array([-0.04, 0.03, -0.1, 0.0, 0.05, -0.002, 0.02, -0.06])[:len(pos)]
+    out = np.empty((len(pos), HIST, 2))
+    for n, (p, v, r) in enumerate(zip(pos, vel, rates)):
+        speed = np.linalg.norm(v)
+        unit = v / max(speed, 1e-12)
+        steps = np.maximum(speed - r * np.arange(HIST - 1)[::-1], 0.0)       # the last one is |v|
+        disp = steps[:, None] * unit[None] + rng.normal(0, 0.003, (HIST - 1, 2)) * (np.arange(HIST - 1) < HIST - 2)[:, None]
+        out[n] = p - np.concatenate([np.cumsum(disp[::-1], 0)[::-1], np.zeros((1, 2))])
+    return out
+
+
 def write(path: str, params: FlowParams, slowing: bool) -> None:
     rng = np.random.default_rng(20261217)
     mem_pos, mem_vel = place(rng, slowing)
     pos, vel = agents(rng)
-    hist = np.stack([pos - vel, pos], 1)
+    hist = ramped_histories(rng, pos, vel) if params.trend_fit else np.stack([pos - vel, pos], 1)
     expected = flow_extrapolate(hist, mem_pos, mem_vel, STEPS, params)
     keys = ["radius", "relax", "direction_power", "confidence", "min_speed"] + (["speed_power"] if params.speed_power
                                                                                  else [])
+    keys += ["trend_fit", "trend_steps"] if params.trend_fit else []
     meta = {"params": {**{k: getattr(params, k) for k in keys}, "memory_seconds": 30.0},
             "cutoff_radii": params.cutoff, "steps": STEPS}
-    save_file({"mem_pos": mem_pos, "mem_vel": mem_vel, "agent_pos": pos, "agent_vel": vel, "expected": expected},
-              path, metadata={"mfp.scene_flow": json.dumps(meta)})
+    tensors = {"mem_pos": mem_pos, "mem_vel": mem_vel, "agent_pos": pos, "agent_vel": vel, "expected": expected}
+    if params.trend_fit:
+        tensors["agent_hist"] = hist
+    save_file(tensors, path, metadata={"mfp.scene_flow": json.dumps(meta)})
     cv = pos[:, None] + vel[:, None] * np.arange(1, STEPS + 1)[None, :, None]
     print(f"wrote {os.path.relpath(path)}: {len(mem_pos)} samples, {len(pos)} agents; final distance from "
           f"constant velocity per agent (m): {np.round(np.linalg.norm(expected[:, -1] - cv[:, -1], axis=1), 3)}")
@@ -89,6 +111,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     write(os.path.join(args.out_dir, "scene_flow.flow.safetensors"), PARAMS, False)
     write(os.path.join(args.out_dir, "scene_flow_speed.flow.safetensors"), SPEED_PARAMS, True)
+    write(os.path.join(args.out_dir, "scene_flow_trend.flow.safetensors"), TREND_PARAMS, True)
 
 
 if __name__ == "__main__":

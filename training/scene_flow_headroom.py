@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import replace
 from typing import Dict, List, Tuple
 
 import numpy as np
@@ -32,7 +33,7 @@ sys.path.insert(0, HERE)
 
 from mfp_train import nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.eth_ucy import DT, OBS, PRED, default_data_dir, read_file, training_scenes, windows_from_array  # noqa: E402
-from mfp_train.scene_flow import (FlowParams, causal, flow_extrapolate, grid, model_config,  # noqa: E402
+from mfp_train.scene_flow import (FlowParams, causal, flow_extrapolate, flow_path, grid, model_config,  # noqa: E402
                                   params_from_config, track_samples)
 
 Case = Tuple[np.ndarray, np.ndarray, np.ndarray, tuple, object]   # hist, fut, moving, (mem_pos, mem_vel), headings
@@ -88,19 +89,30 @@ def own_trail_excluded(hist: np.ndarray, mp: np.ndarray, mv: np.ndarray, steps: 
     return out
 
 
-def most_likely(model, hist: np.ndarray, headings=None) -> np.ndarray:
+def group_velocity(hist: np.ndarray, radius: float) -> np.ndarray:
+    """Each agent's last displacement averaged over its group [N, 2]: the agents (itself included)
+    whose positions stayed within ``radius`` of its own at every history step."""
+    together = np.linalg.norm(hist[:, None] - hist[None], axis=-1).max(-1) < radius
+    return together.astype(float) @ (hist[:, -1] - hist[:, -2]) / together.sum(1, keepdims=True)
+
+
+def most_likely(model, hist: np.ndarray, headings=None, memory=None) -> np.ndarray:
     """The engine's most likely mode [N, T, 2] for a window (interactive rollout, the model's own
-    neighbour policy; vehicles with their tracked headings)."""
-    p = model.predict(hist, rollout="interactive", headings=headings)
+    neighbour policy; vehicles with their tracked headings; a scene_flow model with ``memory``)."""
+    from evaluate import scene_memory
+    p = model.predict(hist, rollout="interactive", headings=headings, memory=scene_memory(model, memory))
     means, probs = np.asarray(p.means, np.float64), np.asarray(p.mode_probs)
     return means[np.arange(len(hist)), probs.argmax(1)]
 
 
-def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, model=None, exclude_own=False):
+def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, model=None, exclude_own=False,
+          group=0.0):
     """{name: (ADE, FDE, CV ADE, CV FDE, agents)}. With a model (a constant-velocity-prior model):
     its most likely mode with the constant-velocity path under it replaced by the flow path, i.e.
     the network's correction on top of the scene-flow prior (its rollout fed back CV-based
-    positions, so this approximates a network trained on the flow prior)."""
+    positions, so this approximates a network trained on the flow prior). With ``group`` > 0 the
+    flow path starts from :func:`group_velocity` instead of the agent's own last displacement (and
+    a scene_flow model's most likely mode has its own flow path replaced by that one)."""
     res = {}
     for name, cs in cases.items():
         acc = np.zeros(4)
@@ -109,11 +121,15 @@ def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, m
             keep = moving if moving_only else np.ones(len(hist), bool)
             if not keep.any():
                 continue
-            cv = flow_extrapolate(hist[keep], mp[:0], mv[:0], steps, params)
-            pr = (own_trail_excluded if exclude_own else flow_extrapolate)(hist[keep], mp, mv, steps, params)
+            cv = flow_extrapolate(hist[keep], mp[:0], mv[:0], steps, replace(params, trend_fit=0))   # CV itself
+            if group:
+                own = flow_extrapolate(hist[keep], mp, mv, steps, params)
+                pr = flow_path(hist[keep, -1], group_velocity(hist, group)[keep], mp, mv, steps, params)
+            else:
+                pr = (own_trail_excluded if exclude_own else flow_extrapolate)(hist[keep], mp, mv, steps, params)
             if model is not None:
-                ml = most_likely(model, hist, headings)[keep]
-                cv, pr = ml, ml - cv + pr
+                ml = most_likely(model, hist, headings, (mp, mv) if group else None)[keep]
+                cv, pr = ml, ml - (own if group else cv) + pr
             e, c = np.linalg.norm(pr - fut[keep], axis=-1), np.linalg.norm(cv - fut[keep], axis=-1)
             acc += [e.mean(1).sum(), e[:, -1].sum(), c.mean(1).sum(), c[:, -1].sum()]
             n += int(keep.sum())
@@ -121,14 +137,15 @@ def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, m
     return res
 
 
-def report(title: str, cases, sets, steps: int, moving_only: bool, model=None, exclude_own=False) -> None:
+def report(title: str, cases, sets, steps: int, moving_only: bool, model=None, exclude_own=False,
+           group=0.0) -> None:
     names = list(cases)
     print(f"\n{title}\n")
     base = "the model's most likely mode" if model is not None else "CV"
     print(f"| parameters | pooled ADE / FDE ({base}) | M | " + " | ".join(names) + " |")
     print("|---|---|---|" + "---|" * len(names))
     for label, params in sets.items():
-        res = score(cases, params, steps, moving_only, model, exclude_own)
+        res = score(cases, params, steps, moving_only, model, exclude_own, group)
         tot = sum(r[4] for r in res.values())
         pooled = [sum(r[i] * r[4] for r in res.values()) / max(tot, 1) for i in range(4)]
         ratios = [(r[0] + r[1]) / (r[2] + r[3]) for r in res.values() if r[4]]
@@ -137,14 +154,15 @@ def report(title: str, cases, sets, steps: int, moving_only: bool, model=None, e
                                                 for r in res.values()) + " |", flush=True)
 
 
-def one_set(spec: str, min_speed: float) -> FlowParams:
-    """The parameters of ``--params`` "H,BETA[,KAPPA[,GAMMA]]": the trainers' ``--scene-flow`` spec
-    and ``--scene-flow-speed``, read as the model config would hold them."""
+def one_set(spec: str, min_speed: float, trend: str = "") -> FlowParams:
+    """The parameters of ``--params`` "H,BETA[,KAPPA[,GAMMA]]" and ``--trend`` "L,K": the trainers'
+    ``--scene-flow`` spec, ``--scene-flow-speed`` and ``--scene-flow-trend``, read as the model
+    config would hold them."""
     parts = spec.split(",")
     if not 2 <= len(parts) <= 4:
         raise SystemExit(f"--params {spec!r}: expected H,BETA[,KAPPA[,GAMMA]]")
     gamma = float(parts[3]) if len(parts) == 4 else 0.0
-    return params_from_config(model_config(",".join(parts[:3]), min_speed, np.inf, gamma)["scene_flow"])
+    return params_from_config(model_config(",".join(parts[:3]), min_speed, np.inf, gamma, trend)["scene_flow"])
 
 
 def main(argv=None):
@@ -164,11 +182,18 @@ def main(argv=None):
     ap.add_argument("--params", default=None, metavar="H,BETA[,KAPPA[,GAMMA]]",
                     help="one parameter set (radius in metres, relaxation, confidence constant (1), speed "
                          "power (0)) instead of the sweep")
+    ap.add_argument("--trend", nargs="+", default=[""], metavar="L,K",
+                    help="with --params: the speed trend (the trainers' --scene-flow-trend; default none); "
+                         "several: a row each")
+    ap.add_argument("--group-radius", type=float, default=0.0, metavar="R",
+                    help="pedestrians: start each flow path from the mean last displacement of the agents whose "
+                         "positions stayed within R metres of its own over the whole history (its group)")
     ap.add_argument("--exclude-own", action="store_true",
                     help="leave each agent's own history samples out of its memory")
     ap.add_argument("--model", default=None,
                     help="a constant-velocity-prior model file: score its most likely mode against the same mode "
-                         "on top of the flow path (needs `pip install ./crates/mfp-py`)")
+                         "on top of the flow path; with --group-radius a scene_flow model, its own flow path "
+                         "replaced by the group's (needs `pip install ./crates/mfp-py`)")
     args = ap.parse_args(argv)
     model = None
     if args.model:
@@ -177,7 +202,7 @@ def main(argv=None):
     pedestrians = args.pedestrians or args.nuscenes_pedestrians
     min_speed = 0.05 if pedestrians else 0.2
     if args.params:
-        sets = {args.params: one_set(args.params, min_speed)}
+        sets = {args.params + (f", trend {t}" if t else ""): one_set(args.params, min_speed, t) for t in args.trend}
     elif pedestrians:
         sets = grid([0.5, 1.0, 2.0], [0.1, 0.2, 0.3], [4.0], min_speed)
     else:
@@ -186,7 +211,7 @@ def main(argv=None):
     if args.pedestrians:
         cases = pedestrian_cases(args.data or default_data_dir(), args.split, args.memory, args.memory_seconds)
         report(f"ETH/UCY, {args.split} split, validation files, memory {args.memory}: (ADE + FDE) / {vs} per recording",
-               cases, sets, PRED, False, model, args.exclude_own)
+               cases, sets, PRED, False, model, args.exclude_own, args.group_radius)
     elif args.nuscenes_pedestrians:
         cases = nuscenes_pedestrian_cases(args.data or nuscenes.default_data_dir(),
                                           30.0 if np.isinf(args.memory_seconds) else args.memory_seconds)

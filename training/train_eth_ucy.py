@@ -80,7 +80,8 @@ def model_params(args) -> dict:
 
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (pedestrians: 0.05 m per 0.4 s step standing)."""
-    return scene_flow_config(args.scene_flow, 0.05, args.scene_flow_seconds, args.scene_flow_speed)
+    return scene_flow_config(args.scene_flow, 0.05, args.scene_flow_seconds, args.scene_flow_speed,
+                             args.scene_flow_trend)
 
 
 def main(argv=None):
@@ -121,6 +122,9 @@ def main(argv=None):
                     help="the scene_flow prior: the means are deviations from the scene-flow path "
                          "(mfp_train/scene_flow.py) of each window's causal memory instead of constant velocity")
     ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
+    ap.add_argument("--scene-flow-trend", default="", metavar="L,K",
+                    help="the scene_flow prior's speed trend: each moving agent's speed keeps changing by the "
+                         "slope of its last L step speeds for K future steps (default: none)")
     ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
                     help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
                          "remembered speeds along the path to where the agent is, to this power (0: kept)")

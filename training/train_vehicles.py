@@ -70,7 +70,8 @@ def real_windows(split, args, flow):
 
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (vehicles slower than 0.2 m per 0.2 s step standing)."""
-    return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds, args.scene_flow_speed)
+    return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds, args.scene_flow_speed,
+                             args.scene_flow_trend)
 
 
 def model_params(args, name):
@@ -155,6 +156,9 @@ def main(argv=None):
                     help="the scene_flow prior: the means are deviations from the scene-flow path of each "
                          "window's causal memory (its scene's vehicle tracks) instead of constant velocity")
     ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
+    ap.add_argument("--scene-flow-trend", default="", metavar="L,K",
+                    help="the scene_flow prior's speed trend: each moving agent's speed keeps changing by the "
+                         "slope of its last L step speeds for K future steps (default: none)")
     ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
                     help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
                          "remembered speeds along the path to where the agent is, to this power (0: kept)")

@@ -22,6 +22,8 @@ const VEHICLES: FlowParams = FlowParams {
     min_speed: 0.2,
     memory_seconds: 30.0,
     speed_power: 0.0,
+    trend_fit: 0,
+    trend_steps: 0,
 };
 
 /// The shipped vehicle model's: κ 0.25 and the speed following the place's (γ 0.75), which
@@ -29,6 +31,8 @@ const VEHICLES: FlowParams = FlowParams {
 const VEHICLES_SPEED: FlowParams = FlowParams {
     confidence: 0.25,
     speed_power: 0.75,
+    trend_fit: 0,
+    trend_steps: 0,
     ..VEHICLES
 };
 

@@ -150,11 +150,19 @@ class NaiveMFP:
                 a = gain[t] * self.turn[n]
                 p = p + np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ self.vel[n]
                 self.base[n, t] += p
-        if self.prior == "scene_flow" and memory is not None:
-            # The flow path from the world velocity (the fitted one), seen from n's point of view.
+        fp = flow_params(c["scene_flow"]) if self.prior == "scene_flow" else None
+        if fp is not None and (memory is not None or fp.trend_fit):
+            # The flow path from the world velocity (the fitted one), seen from n's point of view;
+            # the speed trend a straight-line fit (np.polyfit) of the last step speeds.
+            mem = memory if memory is not None else (np.zeros((0, 2)), np.zeros((0, 2)))
             for n in range(N):
-                world = flow_path(self.ref[n:n + 1], (self.R[n] @ self.vel[n])[None], memory[0], memory[1], T,
-                                  flow_params(c["scene_flow"]))[0]
+                trend = None
+                if fp.trend_fit:
+                    k = min(fp.trend_fit, hist.shape[1] - 1)
+                    speeds = np.hypot(*np.diff(hist[n, -k - 1:], axis=0).T)
+                    trend = np.array([np.polyfit(np.arange(k, dtype=np.float64), speeds, 1)[0] if k >= 2 else 0.0])
+                world = flow_path(self.ref[n:n + 1], (self.R[n] @ self.vel[n])[None], mem[0], mem[1], T, fp,
+                                  trend)[0]
                 self.base[n] = self.ym + (world - self.ref[n]) @ self.R[n]
         raw = []
         for n in range(N):

@@ -20,7 +20,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .prior import HEADING_EPS, prior_path, prior_turn_rate, prior_velocity
-from .scene_flow import flow_path, params_from_config as flow_params_from_config
+from .scene_flow import flow_path, speed_trend, params_from_config as flow_params_from_config
 
 # Architecture constants fixed by the reference network.
 NUM_SLOTS = 8
@@ -322,8 +322,8 @@ class MFPNet(nn.Module):
         stands for, given in the world frame instead of the prior's own (training precomputes the
         scene-flow paths so). memory: (positions [M, 2], velocities [M, 2]) world-frame samples
         of what the scene saw move (numpy), read by the scene_flow prior only: its base is then
-        the flow path of mfp_train/scene_flow.py from each agent's prior velocity (without a
-        memory, constant velocity).
+        the flow path of mfp_train/scene_flow.py from each agent's prior velocity and speed
+        trend (without a memory, constant velocity, with the speed trend if the prior has one).
         """
         dtype = self.ip_emb.weight.dtype
         hist = hist.to(dtype)
@@ -385,15 +385,17 @@ class MFPNet(nn.Module):
         else:
             prior_turn = torch.zeros(n, dtype=dtype)
             base = y_mean[None, :, :] + steps[None, :, None] * prior_vel[:, None, :]
-        if memory is not None:
-            if self.p["prior"] != "scene_flow":
-                raise ValueError("the model has no scene_flow prior; remove the memory")
-            if base_world is None:
-                world_vel = torch.einsum("nij,nj->ni", rot, prior_vel).double().numpy()
-                base_world = torch.as_tensor(flow_path(
-                    ref.double().numpy(), world_vel, np.asarray(memory[0], np.float64),
-                    np.asarray(memory[1], np.float64), self.fut_steps,
-                    flow_params_from_config(self.p["scene_flow"])))
+        if memory is not None and self.p["prior"] != "scene_flow":
+            raise ValueError("the model has no scene_flow prior; remove the memory")
+        flow = flow_params_from_config(self.p["scene_flow"]) if self.p["prior"] == "scene_flow" else None
+        if base_world is None and flow is not None and (memory is not None or flow.trend_fit):
+            # The flow path (an empty memory: constant velocity with the speed trend, if any).
+            mem = (np.zeros((0, 2)), np.zeros((0, 2))) if memory is None else memory
+            world_vel = torch.einsum("nij,nj->ni", rot, prior_vel).double().numpy()
+            trend = speed_trend(hist.double().numpy(), flow.trend_fit) if flow.trend_fit else None
+            base_world = torch.as_tensor(flow_path(
+                ref.double().numpy(), world_vel, np.asarray(mem[0], np.float64),
+                np.asarray(mem[1], np.float64), self.fut_steps, flow, trend))
         if base_world is not None:
             if self.p["prior"] == "none":
                 raise ValueError("base_world needs a prior (the network's means are deviations from it)")

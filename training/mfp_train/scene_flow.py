@@ -28,6 +28,14 @@ present position, S_s, c_s at step s, both with the weights above),
 so an agent heading where the others slowed down (a door, a crossing, a queue) slows by the same
 ratio, whatever its own pace; gamma = 0 is the speed-keeping prior above, bit for bit, and a step
 with c_s = 0 keeps the velocity it had.
+
+With a speed trend (``trend_fit`` L >= 2, ``trend_steps`` K >= 1) a moving agent also keeps
+changing its speed the way it just did: ``a`` is the least-squares slope of its last L step speeds
+|x_i - x_{i-1}| (fewer when the history is shorter; none below 2), and step s = 1, 2, ... moves
+the velocity of the recursion above times ``max(0, |v_0| + a min(s, K)) / |v_0|``, so a car that
+was braking keeps braking for K steps (and stops rather than reverses) and one pulling away keeps
+accelerating; L = 0 (the default) is the path above, bit for bit. The trend needs no memory: with
+an empty one the path is constant velocity with the trend.
 """
 
 from __future__ import annotations
@@ -47,6 +55,8 @@ class FlowParams:
     min_speed: float = 0.05    # metres per step below which an agent (or a sample) is not moving
     cutoff: float = 4.0        # radii beyond which a sample weighs nothing (the engine's grid cells)
     speed_power: float = 0.0   # gamma: how the speed follows the place's speed ratio (0: kept)
+    trend_fit: int = 0         # L: step speeds in the speed trend's slope (0: no trend)
+    trend_steps: int = 0       # K: future steps the speed trend continues for
 
 
 def track_samples(times: np.ndarray, ids: np.ndarray, xy: np.ndarray, step) -> Tuple[np.ndarray, ...]:
@@ -77,14 +87,16 @@ def causal(memory: Tuple[np.ndarray, ...], now, span=np.inf) -> Tuple[np.ndarray
 # The keys of a model file's `scene_flow` config (docs/model-format.md), in order; the optional
 # ones may be left out (their defaults: files written before them keep their meaning).
 CONFIG_KEYS = ("radius", "relax", "direction_power", "confidence", "min_speed", "memory_seconds")
-OPTIONAL_KEYS = {"speed_power": 0.0}
+OPTIONAL_KEYS = {"speed_power": 0.0, "trend_fit": 0, "trend_steps": 0}
+INTEGER_KEYS = ("trend_fit", "trend_steps")
 
 
-def model_config(spec: str, min_speed: float, seconds: float, speed_power: float = 0.0) -> dict:
+def model_config(spec: str, min_speed: float, seconds: float, speed_power: float = 0.0,
+                 trend: str = "") -> dict:
     """A model config's prior keys for the scene_flow prior ``spec`` = "H,BETA[,KAPPA]" (radius in
     metres, relaxation, confidence constant, default 1; m 4), agents slower than ``min_speed``
     metres per step standing, a memory of ``seconds``, the speed ratio's power ``speed_power``
-    (written only when not 0)."""
+    (written only when not 0) and the speed trend ``trend`` = "L,K" (written only when given)."""
     values = [float(v) for v in spec.split(",")]
     if len(values) not in (2, 3):
         raise ValueError(f"scene_flow spec {spec!r}: expected H,BETA or H,BETA,KAPPA")
@@ -93,6 +105,11 @@ def model_config(spec: str, min_speed: float, seconds: float, speed_power: float
                 memory_seconds=seconds)
     if speed_power:
         flow["speed_power"] = float(speed_power)
+    if trend:
+        parts = trend.split(",")
+        if len(parts) != 2 or not all(x.strip().isdigit() for x in parts) or int(parts[0]) < 2 or int(parts[1]) < 1:
+            raise ValueError(f"speed trend {trend!r}: expected L,K with integers L >= 2, K >= 1")
+        flow["trend_fit"], flow["trend_steps"] = int(parts[0]), int(parts[1])
     return dict(prior="scene_flow", scene_flow=flow)
 
 
@@ -103,20 +120,34 @@ def params_from_config(d: dict) -> FlowParams:
         raise ValueError(f"scene_flow needs exactly the keys {CONFIG_KEYS} (optionally {sorted(OPTIONAL_KEYS)}), "
                          f"got {sorted(d)}")
     return FlowParams(*(float(d[k]) for k in CONFIG_KEYS[:5]),
-                      **{k: float(d.get(k, v)) for k, v in OPTIONAL_KEYS.items()})
+                      **{k: (int if k in INTEGER_KEYS else float)(d.get(k, v)) for k, v in OPTIONAL_KEYS.items()})
+
+
+def speed_trend(hist: np.ndarray, fit: int) -> np.ndarray:
+    """Per-step speed change [N] of agents with histories [N, H, 2]: the least-squares slope of
+    their last ``fit`` step speeds (H - 1 when fewer; 0 below 2 speeds)."""
+    n = min(int(fit), hist.shape[1] - 1)
+    if n < 2:
+        return np.zeros(hist.shape[0])
+    speeds = np.linalg.norm(np.diff(hist[:, -n - 1:], axis=1), axis=-1)
+    x = np.arange(n) - (n - 1) / 2.0
+    return (speeds * x).sum(1) / (x * x).sum()
 
 
 def flow_extrapolate(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray, steps: int,
                      params: FlowParams) -> np.ndarray:
     """Future positions [N, steps, 2] of agents with histories [N, H, 2] (H >= 2, one position per
-    step) under the scene-flow prior of the module docstring, from the last displacement."""
-    return flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], mem_pos, mem_vel, steps, params)
+    step) under the scene-flow prior of the module docstring, from the last displacement (and the
+    history's speed trend, when the parameters have one)."""
+    trend = speed_trend(hist, params.trend_fit) if params.trend_fit else None
+    return flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], mem_pos, mem_vel, steps, params, trend)
 
 
 def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray,
-              steps: int, params: FlowParams) -> np.ndarray:
+              steps: int, params: FlowParams, trend=None) -> np.ndarray:
     """Future positions [N, steps, 2] of agents at ``position`` [N, 2] moving by ``velocity``
-    [N, 2] per step (world frame) under the scene-flow prior of the module docstring."""
+    [N, 2] per step (world frame) under the scene-flow prior of the module docstring; ``trend``
+    [N]: each agent's speed change per step (:func:`speed_trend`; None or zeros: none)."""
     p = np.asarray(position, np.float64).copy()
     v = np.asarray(velocity, np.float64).copy()
     speed0 = np.linalg.norm(v, axis=1)
@@ -128,6 +159,12 @@ def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, m
     use = params.relax > 0 and len(P) > 0 and moving_agent.any()
     out = np.empty((len(p), steps, 2))
     speed_start = conf_start = None
+    trended = trend is not None and params.trend_steps > 0 and bool(np.any(np.asarray(trend) != 0))
+    if trended:
+        # The trend's pace relative to the present speed, per future step; 1 for standing agents.
+        k = np.minimum(np.arange(1, steps + 1), params.trend_steps)
+        pace = np.maximum(speed0[:, None] + np.asarray(trend, np.float64)[:, None] * k[None], 0.0)
+        gain = np.where(moving_agent[:, None], pace / np.where(moving_agent, speed0, 1.0)[:, None], 1.0)
     for s in range(steps):
         if use:
             d2 = ((p[:, None, :] - P[None, :, :]) ** 2).sum(-1)                # [N, M]
@@ -148,7 +185,7 @@ def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, m
             norm = np.linalg.norm(turned, axis=1, keepdims=True)
             # Keep the speed; an agent whose blend cancels (flow exactly opposite) keeps its velocity.
             v = np.where((c[:, None] > 0) & (norm > 1e-12), turned / np.maximum(norm, 1e-12) * speed[:, None], v)
-        p = p + v
+        p = p + (v * gain[:, s, None] if trended else v)
         out[:, s] = p
     return out
 

@@ -125,3 +125,46 @@ def test_a_speed_power_where_the_place_kept_one_pace_keeps_the_walkers_speed():
     got = flow_extrapolate(hist, pos, vel, 12, FlowParams(1.0, 0.3, 4.0, 1.0, 0.05, speed_power=1.0))
     plain = flow_extrapolate(hist, pos, vel, 12, PARAMS)
     np.testing.assert_allclose(got, plain, atol=1e-12)
+
+
+def ramp(rates, steps=11, speed=0.5):
+    """Walkers along +x whose step speeds ended at ``speed`` after changing by ``rates`` per step."""
+    hist = np.zeros((len(rates), steps, 2))
+    for i, r in enumerate(rates):
+        d = np.maximum(speed - r * np.arange(steps - 1)[::-1], 0.0)
+        hist[i, 1:, 0] = np.cumsum(d)
+        hist[i, :, 1] = 3.0 * i
+    return hist
+
+
+def test_the_speed_trend_is_the_slope_of_the_last_step_speeds():
+    hist = ramp([0.02, -0.01, 0.0])
+    assert np.allclose(_flow.speed_trend(hist, 10), [0.02, -0.01, 0.0], atol=1e-12)
+    assert np.allclose(_flow.speed_trend(hist, 50), _flow.speed_trend(hist, 10))   # fewer speeds: all of them
+    assert np.all(_flow.speed_trend(hist[:, -2:], 10) == 0)                        # one speed: no trend
+
+
+def test_a_trend_continues_for_its_steps_then_holds_and_never_reverses():
+    params = FlowParams(radius=1.0, relax=0.3, min_speed=0.05, trend_fit=10, trend_steps=4)
+    hist = ramp([0.02, -0.2])
+    got = flow_extrapolate(hist, np.zeros((0, 2)), np.zeros((0, 2)), 8, params)
+    steps = np.diff(np.concatenate([hist[:, -1:, 0], got[..., 0]], 1), axis=1)
+    # Speed 0.5 rising by 0.02 per step for 4 steps, then held; the braking walker stops.
+    assert np.allclose(steps[0], [0.52, 0.54, 0.56, 0.58, 0.58, 0.58, 0.58, 0.58])
+    assert np.allclose(steps[1], [0.3, 0.1, 0, 0, 0, 0, 0, 0]) and np.all(steps[1] >= 0)
+    # No trend asked for: the path without one, bit for bit.
+    plain = FlowParams(radius=1.0, relax=0.3, min_speed=0.05)
+    assert np.array_equal(flow_extrapolate(hist, *field(0.0), 8, plain),
+                          _flow.flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], *field(0.0), 8, plain,
+                                          np.zeros(2)))
+
+
+def test_a_model_config_writes_the_trend_counts_as_integers_and_refuses_bad_ones():
+    cfg = _flow.model_config("1,1,0.25", 0.2, 30.0, 0.75, "10,5")["scene_flow"]
+    assert (cfg["trend_fit"], cfg["trend_steps"]) == (10, 5)
+    params = _flow.params_from_config(cfg)
+    assert isinstance(params.trend_fit, int) and params.trend_steps == 5
+    assert "trend_fit" not in _flow.model_config("1,1", 0.2, 30.0)["scene_flow"]
+    for bad in ("1,5", "10", "10,0", "2.5,3"):
+        with pytest.raises(ValueError):
+            _flow.model_config("1,1", 0.2, 30.0, 0.0, bad)

@@ -18,7 +18,7 @@ use crate::futures::{check_futures, check_path, feed};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
-use crate::prior::{base_paths_into, prior_turn_rate, prior_velocity, PriorState};
+use crate::prior::{base_paths_into, flow_paths_into, prior_turn_rate, prior_velocity, PriorState};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 use crate::time_correlation::TimeCorrelation;
@@ -45,7 +45,8 @@ pub struct Encoding {
     /// zeros with any other prior).
     pub prior_turn_rate: Vec<f64>,
     /// `[N, fut_steps]` world positions of the scene-flow prior's paths (empty with any other
-    /// prior, or when the scene had no memory: constant velocity then).
+    /// prior, or when the scene had no memory and the prior no speed trend: constant velocity
+    /// then).
     pub prior_flow: Vec<[f64; 2]>,
     /// `[N, layers·encoder_size]`.
     pub raw_enc: Vec<f32>,
@@ -320,7 +321,20 @@ impl Model {
             ws.prior_velocity.push(v);
             ws.prior_turn_rate.push(w);
         }
-        self.flow_paths_into(ws, scene);
+        ws.prior_flow.clear();
+        if let (Prior::SceneFlow, Some(params)) = (cfg.prior, cfg.scene_flow.as_ref()) {
+            let histories = scene.agents.iter().map(|a| a.history.as_slice());
+            let memory = scene.memory.as_deref();
+            let state = (ws.frames.as_slice(), ws.prior_velocity.as_slice());
+            flow_paths_into(
+                params,
+                memory,
+                histories,
+                state,
+                cfg.fut_steps,
+                &mut ws.prior_flow,
+            );
+        }
         // Time-major encoder inputs, [encoder_steps, N, 2]: local positions or displacements.
         zeroed(&mut ws.local, cfg.encoder_steps() * rows * 2);
         for (n, (a, f)) in scene.agents.iter().zip(&ws.frames).enumerate() {
@@ -395,31 +409,6 @@ impl Model {
             .op_modes
             .forward(&ws.enc, rows, &mut ws.mode_logits);
         Ok(())
-    }
-
-    /// The scene-flow prior's world paths from the scene's memory: each agent's prior velocity
-    /// (in the world frame) turned toward the flow. Nothing without that prior or with an empty
-    /// memory (the constant-velocity base then).
-    fn flow_paths_into(&self, ws: &mut Workspace, scene: &Scene) {
-        ws.prior_flow.clear();
-        let (Prior::SceneFlow, Some(memory)) = (self.config.prior, scene.memory.as_deref()) else {
-            return;
-        };
-        if memory.is_empty() {
-            // Constant velocity, bit for bit.
-            return;
-        }
-        let steps = self.config.fut_steps;
-        ws.prior_flow.resize(ws.frames.len() * steps, [0.0; 2]);
-        for ((frame, v), path) in ws
-            .frames
-            .iter()
-            .zip(&ws.prior_velocity)
-            .zip(ws.prior_flow.chunks_exact_mut(steps))
-        {
-            let world = frame.rotation * Vector2::new(v[0], v[1]);
-            memory.flow_path([frame.origin.x, frame.origin.y], [world.x, world.y], path);
-        }
     }
 
     fn rollout_into(

@@ -12,6 +12,7 @@
 use nalgebra::Vector2;
 
 use crate::pov::{Frame, MIN_HEADING_DISPLACEMENT};
+use crate::scene_flow::{FlowParams, SceneMemory};
 use crate::variants::Prior;
 
 /// Velocity per step of agent `history` (oldest first) in `frame`'s point of view: the
@@ -34,6 +35,26 @@ pub fn prior_velocity(frame: &Frame, history: &[Vector2<f64>], fit_steps: usize)
         den += x * x;
     }
     [num.x / den, num.y / den]
+}
+
+/// The scene-flow prior's speed trend of agent `history` (oldest first): the least-squares slope,
+/// in metres per step per step, of its last `fit` step speeds `|x_i − x_{i−1}|` (fewer when the
+/// history is shorter). Zero below two speeds. Speeds do not depend on the frame, so the world
+/// points are used as they are.
+pub fn speed_trend(history: &[Vector2<f64>], fit: usize) -> f64 {
+    let n = fit.min(history.len().saturating_sub(1));
+    if n < 2 {
+        return 0.0;
+    }
+    let centre = (n - 1) as f64 / 2.0;
+    let recent = &history[history.len() - n - 1..];
+    let (mut num, mut den) = (0.0, 0.0);
+    for (i, pair) in recent.windows(2).enumerate() {
+        let x = i as f64 - centre;
+        num += x * (pair[1] - pair[0]).norm();
+        den += x * x;
+    }
+    num / den
 }
 
 /// Turn rate per step (radians, counter-clockwise positive) of agent `history` (oldest first):
@@ -101,13 +122,51 @@ pub fn base_path(y_mean: &[[f32; 2]], v: [f64; 2], w: f64, decay: f64, out: &mut
 }
 
 /// What an encoding knows of each agent's prior: the velocity and turn rate in its point of
-/// view, and (scene-flow prior with a memory) its flow path in the world frame.
+/// view, and (scene-flow prior with a memory or a speed trend) its flow path in the world frame.
 pub(crate) struct PriorState<'a> {
     pub velocity: &'a [[f64; 2]],
     pub turn_rate: &'a [f64],
-    /// `[N, fut_steps]` world positions; empty: no memory, constant velocity.
+    /// `[N, fut_steps]` world positions; empty: no memory and no speed trend, constant velocity.
     pub flow: &'a [[f64; 2]],
     pub frames: &'a [Frame],
+}
+
+/// The scene-flow prior's world paths, `[N, steps]` row-major into `out`: each agent (its
+/// `histories`, oldest first, and its `(frame, velocity in that frame)`) walked through `memory`
+/// with its speed trend. Left empty — constant velocity, bit for bit — when there is no memory (or
+/// an empty one) and the parameters have no speed trend.
+pub(crate) fn flow_paths_into<'a>(
+    params: &FlowParams,
+    memory: Option<&SceneMemory>,
+    histories: impl Iterator<Item = &'a [Vector2<f64>]>,
+    (frames, velocity): (&[Frame], &[[f64; 2]]),
+    steps: usize,
+    out: &mut Vec<[f64; 2]>,
+) {
+    out.clear();
+    let memory = memory.filter(|m| !m.is_empty());
+    if memory.is_none() && !params.has_trend() {
+        return;
+    }
+    out.resize(frames.len() * steps, [0.0; 2]);
+    for (((frame, v), path), history) in frames
+        .iter()
+        .zip(velocity)
+        .zip(out.chunks_exact_mut(steps))
+        .zip(histories)
+    {
+        let world = frame.rotation * Vector2::new(v[0], v[1]);
+        let (position, velocity) = ([frame.origin.x, frame.origin.y], [world.x, world.y]);
+        let trend = if params.has_trend() {
+            speed_trend(history, params.trend_fit)
+        } else {
+            0.0
+        };
+        match memory {
+            Some(m) => m.flow_path_trended(position, velocity, trend, path),
+            None => params.trend_path(position, velocity, trend, path),
+        }
+    }
 }
 
 /// Every agent's base path, `[N, fut_steps]` row-major into `out`, once per prediction, so the
@@ -173,6 +232,29 @@ mod tests {
         // Rotated by +90°: world +x is local -y.
         let v = prior_velocity(&Frame::rotate(h[2], std::f64::consts::FRAC_PI_2), &h, 2);
         assert!((v[0]).abs() < 1e-12 && (v[1] + 1.0).abs() < 1e-12, "{v:?}");
+    }
+
+    #[test]
+    fn the_speed_trend_is_the_slope_of_the_last_step_speeds() {
+        // Steps of 1, 1, 2, 3, 4 m along a bent line: the last three speeds 2, 3, 4 rise by 1
+        // per step, all five (1, 1, 2, 3, 4) by 0.8.
+        let mut h = vec![Vector2::new(4.0e6, 0.0)];
+        for (i, d) in [1.0, 1.0, 2.0, 3.0, 4.0].into_iter().enumerate() {
+            let dir = if i % 2 == 0 {
+                Vector2::new(1.0, 0.0)
+            } else {
+                Vector2::new(0.0, 1.0)
+            };
+            h.push(h[i] + d * dir);
+        }
+        assert!((speed_trend(&h, 3) - 1.0).abs() < 1e-9);
+        assert!((speed_trend(&h, 5) - 0.8).abs() < 1e-9);
+        // More speeds asked for than the history has: all of them.
+        assert_eq!(speed_trend(&h, 50), speed_trend(&h, 5));
+        // Fewer than two speeds: no trend.
+        assert_eq!(speed_trend(&h[4..], 5), 0.0);
+        assert_eq!(speed_trend(&h, 1), 0.0);
+        assert_eq!(speed_trend(&[], 5), 0.0);
     }
 
     #[test]

@@ -18,6 +18,13 @@
 //! heading where the others slowed down (a crossing, a queue, a door) slows by the same ratio;
 //! γ = 0 keeps the speed, and a step with `c_s = 0` keeps the velocity it had.
 //!
+//! With a speed trend (`trend_fit` L ≥ 2, `trend_steps` K ≥ 1) a moving agent also keeps
+//! changing its speed the way it just did: with `a` the least-squares slope of its last L step
+//! speeds ([`crate::prior::speed_trend`]), step s = 1, 2, … moves the velocity above times
+//! `max(0, |v_0| + a·min(s, K)) / |v_0|` — a car that was braking keeps braking for K steps and
+//! stops rather than reverses. It needs no memory ([`FlowParams::trend_path`]); L = 0 is the
+//! path above bit for bit.
+//!
 //! An empty memory, a place nobody passed, or an agent slower than `min_speed` give constant
 //! velocity exactly. Samples slower than `min_speed` (parked, standing) are not remembered.
 //! Nothing here allocates once the memory has reached its capacity (and seen its largest
@@ -56,10 +63,21 @@ pub struct FlowParams {
     /// from files written before it, and not written when 0, so those stay byte-identical).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed_power: f64,
+    /// L: step speeds in the speed trend's slope (0: no trend; absent from older files, and not
+    /// written when 0).
+    #[serde(default, skip_serializing_if = "is_zero_count")]
+    pub trend_fit: usize,
+    /// K: future steps the speed trend continues for (then the speed holds).
+    #[serde(default, skip_serializing_if = "is_zero_count")]
+    pub trend_steps: usize,
 }
 
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
+}
+
+fn is_zero_count(v: &usize) -> bool {
+    *v == 0
 }
 
 impl FlowParams {
@@ -72,6 +90,8 @@ impl FlowParams {
         min_speed: 0.05,
         memory_seconds: 30.0,
         speed_power: 0.0,
+        trend_fit: 0,
+        trend_steps: 0,
     };
 
     /// Refuses parameters outside their ranges, naming the field.
@@ -104,6 +124,21 @@ impl FlowParams {
         if !(self.speed_power.is_finite() && self.speed_power >= 0.0) {
             return bad("speed_power", "must be finite and >= 0", self.speed_power);
         }
+        if self.trend_fit == 1 {
+            return Err(MfpError::argument(
+                "scene_flow.trend_fit",
+                "must be 0 (no speed trend) or at least 2 speeds, got 1",
+            ));
+        }
+        if (self.trend_fit > 0) != (self.trend_steps > 0) {
+            return Err(MfpError::argument(
+                "scene_flow.trend_steps",
+                format!(
+                    "a speed trend needs both trend_fit and trend_steps (got {} and {})",
+                    self.trend_fit, self.trend_steps
+                ),
+            ));
+        }
         if !(self.memory_seconds.is_finite() && self.memory_seconds > 0.0) {
             return bad(
                 "memory_seconds",
@@ -116,6 +151,23 @@ impl FlowParams {
 
     fn cell(&self) -> f64 {
         CUTOFF_RADII * self.radius
+    }
+
+    /// Whether paths carry a speed trend (so even an empty memory changes constant velocity).
+    pub fn has_trend(&self) -> bool {
+        self.trend_fit > 0 && self.trend_steps > 0
+    }
+
+    /// [`SceneMemory::flow_path_trended`] with nothing remembered: constant velocity with the
+    /// speed trend `trend` (metres per step per step).
+    pub fn trend_path(
+        &self,
+        position: [f64; 2],
+        velocity: [f64; 2],
+        trend: f64,
+        out: &mut [[f64; 2]],
+    ) {
+        walk(self, None, position, velocity, trend, out);
     }
 }
 
@@ -370,44 +422,77 @@ impl SceneMemory {
     /// `out[s]`: the position after s + 1 steps (world frame) of an agent now at `position`
     /// with velocity `velocity` (metres per step), for as many steps as `out` holds.
     pub fn flow_path(&self, position: [f64; 2], velocity: [f64; 2], out: &mut [[f64; 2]]) {
-        let prm = &self.params;
-        let speed0 = speed(velocity);
-        let turns = prm.relax > 0.0 && speed0 > prm.min_speed && !self.samples.is_empty();
-        let (mut p, mut v) = (position, velocity);
-        // The place's speed S_0 and confidence c_0 where the agent is now (the speed ratio's base).
-        let mut start: Option<(f64, f64)> = None;
-        for o in out.iter_mut() {
-            if turns {
-                let n = speed(v).max(1e-12);
-                let f = self.flow_at(p, [v[0] / n, v[1] / n]);
-                let c = f.mass / (f.mass + prm.confidence);
-                let mut pace = speed0;
-                if prm.speed_power > 0.0 {
-                    let here = if f.mass > 0.0 {
-                        f.speed_sum / f.mass
-                    } else {
-                        0.0
-                    };
-                    let (s0, c0) = *start.get_or_insert((here, c));
-                    if c > 0.0 && c0 > 0.0 {
-                        let ratio = here / s0.max(1e-300);
-                        pace = speed0 * (1.0 + c0 * c * (ratio.powf(prm.speed_power) - 1.0));
-                    }
-                }
-                if c > 0.0 {
-                    let flow = [f.sum[0] / f.mass, f.sum[1] / f.mass];
-                    let (a, b) = (1.0 - prm.relax * c, prm.relax * c);
-                    let turned = [a * v[0] + b * flow[0], a * v[1] + b * flow[1]];
-                    let norm = speed(turned);
-                    // Keep the pace; a blend that cancels (the flow exactly opposite) keeps v.
-                    if norm > 1e-12 {
-                        v = [turned[0] / norm * pace, turned[1] / norm * pace];
-                    }
+        walk(&self.params, Some(self), position, velocity, 0.0, out);
+    }
+
+    /// [`Self::flow_path`] with the speed trend `trend` (metres per step per step, from
+    /// [`crate::prior::speed_trend`]); 0, or parameters without a trend, give the same path.
+    pub fn flow_path_trended(
+        &self,
+        position: [f64; 2],
+        velocity: [f64; 2],
+        trend: f64,
+        out: &mut [[f64; 2]],
+    ) {
+        walk(&self.params, Some(self), position, velocity, trend, out);
+    }
+}
+
+/// The path of the module docstring; `memory` None walks as an empty memory would.
+fn walk(
+    prm: &FlowParams,
+    memory: Option<&SceneMemory>,
+    position: [f64; 2],
+    velocity: [f64; 2],
+    trend: f64,
+    out: &mut [[f64; 2]],
+) {
+    let speed0 = speed(velocity);
+    let moving = speed0 > prm.min_speed;
+    let memory = memory.filter(|m| !m.samples.is_empty());
+    let turns = prm.relax > 0.0 && moving && memory.is_some();
+    let trended = trend != 0.0 && prm.trend_steps > 0 && moving;
+    let (mut p, mut v) = (position, velocity);
+    // The place's speed S_0 and confidence c_0 where the agent is now (the speed ratio's base).
+    let mut start: Option<(f64, f64)> = None;
+    for (s, o) in out.iter_mut().enumerate() {
+        if let (true, Some(memory)) = (turns, memory) {
+            let n = speed(v).max(1e-12);
+            let f = memory.flow_at(p, [v[0] / n, v[1] / n]);
+            let c = f.mass / (f.mass + prm.confidence);
+            let mut pace = speed0;
+            if prm.speed_power > 0.0 {
+                let here = if f.mass > 0.0 {
+                    f.speed_sum / f.mass
+                } else {
+                    0.0
+                };
+                let (s0, c0) = *start.get_or_insert((here, c));
+                if c > 0.0 && c0 > 0.0 {
+                    let ratio = here / s0.max(1e-300);
+                    pace = speed0 * (1.0 + c0 * c * (ratio.powf(prm.speed_power) - 1.0));
                 }
             }
-            p = [p[0] + v[0], p[1] + v[1]];
-            *o = p;
+            if c > 0.0 {
+                let flow = [f.sum[0] / f.mass, f.sum[1] / f.mass];
+                let (a, b) = (1.0 - prm.relax * c, prm.relax * c);
+                let turned = [a * v[0] + b * flow[0], a * v[1] + b * flow[1]];
+                let norm = speed(turned);
+                // Keep the pace; a blend that cancels (the flow exactly opposite) keeps v.
+                if norm > 1e-12 {
+                    v = [turned[0] / norm * pace, turned[1] / norm * pace];
+                }
+            }
         }
+        if trended {
+            // The trend's pace relative to the present speed (held after K steps, never < 0).
+            let k = (s + 1).min(prm.trend_steps) as f64;
+            let gain = (speed0 + trend * k).max(0.0) / speed0;
+            p = [p[0] + v[0] * gain, p[1] + v[1] * gain];
+        } else {
+            p = [p[0] + v[0], p[1] + v[1]];
+        }
+        *o = p;
     }
 }
 

@@ -392,6 +392,68 @@ fn a_zero_output_layer_with_a_memory_predicts_the_flow_path() {
 }
 
 #[test]
+fn a_zero_output_layer_with_a_speed_trend_predicts_the_trended_path_with_or_without_a_memory() {
+    let scene = scene();
+    let hist = histories(&scene);
+    let params = FlowParams {
+        trend_fit: 5,
+        trend_steps: 4,
+        ..flow_params()
+    };
+    // Each agent's own speed trend, from its world history (the engine's definition).
+    let trends: Vec<f64> = hist
+        .iter()
+        .map(|h| {
+            let pts: Vec<_> = h
+                .iter()
+                .map(|p| nalgebra::Vector2::new(p[0], p[1]))
+                .collect();
+            mfp_core::prior::speed_trend(&pts, 5)
+        })
+        .collect();
+    assert!(trends.iter().any(|a| a.abs() > 1e-3), "{trends:?}");
+    for pov in [PointOfView::Translate, PointOfView::Rotate] {
+        let model = model(&config(pov, 2).with_scene_flow(2, params), true);
+        let memory = Arc::new(bent_memory(&hist, 2, params));
+        let cv: Vec<_> = hist.iter().map(|h| expected(h, 2)).collect();
+        for with_memory in [false, true] {
+            let want: Vec<Vec<[f64; 2]>> = hist
+                .iter()
+                .zip(&trends)
+                .map(|(h, &a)| {
+                    let mut path = vec![[0.0; 2]; T];
+                    if with_memory {
+                        memory.flow_path_trended(h[H - 1], velocity(h, 2), a, &mut path);
+                    } else {
+                        params.trend_path(h[H - 1], velocity(h, 2), a, &mut path);
+                    }
+                    path
+                })
+                .collect();
+            let given = if with_memory {
+                scene.clone().with_memory(Arc::clone(&memory))
+            } else {
+                scene.clone()
+            };
+            for (what, pred) in three_rollouts(&model, &given, &want[0]) {
+                let err = max_err(&pred, &want);
+                println!(
+                    "{pov:?} memory {with_memory} {what}: max |mean - trended path| {err:.2e} m"
+                );
+                assert!(
+                    err <= 4.0 * TOL,
+                    "{pov:?} {what}: {err:e} m off the trended path"
+                );
+                assert!(
+                    max_err(&pred, &cv) > 0.05,
+                    "{pov:?} {what}: the trend changes nothing"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn a_memory_is_refused_by_other_priors_and_for_other_parameters() {
     let scene = scene();
     let hist = histories(&scene);

@@ -1,12 +1,15 @@
 //! The engine's scene-flow path against its definition, `training/mfp_train/scene_flow.py`
 //! (numpy, float64), on the synthetic place of `training/make_scene_flow_fixture.py`: the
-//! speed-keeping prior, and the speed ratio on a place whose walkers slow along the bend.
+//! speed-keeping prior, the speed ratio on a place whose walkers slow along the bend, and that
+//! with the speed trend of agents braking and pulling away.
 
 use std::path::Path;
 
 mod common;
 
+use mfp_core::prior::speed_trend;
 use mfp_core::scene_flow::{FlowParams, SceneMemory, CUTOFF_RADII};
+use nalgebra::Vector2;
 use safetensors::{Dtype, SafeTensors};
 
 fn f64s(st: &SafeTensors<'_>, name: &str) -> Vec<f64> {
@@ -30,6 +33,11 @@ fn the_engine_walks_the_path_numpy_walks_with_the_speed_ratio() {
     walks_the_path_numpy_walks("scene_flow_speed.flow.safetensors", true);
 }
 
+#[test]
+fn the_engine_walks_the_path_numpy_walks_with_the_speed_trend() {
+    walks_the_path_numpy_walks("scene_flow_trend.flow.safetensors", true);
+}
+
 fn walks_the_path_numpy_walks(file: &str, speed_ratio: bool) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/fixtures")
@@ -51,10 +59,21 @@ fn walks_the_path_numpy_walks(file: &str, speed_ratio: bool) {
         f64s(&st, "agent_vel"),
         f64s(&st, "expected"),
     );
+    // With a speed trend: each agent's history, its trend the engine's own slope of it.
+    let hist = params.has_trend().then(|| f64s(&st, "agent_hist"));
+    // Values per agent: 2 per history position.
+    let per_agent = hist.as_ref().map_or(0, |h| 2 * h.len() / pos.len());
     let mut worst: f64 = 0.0;
     let mut out = vec![[0.0; 2]; steps];
     for (n, (p, v)) in pos.chunks_exact(2).zip(vel.chunks_exact(2)).enumerate() {
-        memory.flow_path([p[0], p[1]], [v[0], v[1]], &mut out);
+        let trend = hist.as_ref().map_or(0.0, |h| {
+            let pts: Vec<Vector2<f64>> = h[n * per_agent..][..per_agent]
+                .chunks_exact(2)
+                .map(|q| Vector2::new(q[0], q[1]))
+                .collect();
+            speed_trend(&pts, params.trend_fit)
+        });
+        memory.flow_path_trended([p[0], p[1]], [v[0], v[1]], trend, &mut out);
         for (s, q) in out.iter().enumerate() {
             let e = &expected[(n * steps + s) * 2..][..2];
             worst = worst.max((q[0] - e[0]).abs()).max((q[1] - e[1]).abs());

@@ -351,3 +351,101 @@ fn untrusted_input_is_refused_by_name_and_changes_nothing() {
     let out = path(&far, [1e300, -1e300], [0.5, 0.0], 2);
     assert!(out.iter().all(|q| q[0].is_finite() && q[1].is_finite()));
 }
+
+fn trended(params: FlowParams) -> FlowParams {
+    FlowParams {
+        trend_fit: 5,
+        trend_steps: 3,
+        ..params
+    }
+}
+
+#[test]
+fn a_speed_trend_changes_the_pace_for_its_steps_then_holds_it() {
+    // Nothing remembered: constant velocity whose speed grows by 0.1 m per step for 3 steps.
+    let prm = trended(FlowParams::PEDESTRIANS);
+    let (p, v) = ([1.0, 2.0], [0.0, 0.5]);
+    let mut out = vec![[0.0; 2]; 6];
+    prm.trend_path(p, v, 0.1, &mut out);
+    let ys: Vec<f64> = out.iter().map(|q| q[1] - p[1]).collect();
+    let want = [0.6, 1.3, 2.1, 2.9, 3.7, 4.5];
+    for (y, w) in ys.iter().zip(want) {
+        assert!((y - w).abs() < 1e-12, "{ys:?}");
+    }
+    assert!(out.iter().all(|q| q[0] == p[0]));
+    // The same through an empty memory.
+    let mut via_memory = vec![[0.0; 2]; 6];
+    SceneMemory::new(prm, 8)
+        .unwrap()
+        .flow_path_trended(p, v, 0.1, &mut via_memory);
+    assert_eq!(via_memory, out);
+}
+
+#[test]
+fn a_braking_agent_stops_and_never_reverses() {
+    let prm = trended(FlowParams::PEDESTRIANS);
+    let (p, v) = ([0.0, 0.0], [0.4, 0.0]);
+    let mut out = vec![[0.0; 2]; 8];
+    prm.trend_path(p, v, -0.3, &mut out);
+    // Steps of 0.1, then 0 (0.4 - 0.6 clamps), then held at 0.
+    assert!((out[0][0] - 0.1).abs() < 1e-12, "{out:?}");
+    assert!(out.windows(2).all(|w| w[1][0] >= w[0][0]));
+    assert!(
+        out[1..].iter().all(|q| (q[0] - 0.1).abs() < 1e-12),
+        "{out:?}"
+    );
+}
+
+#[test]
+fn no_trend_or_a_standing_agent_walks_the_path_without_one_bit_for_bit() {
+    let prm = trended(FlowParams::PEDESTRIANS);
+    let mut mem = SceneMemory::new(prm, 1000).unwrap();
+    northward(&mut mem);
+    let (p, v) = ([0.2, 0.0], [0.3, 0.3]);
+    let mut plain = vec![[0.0; 2]; 12];
+    mem.flow_path(p, v, &mut plain);
+    let mut zero = vec![[0.0; 2]; 12];
+    mem.flow_path_trended(p, v, 0.0, &mut zero);
+    assert_eq!(plain, zero);
+    // Standing (below min_speed): constant velocity whatever the trend.
+    let slow = [0.03, 0.0];
+    let mut standing = vec![[0.0; 2]; 12];
+    mem.flow_path_trended(p, slow, 0.5, &mut standing);
+    assert_eq!(standing, straight(p, slow, 12));
+    // With the trend the flow still turns the agent north, and it speeds up.
+    let mut faster = vec![[0.0; 2]; 12];
+    mem.flow_path_trended(p, v, 0.05, &mut faster);
+    assert!(faster[11][1] > plain[11][1]);
+}
+
+#[test]
+fn a_trend_needs_both_counts_and_at_least_two_speeds() {
+    let ok = trended(FlowParams::PEDESTRIANS);
+    assert!(ok.validate().is_ok() && ok.has_trend());
+    assert!(!FlowParams::PEDESTRIANS.has_trend());
+    for (fit, steps, field) in [
+        (1, 3, "trend_fit"),
+        (5, 0, "trend_steps"),
+        (0, 3, "trend_steps"),
+    ] {
+        let bad = FlowParams {
+            trend_fit: fit,
+            trend_steps: steps,
+            ..FlowParams::PEDESTRIANS
+        };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(err.contains(field), "{fit}, {steps}: {err}");
+    }
+}
+
+#[test]
+fn trend_counts_round_trip_and_stay_out_of_files_without_them() {
+    let json = serde_json::to_string(&FlowParams::PEDESTRIANS).unwrap();
+    assert!(!json.contains("trend"), "{json}");
+    let with = trended(FlowParams::PEDESTRIANS);
+    let back: FlowParams = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+    assert_eq!(back, with);
+    // A count written as a float (an exporter's mistake) is refused, not truncated.
+    let bad = json.replace('}', ",\"trend_fit\":10.0,\"trend_steps\":5}");
+    assert!(serde_json::from_str::<FlowParams>(&bad).is_err());
+}
