@@ -62,10 +62,18 @@ def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=Tru
 
 
 def real_windows(split, args, flow):
-    """The nuScenes windows of ``split`` (with their memories for the scene_flow prior)."""
-    if flow is None:
-        return nuscenes.load_windows(split, args.real_data)
-    return vehicle_memory.nuscenes_windows(split, args.real_data, args.scene_flow_seconds)
+    """The nuScenes windows of ``split`` (with their memories for the scene_flow prior): a split
+    name, or with ``--real-val`` its cross-validation fold ("train": the other TRAIN + VAL scenes,
+    "val": the named ones)."""
+    scenes = [split]
+    if args.real_val:
+        pool = nuscenes.SPLITS["train"] + nuscenes.SPLITS["val"]
+        scenes = [s for s in pool if s not in args.real_val] if split == "train" else list(args.real_val)
+    out = []
+    for sc in scenes:
+        out += (nuscenes.load_windows(sc, args.real_data) if flow is None else
+                vehicle_memory.nuscenes_windows(sc, args.real_data, args.scene_flow_seconds))
+    return out
 
 
 def flow_config(args) -> dict:
@@ -145,6 +153,9 @@ def main(argv=None):
     ap.add_argument("--real-data", default=nuscenes.default_data_dir(), help="nuScenes mini CSV directory")
     ap.add_argument("--real-train-repeat", type=int, default=0,
                     help="also train on the nuScenes TRAIN scenes, repeated this many times (0: simulated only)")
+    ap.add_argument("--real-val", nargs="+", default=None, metavar="SCENE",
+                    help="cross-validation over the TRAIN + VAL scenes: select on these nuScenes scenes and "
+                         "fine-tune on the other TRAIN + VAL ones (never a TEST scene)")
     ap.add_argument("--val", choices=["real", "sim"], default="real",
                     help="model selection on the nuScenes VAL scenes (real) or the simulated val seeds")
     ap.add_argument("--no-headings", dest="headings", action="store_false",
@@ -166,6 +177,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.scene_flow and (not args.prior_cv or args.turn_rate or args.prior_fit_steps != 2):
         ap.error("--scene-flow needs the constant-velocity prior fitted to 2 points, without --turn-rate")
+    if args.real_val and not set(args.real_val) <= set(nuscenes.SPLITS["train"] + nuscenes.SPLITS["val"]):
+        ap.error(f"--real-val {' '.join(args.real_val)}: only TRAIN and VAL scenes "
+                 f"({', '.join(nuscenes.SPLITS['train'] + nuscenes.SPLITS['val'])})")
     flow = params_from_config(flow_config(args)["scene_flow"]) if args.scene_flow else None
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)

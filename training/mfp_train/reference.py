@@ -389,13 +389,15 @@ class MFPNet(nn.Module):
             raise ValueError("the model has no scene_flow prior; remove the memory")
         flow = flow_params_from_config(self.p["scene_flow"]) if self.p["prior"] == "scene_flow" else None
         if base_world is None and flow is not None and (memory is not None or flow.trend_fit):
-            # The flow path (an empty memory: constant velocity with the speed trend, if any).
+            # The flow path (an empty memory: constant velocity with the speed trend, if any), walked
+            # in metres as its parameters and the memory are, then back to model units.
             mem = (np.zeros((0, 2)), np.zeros((0, 2))) if memory is None else memory
-            world_vel = torch.einsum("nij,nj->ni", rot, prior_vel).double().numpy()
-            trend = speed_trend(hist.double().numpy(), flow.trend_fit) if flow.trend_fit else None
+            u = float(self.length_unit)
+            world_vel = torch.einsum("nij,nj->ni", rot, prior_vel).double().numpy() * u
+            trend = speed_trend(hist.double().numpy() * u, flow.trend_fit) if flow.trend_fit else None
             base_world = torch.as_tensor(flow_path(
-                ref.double().numpy(), world_vel, np.asarray(mem[0], np.float64),
-                np.asarray(mem[1], np.float64), self.fut_steps, flow, trend))
+                ref.double().numpy() * u, world_vel, np.asarray(mem[0], np.float64),
+                np.asarray(mem[1], np.float64), self.fut_steps, flow, trend) / u)
         if base_world is not None:
             if self.p["prior"] == "none":
                 raise ValueError("base_world needs a prior (the network's means are deviations from it)")

@@ -20,7 +20,7 @@ except ImportError as e:
 else:
     MISSING = None
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from mfp_train.reference import prior_path, prior_turn_rate, resolve_params
+    from mfp_train.reference import MFPNet, prior_path, prior_turn_rate, resolve_params
 
 pytestmark = pytest.mark.skipif(MISSING is not None, reason=MISSING or "")
 
@@ -101,3 +101,30 @@ def test_turn_decay_is_checked_with_the_turn_rate_prior_only():
         with pytest.raises(ValueError, match=r"prior_turn_decay must be in \[0, 1\]"):
             resolve_params(dict(p, prior_turn_decay=decay))
     resolve_params(dict(p, prior="constant_velocity", prior_turn_decay=1.5))
+
+
+def test_a_scene_flow_base_in_training_units_is_the_metre_base_scaled():
+    # The vehicle trainer runs the network on positions / 10 (length_unit 10): the flow path and its
+    # speed trend are walked in metres (their parameters' unit), so the base scales exactly.
+    flow = dict(radius=1.0, relax=1.0, direction_power=4.0, confidence=0.25, min_speed=0.2, memory_seconds=30.0,
+                speed_power=0.75, trend_fit=10, trend_steps=5)
+    params = dict(modes=2, encoder_size=8, decoder_size=8, hist_len_orig_hz=30, fut_len_orig_hz=50, subsampling=2,
+                  dyn_embedding_size=4, input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
+                  use_gru=True, bi_direc=False, remove_y_mean=False, point_of_view="rotate",
+                  prior="scene_flow", prior_fit_steps=2, scene_flow=flow)
+    t = torch.arange(16, dtype=torch.float64)
+    speeds = [(1.5, 0.04), (2.0, -0.05), (0.01, 0.0)]        # metres per step and their change per step
+    hist = torch.stack([torch.stack([v * t + 0.5 * a * t * t, 0.3 * i + 0.0 * t], -1)
+                        for i, (v, a) in enumerate(speeds)])
+    memory = (hist[:, 1:].reshape(-1, 2).numpy() + [0.0, 0.4], (hist[:, 1:] - hist[:, :-1]).reshape(-1, 2).numpy())
+    metre, unit = MFPNet(params).double(), MFPNet(params).double()
+    unit.length_unit = 10.0
+    for mem in (None, memory):
+        b_m = metre(hist, [[], [], []], memory=mem).base
+        b_u = unit(hist / 10.0, [[], [], []], memory=mem).base
+        assert torch.allclose(b_u * 10.0, b_m, rtol=0, atol=1e-9)
+    # The trend moved the accelerating and the braking agent off constant velocity, not the standing one.
+    cv = torch.arange(1, 26, dtype=torch.float64)[:, None] * (hist[:, -1] - hist[:, -2]).norm(dim=-1)
+    along = metre(hist, [[], [], []]).base[..., 0]
+    assert along[0, -1] > cv[-1, 0] + 1.0 and along[1, -1] < cv[-1, 1] - 1.0
+    assert torch.allclose(along[2], cv[:, 2], atol=1e-12)
