@@ -27,8 +27,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from mfp_train.eth_ucy import ALL_SCENES, DT, OBS, PRED, SPLITS, contiguous_tracks, default_data_dir, read_file, \
-    windows_from_array  # noqa: E402
+from mfp_train.eth_ucy import ALL_SCENES, DT, OBS, PRED, SPLITS, constant_velocity, contiguous_tracks, \
+    default_data_dir, read_file, windows_from_array  # noqa: E402
 from mfp_train.scene_flow import causal, flow_extrapolate  # noqa: E402
 from scene_flow_headroom import file_samples, one_set  # noqa: E402
 
@@ -68,7 +68,7 @@ def analogue(hist: np.ndarray, mem, hp: float, hv: float, kappa: float, frame: s
     """Constant velocity [N, PRED, 2] plus the remembered agents' confidence-weighted corrections."""
     pos, vel, res = mem
     p, v = hist[:, -1], hist[:, -1] - hist[:, -2]
-    out = p[:, None] + np.arange(1, PRED + 1)[None, :, None] * v[:, None]
+    out = constant_velocity(hist)
     if not len(pos):
         return out
     d2 = ((p[:, None] - pos[None]) ** 2).sum(-1) / (2 * hp * hp) + ((v[:, None] - vel[None]) ** 2).sum(-1) / (2 * hv * hv)
@@ -100,8 +100,7 @@ def recording_cases(data_dir: str, rec: str, seconds: float):
 def ratios(cases, predict) -> float:
     acc = np.zeros(4)
     for hist, fut, mem, flow_mem in cases:
-        cv = hist[:, -1][:, None] + np.arange(1, PRED + 1)[None, :, None] * (hist[:, -1] - hist[:, -2])[:, None]
-        pr = predict(hist, mem, flow_mem)
+        cv, pr = constant_velocity(hist), predict(hist, mem, flow_mem)
         e, c = np.linalg.norm(pr - fut, axis=-1), np.linalg.norm(cv - fut, axis=-1)
         acc += [e.mean(1).sum(), e[:, -1].sum(), c.mean(1).sum(), c[:, -1].sum()]
     return (acc[0] + acc[1]) / (acc[2] + acc[3])
@@ -118,12 +117,10 @@ def main(argv=None):
     ap.add_argument("--flow", default="2,0.2,1,0.5", help="the scene-flow path to compare with (the shipped set)")
     args = ap.parse_args(argv)
     data_dir = args.data or default_data_dir()
-    recs = [r for r in ALL_SCENES]
+    recs = list(ALL_SCENES)
     cases: Dict[str, List] = {r: recording_cases(data_dir, r, args.memory_seconds) for r in recs}
     splits = {s: [r for r in recs if r not in held] for s, held in SPLITS.items()}
     flow = one_set(args.flow, 0.05)
-    rows = {f"flow path {args.flow}": {r: ratios(cs, lambda h, m, fm: flow_extrapolate(h, fm[0], fm[1], PRED, flow))
-                                       for r, cs in cases.items()}}
     print("| predictor | " + " | ".join(splits) + " | mean | " + " | ".join(recs) + " |")
     print("|---|" + "---|" * (len(splits) + 1 + len(recs)))
 
@@ -132,8 +129,8 @@ def main(argv=None):
         print(f"| {label} | " + " | ".join(f"{x:.4f}" for x in m) + f" | {np.mean(m):.4f} | "
               + " | ".join(f"{per[r]:.3f}" for r in recs) + " |", flush=True)
 
-    for label, per in rows.items():
-        show(label, per)
+    show(f"flow path {args.flow}", {r: ratios(cs, lambda h, m, fm: flow_extrapolate(h, fm[0], fm[1], PRED, flow))
+                                    for r, cs in cases.items()})
     for frame in args.frame:
         for hp in args.hp:
             for hv in args.hv:

@@ -158,8 +158,8 @@ def check_case(case_path, fdir):
     rot = config["point_of_view"] == "rotate"
     if rot:
         expect["headings" if "headings" in t else "headings_est"] = (N,)
-    if flow and ("mem_pos" in t or "trend_fit" not in config["scene_flow"]):
-        # A memory (possibly empty); a speed-trend case may have none at all.
+    if flow and ("mem_pos" in t or "mem_vel" in t):
+        # A scene_flow case may give a memory (both tensors, one sample per row) or none.
         M = t["mem_pos"].shape[0] if "mem_pos" in t else 0
         expect["mem_pos"] = expect["mem_vel"] = (M, 2)
     if has_prior:

@@ -80,7 +80,9 @@ def ramped_histories(rng: np.random.Generator, pos: np.ndarray, vel: np.ndarray)
         speed = np.linalg.norm(v)
         unit = v / max(speed, 1e-12)
         steps = np.maximum(speed - r * np.arange(HIST - 1)[::-1], 0.0)       # the last one is |v|
-        disp = steps[:, None] * unit[None] + rng.normal(0, 0.003, (HIST - 1, 2)) * (np.arange(HIST - 1) < HIST - 2)[:, None]
+        # A little noise on every displacement but the last, which stays exactly ``vel``.
+        noise = rng.normal(0, 0.003, (HIST - 1, 2)) * (np.arange(HIST - 1) < HIST - 2)[:, None]
+        disp = steps[:, None] * unit[None] + noise
         out[n] = p - np.concatenate([np.cumsum(disp[::-1], 0)[::-1], np.zeros((1, 2))])
     return out
 

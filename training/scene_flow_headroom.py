@@ -123,13 +123,14 @@ def score(cases: Dict[str, List[Case]], params, steps: int, moving_only: bool, m
                 continue
             cv = flow_extrapolate(hist[keep], mp[:0], mv[:0], steps, replace(params, trend_fit=0))   # CV itself
             if group:
-                own = flow_extrapolate(hist[keep], mp, mv, steps, params)
                 pr = flow_path(hist[keep, -1], group_velocity(hist, group)[keep], mp, mv, steps, params)
             else:
                 pr = (own_trail_excluded if exclude_own else flow_extrapolate)(hist[keep], mp, mv, steps, params)
             if model is not None:
+                # The model's base under its most likely mode: CV, or (--group-radius) its own flow path.
+                under = flow_extrapolate(hist[keep], mp, mv, steps, params) if group else cv
                 ml = most_likely(model, hist, headings, (mp, mv) if group else None)[keep]
-                cv, pr = ml, ml - (own if group else cv) + pr
+                cv, pr = ml, ml - under + pr
             e, c = np.linalg.norm(pr - fut[keep], axis=-1), np.linalg.norm(cv - fut[keep], axis=-1)
             acc += [e.mean(1).sum(), e[:, -1].sum(), c.mean(1).sum(), c[:, -1].sum()]
             n += int(keep.sum())
