@@ -340,6 +340,25 @@ def case_specs():
                          "scene_flow prior with the vehicle default's parameters and speed trend (trend_fit "
                          "10, trend_steps 5) and no memory: the base is constant velocity with each agent's "
                          "speed trend; agent 2 stationary"),
+        # A base per mode (issue 12): the last plain_modes modes walk the flow path without the trend.
+        dict(name="small_k3_uni_rotate_flow_plain", seed=214, sizes=SMALL_SIZES, modes=3, bi=False, n=5,
+             nbrs="all", given=[1], y_mean=None, heading_spread=None, headings="estimated",
+             special={3: "stopped"}, speeds=(3.0, 12.0), memory="bent_futures",
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="scene_flow", prior_fit_steps=2,
+                        scene_flow=dict(radius=3.0, relax=0.3, direction_power=4.0, confidence=1.0,
+                                        min_speed=0.05, memory_seconds=30.0, speed_power=0.5,
+                                        trend_fit=5, trend_steps=4, plain_modes=1)),
+             description="as small_k3_uni_rotate_flow_trend with plain_modes 1: modes 0 and 1 walk the "
+                         "trended flow path, mode 2 the flow path without the trend (the same memory)"),
+        dict(name="small_k3_bi_rotate_trend_plain", seed=215, sizes=SMALL_SIZES, modes=3, bi=True, n=4,
+             nbrs="all", given=[], y_mean=None, heading_spread=None, headings="given",
+             special={2: "stationary"}, speeds=(3.0, 12.0),
+             extra=dict(point_of_view="rotate", remove_y_mean=False, prior="scene_flow", prior_fit_steps=2,
+                        scene_flow=dict(radius=1.0, relax=1.0, direction_power=4.0, confidence=0.25,
+                                        min_speed=0.2, memory_seconds=30.0, trend_fit=10, trend_steps=5,
+                                        plain_modes=2)),
+             description="as small_k3_bi_rotate_trend (no memory) with plain_modes 2: mode 0's base is "
+                         "constant velocity with the speed trend, modes 1 and 2 plain constant velocity"),
         dict(name="small_k2_uni_translate_disp", seed=210, sizes=SMALL_SIZES, modes=2, bi=False, n=5,
              nbrs="all", given=[0, 2], y_mean=ym, heading_spread=0.6, yaw_rate_std=0.3,
              extra=dict(history_input="displacement", displacement_mean=[0.3, -0.2],

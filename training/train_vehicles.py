@@ -27,13 +27,13 @@ from mfp_train import em, nuscenes, vehicle_memory  # noqa: E402
 from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
 from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
-from mfp_train.scene_flow import flow_extrapolate, params_from_config  # noqa: E402
+from mfp_train.scene_flow import mode_bases, params_from_config  # noqa: E402
 from mfp_train.scene_flow import model_config as scene_flow_config  # noqa: E402
 
 
-def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True, flow=None):
+def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True, flow=None, modes=3):
     """Training scenes of windows; with ``flow`` (FlowParams) each has its scene-flow "base" path
-    from the window's "memory" (vehicle_memory.py)."""
+    from the window's "memory" (vehicle_memory.py), one per mode of ``modes`` with plain_modes."""
     rng = np.random.default_rng(seed)
     out = []
     for w in windows:
@@ -44,11 +44,12 @@ def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True, flow=
         out.append(dict(hist=h, fut=f, nbrs=radius_neighbours(h[:, -1], radius),
                         headings=w.get("headings") if use_headings else None,
                         scenario=w.get("scenario", ""),
-                        **({} if flow is None else {"base": flow_extrapolate(h, *w["memory"], f.shape[1], flow)})))
+                        **({} if flow is None else {"base": mode_bases(h, *w["memory"], f.shape[1], flow, modes)})))
     return out
 
 
-def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=True, flow=None, flow_seconds=30.0):
+def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=True, flow=None, flow_seconds=30.0,
+                modes=3):
     """Simulated windows of one split (make_urban_data.py output; noise already applied there)."""
     with open(path, "rb") as f:
         d = pickle.load(f)
@@ -58,7 +59,7 @@ def load_scenes(path, split, radius, scenarios=None, noise=0.0, use_headings=Tru
             raise SystemExit(f"{path}: no tracks for scene-flow memories; regenerate it with make_urban_data.py")
         ws = vehicle_memory.attach_simulated(ws, d["tracks"], flow_seconds)
     return with_neighbours(ws, radius, noise, seed={"train": 0, "val": 1, "test": 2}[split],
-                           use_headings=use_headings, flow=flow)
+                           use_headings=use_headings, flow=flow, modes=modes)
 
 
 def real_windows(split, args, flow):
@@ -79,7 +80,7 @@ def real_windows(split, args, flow):
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (vehicles slower than 0.2 m per 0.2 s step standing)."""
     return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds, args.scene_flow_speed,
-                             args.scene_flow_trend)
+                             args.scene_flow_trend, args.scene_flow_plain_modes)
 
 
 def model_params(args, name):
@@ -170,6 +171,9 @@ def main(argv=None):
     ap.add_argument("--scene-flow-trend", default="", metavar="L,K",
                     help="the scene_flow prior's speed trend: each moving agent's speed keeps changing by the "
                          "slope of its last L step speeds for K future steps (default: none)")
+    ap.add_argument("--scene-flow-plain-modes", type=int, default=0, metavar="P",
+                    help="with --scene-flow-trend: the last P modes' base is the flow path without the trend, "
+                         "so the mode head picks per agent (default 0: every mode has the trend)")
     ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
                     help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
                          "remembered speeds along the path to where the agent is, to this power (0: kept)")
@@ -184,17 +188,18 @@ def main(argv=None):
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     tr = load_scenes(args.data, "train", args.radius, args.scenarios, args.noise, args.headings, flow,
-                     args.scene_flow_seconds)
+                     args.scene_flow_seconds, args.modes)
     n_sim = len(tr)
     if args.real_train_repeat:
         real_tr = with_neighbours(real_windows("train", args, flow), args.radius, use_headings=args.headings,
-                                  flow=flow)
+                                  flow=flow, modes=args.modes)
         tr = tr + real_tr * args.real_train_repeat
     if args.val == "real":
-        va = with_neighbours(real_windows("val", args, flow), args.radius, use_headings=args.headings, flow=flow)
+        va = with_neighbours(real_windows("val", args, flow), args.radius, use_headings=args.headings, flow=flow,
+                             modes=args.modes)
     else:
         va = load_scenes(args.data, "val", args.radius, args.scenarios, args.noise, args.headings, flow,
-                         args.scene_flow_seconds)
+                         args.scene_flow_seconds, args.modes)
     print(f"train: {n_sim} simulated scenes + {len(tr) - n_sim} real (repeated); val ({args.val}): {len(va)} scenes",
           flush=True)
     # Once per scene object: `real_tr * repeat` holds each real scene `repeat` times (dividing in

@@ -24,6 +24,7 @@ const VEHICLES: FlowParams = FlowParams {
     speed_power: 0.0,
     trend_fit: 0,
     trend_steps: 0,
+    plain_modes: 0,
 };
 
 /// The shipped vehicle model's: κ 0.25 and the speed following the place's (γ 0.75), which
@@ -31,8 +32,6 @@ const VEHICLES: FlowParams = FlowParams {
 const VEHICLES_SPEED: FlowParams = FlowParams {
     confidence: 0.25,
     speed_power: 0.75,
-    trend_fit: 0,
-    trend_steps: 0,
     ..VEHICLES
 };
 

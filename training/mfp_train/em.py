@@ -47,7 +47,9 @@ class Batch:
         self.headings = (torch.as_tensor(np.concatenate([sc["headings"] for sc in scenes]), dtype=dtype)
                          if all(sc.get("headings") is not None for sc in scenes) else None)
         # Given base paths (world frame, the scene-flow experiments) when every scene has them.
-        self.base = (torch.as_tensor(np.concatenate([sc["base"] for sc in scenes]), dtype=dtype)
+        # [N, T, 2], or [K, N, T, 2] with a base per mode (concatenated along the agents).
+        self.base = (torch.as_tensor(np.concatenate([sc["base"] for sc in scenes], axis=scenes[0]["base"].ndim - 3),
+                                     dtype=dtype)
                      if all(sc.get("base") is not None for sc in scenes) else None)
         self.nbrs = nbrs
         self.mask = torch.as_tensor(mask, dtype=dtype)[:, None]
@@ -110,7 +112,7 @@ def rollout(net: MFPNet, s, kind: str, fut: Optional[torch.Tensor] = None,
                 w, b = net.op[k].weight, net.op[k].bias
                 raw = torch.cat([raw[:, :2], torch.nn.functional.linear(h, w[2:], b[2:])], 1)
             g = net.gaussian(raw)
-            prev = s.feed_prediction(g[:, :2], t)
+            prev = s.feed_prediction(g[:, :2], t, k)
             steps.append(g)
         out.append(torch.stack(steps, 0))
     return torch.stack(out, 0)
@@ -210,8 +212,10 @@ def em_loss(net: MFPNet, s, params: torch.Tensor, fut: torch.Tensor, wta: float 
     terms = [(wta, post if wta_mode == "posterior" else logp.detach()), (wta_posterior, post)]
     for w_term, scores in terms:
         if w_term > 0:
-            chosen = mu[torch.arange(mu.shape[0]), scores.argmax(1)]               # [N, T, 2]
-            err = torch.sqrt(((chosen - target) ** 2).sum(-1) + 1e-9).mean(1)    # [N]
+            pick = scores.argmax(1)
+            chosen = mu[torch.arange(mu.shape[0]), pick]                             # [N, T, 2]
+            goal = target if target.dim() == 3 else target[pick, torch.arange(mu.shape[0])]
+            err = torch.sqrt(((chosen - goal) ** 2).sum(-1) + 1e-9).mean(1)      # [N]
             loss = loss + w_term * agent_mean(err)
     traj_nll = -torch.logsumexp(joint, dim=1)
     return loss, traj_nll.detach(), ll.detach()
@@ -321,7 +325,8 @@ def evaluate(net: MFPNet, scenes, y_mean: torch.Tensor, kind: str = "interactive
         s = encode(net, b, y_mean)
         params = rollout(net, s, kind, b.fut)
         _, nll, _ = em_loss(net, s, params, b.fut)
-        mu = params[..., :2] + s.base.permute(1, 0, 2)[None]           # [K,T,N,2] local
+        mu = params[..., :2] + (s.base.permute(1, 0, 2)[None] if s.base.dim() == 3
+                                else s.base.permute(0, 2, 1, 3))       # [K,T,N,2] local
         world = torch.einsum("nij,ktnj->ktni", s.rot, mu) + s.ref[None, None]
         err = torch.linalg.norm(world - b.fut.permute(1, 0, 2)[None], dim=-1)   # [K,T,N]
         ade = err.mean(1)                                                # [K,N]

@@ -151,19 +151,25 @@ class NaiveMFP:
                 p = p + np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ self.vel[n]
                 self.base[n, t] += p
         fp = flow_params(c["scene_flow"]) if self.prior == "scene_flow" else None
+        # Mode k's base; the modes share one unless the last plain_modes walk the path without the trend.
+        self.mode_base = [self.base] * c["modes"]
         if fp is not None and (memory is not None or fp.trend_fit):
             # The flow path from the world velocity (the fitted one), seen from n's point of view;
             # the speed trend a straight-line fit (np.polyfit) of the last step speeds.
             mem = memory if memory is not None else (np.zeros((0, 2)), np.zeros((0, 2)))
+            plain = np.zeros_like(self.base)
             for n in range(N):
                 trend = None
                 if fp.trend_fit:
                     k = min(fp.trend_fit, hist.shape[1] - 1)
                     speeds = np.hypot(*np.diff(hist[n, -k - 1:], axis=0).T)
                     trend = np.array([np.polyfit(np.arange(k, dtype=np.float64), speeds, 1)[0] if k >= 2 else 0.0])
-                world = flow_path(self.ref[n:n + 1], (self.R[n] @ self.vel[n])[None], mem[0], mem[1], T, fp,
-                                  trend)[0]
-                self.base[n] = self.ym + (world - self.ref[n]) @ self.R[n]
+                args = (self.ref[n:n + 1], (self.R[n] @ self.vel[n])[None], mem[0], mem[1], T, fp)
+                self.base[n] = self.ym + (flow_path(*args, trend)[0] - self.ref[n]) @ self.R[n]
+                if fp.plain_modes:
+                    plain[n] = self.ym + (flow_path(*args)[0] - self.ref[n]) @ self.R[n]
+            if fp.plain_modes:
+                self.mode_base = [self.base] * (c["modes"] - fp.plain_modes) + [plain] * fp.plain_modes
         raw = []
         for n in range(N):
             if self.hist_input == "displacement":
@@ -278,7 +284,7 @@ class NaiveMFP:
                     params[k, t, n] = self.out(k, outs[0])
                     pos[k, t, n] = pe
                     # fed back: the raw mean, or with a prior the predicted local position
-                    new_prev[n] = params[k, t, n, :2] + (self.base[n, t] if self.prior != "none" else 0.0)
+                    new_prev[n] = params[k, t, n, :2] + (self.mode_base[k][n, t] if self.prior != "none" else 0.0)
                 prev = new_prev
         return params, pos
 
@@ -292,7 +298,7 @@ class NaiveMFP:
                 for t in range(T):
                     mx, my, a, b, rho = params[k, t, n]
                     sx, sy = (1.0 / a, 1.0 / b) if self.c["sigma"] == "inverse_std" else (a, b)
-                    mean[n, k, t] = self.ref[n] + R @ (np.array([mx, my]) + self.base[n, t])
+                    mean[n, k, t] = self.ref[n] + R @ (np.array([mx, my]) + self.mode_base[k][n, t])
                     S = np.array([[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]])
                     cov[n, k, t] = R @ S @ R.T
         return mean, cov

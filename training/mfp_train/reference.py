@@ -114,7 +114,10 @@ def resolve_params(params: dict) -> dict:
     if p["prior"] == "scene_flow":
         if not isinstance(p["scene_flow"], dict):
             raise ValueError("prior 'scene_flow' needs its parameters (scene_flow: a dict)")
-        flow_params_from_config(p["scene_flow"])
+        fp = flow_params_from_config(p["scene_flow"])
+        if fp.plain_modes and not (fp.trend_fit and 0 < fp.plain_modes < int(p["modes"])):
+            raise ValueError(f"scene_flow.plain_modes {fp.plain_modes}: needs a speed trend and fewer than "
+                             f"the {p['modes']} modes")
     if p["history_input"] not in HISTORY_INPUTS:
         raise ValueError(f"history_input must be one of {HISTORY_INPUTS}, got {p['history_input']!r}")
     if p["history_input"] == "displacement":
@@ -318,9 +321,9 @@ class MFPNet(nn.Module):
         hist: [N, H, 2] world-frame histories (oldest first); nbrs: neighbour lists;
         headings: [N] (rotate only, estimated from hist when None); y_mean: [T, 2]
         (used only when remove_y_mean; zeros when None); context: [N, 3, H, W] crops, required
-        with use_context. base_world: [N, T, 2], with a prior only: the path a zero network mean
-        stands for, given in the world frame instead of the prior's own (training precomputes the
-        scene-flow paths so). memory: (positions [M, 2], velocities [M, 2]) world-frame samples
+        with use_context. base_world: [N, T, 2] (or [K, N, T, 2], one per mode), with a prior only:
+        the path a zero network mean stands for, given in the world frame instead of the prior's
+        own (training precomputes the scene-flow paths so). memory: (positions [M, 2], velocities [M, 2]) world-frame samples
         of what the scene saw move (numpy), read by the scene_flow prior only: its base is then
         the flow path of mfp_train/scene_flow.py from each agent's prior velocity and speed
         trend (without a memory, constant velocity, with the speed trend if the prior has one).
@@ -395,13 +398,20 @@ class MFPNet(nn.Module):
             u = float(self.length_unit)
             world_vel = torch.einsum("nij,nj->ni", rot, prior_vel).double().numpy() * u
             trend = speed_trend(hist.double().numpy() * u, flow.trend_fit) if flow.trend_fit else None
-            base_world = torch.as_tensor(flow_path(
-                ref.double().numpy() * u, world_vel, np.asarray(mem[0], np.float64),
-                np.asarray(mem[1], np.float64), self.fut_steps, flow, trend) / u)
+            args = (ref.double().numpy() * u, world_vel, np.asarray(mem[0], np.float64),
+                    np.asarray(mem[1], np.float64), self.fut_steps, flow)
+            base_world = torch.as_tensor(flow_path(*args, trend) / u)
+            if flow.plain_modes:
+                # The last plain_modes modes walk the path without the trend.
+                plain = torch.as_tensor(flow_path(*args) / u)
+                first = self.modes - flow.plain_modes
+                base_world = torch.stack([base_world] * first + [plain] * flow.plain_modes)
         if base_world is not None:
             if self.p["prior"] == "none":
                 raise ValueError("base_world needs a prior (the network's means are deviations from it)")
-            base = y_mean[None, :, :] + torch.einsum("nti,nij->ntj", base_world.to(dtype) - ref[:, None, :], rot)
+            if base_world.dim() == 4 and base_world.shape[0] != self.modes:
+                raise ValueError(f"base_world: one path per mode ({self.modes}) or one shared, got {base_world.shape[0]}")
+            base = y_mean[None, :, :] + torch.einsum("...nti,nij->...ntj", base_world.to(dtype) - ref[:, None, :], rot)
         return SceneEncoding(
             self, dict(raw_enc=raw, hist_enc=hist_enc, atten=atten, nbr_atten_enc=nbr_atten_enc,
                        enc=enc, mode_probs=mode_probs, **extra),
@@ -435,20 +445,24 @@ class SceneEncoding(dict):
         """World points [N, T, 2] in each agent's point of view, R^T (p - ref)."""
         return torch.einsum("nti,nij->ntj", world - self.ref[:, None, :], self.rot)
 
+    def mode_base(self, k: int) -> torch.Tensor:
+        """Mode k's base [N, T, 2] (the same for every mode unless the prior has a base per mode)."""
+        return self.base[k] if self.base.dim() == 4 else self.base
+
     def residual(self, world: torch.Tensor) -> torch.Tensor:
-        """res_t of world points [N, T, 2] → [N, T, 2]: the network output that would put the
-        mean there (local point minus y_mean and the prior path)."""
-        return self.local(world) - self.base[:, : world.shape[1], :]
+        """res_t of world points [N, T, 2] → [N, T, 2] ([K, N, T, 2] with a base per mode): the
+        network output that would put the mean there (local point minus y_mean and the prior path)."""
+        return self.local(world) - self.base[..., : world.shape[1], :]
 
     def feed(self, world: torch.Tensor) -> torch.Tensor:
         """What forcing feeds back for world points [N, T, 2]: the residual (reference quirk)
         without a prior; the point of view's local position with one."""
         return self.local(world) if self.feeds_positions else self.residual(world)
 
-    def feed_prediction(self, mu: torch.Tensor, t: int) -> torch.Tensor:
-        """What the interactive rollout feeds back after step t's raw means mu [N, 2]: mu itself
-        without a prior (reference quirk), the predicted local position base_t + mu with one."""
-        return mu + self.base[:, t, :] if self.feeds_positions else mu
+    def feed_prediction(self, mu: torch.Tensor, t: int, k: int = 0) -> torch.Tensor:
+        """What mode k's interactive rollout feeds back after step t's raw means mu [N, 2]: mu
+        itself without a prior (reference quirk), the predicted local position base_t + mu with one."""
+        return mu + self.mode_base(k)[:, t, :] if self.feeds_positions else mu
 
     def rollout(self, kind: str, fut: Optional[torch.Tensor] = None,
                 given: Optional[Sequence[int]] = None) -> Dict[str, torch.Tensor]:
@@ -504,7 +518,7 @@ class SceneEncoding(dict):
                 x = torch.cat([enc, pos, ego], 1).unsqueeze(0)
                 out, hidden = net.dec_lstm[k](x, hidden)
                 g = net.gaussian(net.op[k](out[0]))
-                prev_mu = self.feed_prediction(g[:, :2], t)
+                prev_mu = self.feed_prediction(g[:, :2], t, k)
                 params_k.append(g)
                 pos_k.append(pos)
             all_params.append(torch.stack(params_k, 0))
@@ -519,10 +533,10 @@ def world_gaussians(params: torch.Tensor, ref: torch.Tensor, rot: torch.Tensor,
 
     params [K, T, N, 5] (mu residual, s_x, s_y, rho); ref [N, 2]; rot [N, 2, 2] world-from-local;
     y_mean [T, 2] (zeros when the model does not remove it) or the encoding's ``base`` [N, T, 2]
-    (y_mean plus the prior path), what a zero network mean stands for.
+    or [K, N, T, 2] (y_mean plus the prior path), what a zero network mean stands for.
     """
     p = params.permute(2, 0, 1, 3)                                      # [N, K, T, 5]
-    base = y_mean[None, None, :, :] if y_mean.dim() == 2 else y_mean[:, None, :, :]
+    base = {2: lambda b: b[None, None], 3: lambda b: b[:, None], 4: lambda b: b.permute(1, 0, 2, 3)}[y_mean.dim()](y_mean)
     local_mu = p[..., :2] + base
     mean = torch.einsum("nij,nktj->nkti", rot, local_mu) + ref[:, None, None, :]
     if sigma == "inverse_std":
@@ -540,8 +554,8 @@ def world_gaussians(params: torch.Tensor, ref: torch.Tensor, rot: torch.Tensor,
 
 def step_errors(params: torch.Tensor, target_res: torch.Tensor, sigma: str = "inverse_std"):
     """(dx, dy, inverse std x, inverse std y, rho), each [K, T, N], of rollout params [K, T, N, 5]
-    against target_res [N, T, 2] (residual frame)."""
-    y = target_res.permute(1, 0, 2).unsqueeze(0)                        # [1, T, N, 2]
+    against target_res [N, T, 2] or, with a base per mode, [K, N, T, 2] (residual frame)."""
+    y = target_res.permute(1, 0, 2).unsqueeze(0) if target_res.dim() == 3 else target_res.permute(0, 2, 1, 3)
     dx, dy = y[..., 0] - params[..., 0], y[..., 1] - params[..., 1]
     if sigma == "inverse_std":
         return dx, dy, params[..., 2], params[..., 3], params[..., 4]

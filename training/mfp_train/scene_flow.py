@@ -36,6 +36,11 @@ the velocity of the recursion above times ``max(0, |v_0| + a min(s, K)) / |v_0|`
 was braking keeps braking for K steps (and stops rather than reverses) and one pulling away keeps
 accelerating; L = 0 (the default) is the path above, bit for bit. The trend needs no memory: with
 an empty one the path is constant velocity with the trend.
+
+A trend helps on some streets and hurts on others, so with ``plain_modes`` P >= 1 (a trend
+required, P below the model's mode count) the last P modes' base is the path without the trend
+and only the others' with it: the mixture, whose mode head sees the history, then picks per agent
+(:func:`mode_bases`). P = 0 (the default): every mode shares the one path.
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ class FlowParams:
     speed_power: float = 0.0   # gamma: how the speed follows the place's speed ratio (0: kept)
     trend_fit: int = 0         # L: step speeds in the speed trend's slope (0: no trend)
     trend_steps: int = 0       # K: future steps the speed trend continues for
+    plain_modes: int = 0       # P: the last P modes' base is the path without the trend (0: shared)
 
 
 def track_samples(times: np.ndarray, ids: np.ndarray, xy: np.ndarray, step) -> Tuple[np.ndarray, ...]:
@@ -87,16 +93,17 @@ def causal(memory: Tuple[np.ndarray, ...], now, span=np.inf) -> Tuple[np.ndarray
 # The keys of a model file's `scene_flow` config (docs/model-format.md), in order; the optional
 # ones may be left out (their defaults: files written before them keep their meaning).
 CONFIG_KEYS = ("radius", "relax", "direction_power", "confidence", "min_speed", "memory_seconds")
-OPTIONAL_KEYS = {"speed_power": 0.0, "trend_fit": 0, "trend_steps": 0}
-INTEGER_KEYS = ("trend_fit", "trend_steps")
+OPTIONAL_KEYS = {"speed_power": 0.0, "trend_fit": 0, "trend_steps": 0, "plain_modes": 0}
+INTEGER_KEYS = ("trend_fit", "trend_steps", "plain_modes")
 
 
 def model_config(spec: str, min_speed: float, seconds: float, speed_power: float = 0.0,
-                 trend: str = "") -> dict:
+                 trend: str = "", plain_modes: int = 0) -> dict:
     """A model config's prior keys for the scene_flow prior ``spec`` = "H,BETA[,KAPPA]" (radius in
     metres, relaxation, confidence constant, default 1; m 4), agents slower than ``min_speed``
     metres per step standing, a memory of ``seconds``, the speed ratio's power ``speed_power``
-    (written only when not 0) and the speed trend ``trend`` = "L,K" (written only when given)."""
+    (written only when not 0), the speed trend ``trend`` = "L,K" (written only when given) and the
+    modes without it, ``plain_modes`` (written only when not 0; needs the trend)."""
     values = [float(v) for v in spec.split(",")]
     if len(values) not in (2, 3):
         raise ValueError(f"scene_flow spec {spec!r}: expected H,BETA or H,BETA,KAPPA")
@@ -110,6 +117,10 @@ def model_config(spec: str, min_speed: float, seconds: float, speed_power: float
         if len(parts) != 2 or not all(x.strip().isdigit() for x in parts) or int(parts[0]) < 2 or int(parts[1]) < 1:
             raise ValueError(f"speed trend {trend!r}: expected L,K with integers L >= 2, K >= 1")
         flow["trend_fit"], flow["trend_steps"] = int(parts[0]), int(parts[1])
+    if plain_modes:
+        if not trend or plain_modes < 0:
+            raise ValueError(f"plain_modes {plain_modes}: needs a speed trend and must be positive")
+        flow["plain_modes"] = int(plain_modes)
     return dict(prior="scene_flow", scene_flow=flow)
 
 
@@ -141,6 +152,21 @@ def flow_extrapolate(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray,
     history's speed trend, when the parameters have one)."""
     trend = speed_trend(hist, params.trend_fit) if params.trend_fit else None
     return flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], mem_pos, mem_vel, steps, params, trend)
+
+
+def mode_bases(hist: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray, steps: int,
+               params: FlowParams, modes: int) -> np.ndarray:
+    """The base of every mode: :func:`flow_extrapolate` [N, steps, 2] when the modes share it
+    (``plain_modes`` 0), else [modes, N, steps, 2] with the last ``plain_modes`` modes' path
+    walked without the speed trend."""
+    trended = flow_extrapolate(hist, mem_pos, mem_vel, steps, params)
+    if not params.plain_modes:
+        return trended
+    if not 0 < params.plain_modes < modes:
+        raise ValueError(f"plain_modes {params.plain_modes}: must be below the {modes} modes")
+    plain = flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], mem_pos, mem_vel, steps, params)
+    first = modes - params.plain_modes
+    return np.stack([trended] * first + [plain] * params.plain_modes)
 
 
 def flow_path(position: np.ndarray, velocity: np.ndarray, mem_pos: np.ndarray, mem_vel: np.ndarray,

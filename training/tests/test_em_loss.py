@@ -266,3 +266,35 @@ def test_a_given_base_path_is_what_a_zero_network_predicts():
     with pytest.raises(ValueError, match="needs a prior"):
         free = MFPNet(dict(PARAMS, prior="none"))
         free(b.hist, b.nbrs, base_world=b.base)
+
+
+def test_a_base_per_mode_trains_each_mode_against_its_own_residual():
+    # Three equal per-mode bases train exactly as the one shared base; shifting mode 2's base by
+    # 1 m moves only mode 2's residual (its step densities, the posterior, the WTA distance).
+    net, _ = net_and_batch()
+    scenes = [scene(0), scene(1, 4)]
+    for sc in scenes:
+        sc["base"] = sc["hist"][:, -1:] + (sc["hist"][:, -1:] - sc["hist"][:, -2:-1]) * np.arange(1, 11)[None, :, None]
+    shared = em.Batch(scenes)
+    per_mode = em.Batch([dict(sc, base=np.stack([sc["base"]] * 3)) for sc in scenes])
+    shifted = em.Batch([dict(sc, base=np.stack([sc["base"]] * 2 + [sc["base"] + [1.0, 0.0]])) for sc in scenes])
+    out = {}
+    for name, b in (("shared", shared), ("per_mode", per_mode), ("shifted", shifted)):
+        loss, nll, params, g = grads(net, b, wta=2.0, wta_mode="prior")
+        out[name] = (loss, nll, params, g)
+    for a, c in zip(out["shared"][:3], out["per_mode"][:3]):
+        assert torch.allclose(a, c, rtol=0, atol=1e-6)
+    assert all(torch.allclose(out["shared"][3][k], out["per_mode"][3][k], rtol=0, atol=1e-6)
+               for k in out["shared"][3] if out["shared"][3][k] is not None)
+    assert not torch.allclose(out["shared"][1], out["shifted"][1], atol=1e-3)
+    s = em.encode(net, shifted, torch.zeros(10, 2))
+    params = em.rollout(net, s, "interactive", shifted.fut)
+    _, _, ll = em.em_loss(net, s, params, shifted.fut)
+    own = s.local(shifted.fut) - s.mode_base(2)
+    with torch.no_grad():
+        want = em.exact_step_loglik(params[2:3], own, "inverse_std")[0]
+    assert torch.allclose(ll[2], want, atol=1e-5)
+    s_shared = em.encode(net, shared, torch.zeros(10, 2))
+    _, _, ll_shared = em.em_loss(net, s_shared, em.rollout(net, s_shared, "interactive", shared.fut), shared.fut)
+    assert not torch.allclose(ll[2], ll_shared[2], atol=1e-3)
+    assert torch.allclose(ll[:2], ll_shared[:2], rtol=0, atol=1e-6)      # the other modes untouched

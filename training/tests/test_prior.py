@@ -10,6 +10,7 @@ import math
 import os
 import sys
 
+import numpy as np
 import pytest
 
 try:
@@ -20,7 +21,8 @@ except ImportError as e:
 else:
     MISSING = None
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from mfp_train.reference import MFPNet, prior_path, prior_turn_rate, resolve_params
+    from mfp_train.reference import MFPNet, prior_path, prior_turn_rate, resolve_params, world_gaussians
+    from mfp_train.scene_flow import mode_bases, params_from_config
 
 pytestmark = pytest.mark.skipif(MISSING is not None, reason=MISSING or "")
 
@@ -103,19 +105,28 @@ def test_turn_decay_is_checked_with_the_turn_rate_prior_only():
     resolve_params(dict(p, prior="constant_velocity", prior_turn_decay=1.5))
 
 
+def vehicle_flow_params(modes: int, **flow) -> dict:
+    """A small network with the vehicle default's scene_flow prior and speed trend (10, 5)."""
+    flow = dict(radius=1.0, relax=1.0, direction_power=4.0, confidence=0.25, min_speed=0.2, memory_seconds=30.0,
+                trend_fit=10, trend_steps=5, **flow)
+    return dict(modes=modes, encoder_size=8, decoder_size=8, hist_len_orig_hz=30, fut_len_orig_hz=50, subsampling=2,
+                dyn_embedding_size=4, input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
+                use_gru=True, bi_direc=False, remove_y_mean=False, point_of_view="rotate",
+                prior="scene_flow", prior_fit_steps=2, scene_flow=flow)
+
+
+def braking_and_accelerating(gap: float) -> "torch.Tensor":
+    """Histories [3, 16, 2] along x, ``gap`` metres apart: speeding up, braking, standing (metres per step)."""
+    t = torch.arange(16, dtype=torch.float64)
+    speeds = [(1.5, 0.04), (2.0, -0.05), (0.01, 0.0)]        # metres per step and their change per step
+    return torch.stack([torch.stack([v * t + 0.5 * a * t * t, gap * i + 0.0 * t], -1) for i, (v, a) in enumerate(speeds)])
+
+
 def test_a_scene_flow_base_in_training_units_is_the_metre_base_scaled():
     # The vehicle trainer runs the network on positions / 10 (length_unit 10): the flow path and its
     # speed trend are walked in metres (their parameters' unit), so the base scales exactly.
-    flow = dict(radius=1.0, relax=1.0, direction_power=4.0, confidence=0.25, min_speed=0.2, memory_seconds=30.0,
-                speed_power=0.75, trend_fit=10, trend_steps=5)
-    params = dict(modes=2, encoder_size=8, decoder_size=8, hist_len_orig_hz=30, fut_len_orig_hz=50, subsampling=2,
-                  dyn_embedding_size=4, input_embedding_size=4, nbr_atten_embedding_size=4, dec_nbr_enc_size=4,
-                  use_gru=True, bi_direc=False, remove_y_mean=False, point_of_view="rotate",
-                  prior="scene_flow", prior_fit_steps=2, scene_flow=flow)
-    t = torch.arange(16, dtype=torch.float64)
-    speeds = [(1.5, 0.04), (2.0, -0.05), (0.01, 0.0)]        # metres per step and their change per step
-    hist = torch.stack([torch.stack([v * t + 0.5 * a * t * t, 0.3 * i + 0.0 * t], -1)
-                        for i, (v, a) in enumerate(speeds)])
+    params = vehicle_flow_params(2, speed_power=0.75)
+    hist = braking_and_accelerating(0.3)
     memory = (hist[:, 1:].reshape(-1, 2).numpy() + [0.0, 0.4], (hist[:, 1:] - hist[:, :-1]).reshape(-1, 2).numpy())
     metre, unit = MFPNet(params).double(), MFPNet(params).double()
     unit.length_unit = 10.0
@@ -128,3 +139,36 @@ def test_a_scene_flow_base_in_training_units_is_the_metre_base_scaled():
     along = metre(hist, [[], [], []]).base[..., 0]
     assert along[0, -1] > cv[-1, 0] + 1.0 and along[1, -1] < cv[-1, 1] - 1.0
     assert torch.allclose(along[2], cv[:, 2], atol=1e-12)
+
+
+def test_plain_modes_give_each_mode_its_base_in_the_rollout_and_the_means():
+    # modes 0 and 1 with the speed trend, mode 2 without: the module's own bases (walked from the
+    # memory) equal the trainer's precomputed ones, a zero output layer predicts them, and the
+    # training unit scales them exactly.
+    params = vehicle_flow_params(3, plain_modes=1)
+    flow = params["scene_flow"]
+    hist = braking_and_accelerating(4.0)
+    memory = (hist[:, 1:].reshape(-1, 2).numpy() + [0.0, 0.4], (hist[:, 1:] - hist[:, :-1]).reshape(-1, 2).numpy())
+    net, unit = MFPNet(params).double(), MFPNet(params).double()
+    unit.length_unit = 10.0
+    with torch.no_grad():
+        for k in range(3):
+            net.op[k].weight[:2] = 0.0
+            net.op[k].bias[:2] = 0.0
+    nbrs = [[1, 2], [0, 2], [0, 1]]
+    for mem in (None, memory):
+        given = mode_bases(hist.numpy(), *(mem or (np.zeros((0, 2)), np.zeros((0, 2)))), 25,
+                           params_from_config(flow), 3)
+        assert given.shape == (3, 3, 25, 2)
+        s = net(hist, nbrs, memory=mem)
+        s_given = net(hist, nbrs, base_world=torch.as_tensor(given))
+        assert s.base.shape == (3, 3, 25, 2)
+        assert torch.allclose(s.base, s_given.base, rtol=0, atol=1e-9)
+        assert torch.allclose(unit(hist / 10.0, nbrs, memory=mem).base * 10.0, s.base, rtol=0, atol=1e-9)
+        with torch.no_grad():
+            mean, _ = world_gaussians(s.rollout("interactive")["params"], s.ref, s.rot, s.base)
+        assert torch.allclose(mean.permute(1, 0, 2, 3), torch.as_tensor(given), rtol=0, atol=1e-9)
+        # The braking and the accelerating agent's trend separates the modes; the standing one's does not.
+        gap = (s.base[0] - s.base[2]).norm(dim=-1)[:, -1]
+        assert gap[0] > 1.0 and gap[1] > 1.0 and gap[2] < 1e-12
+        assert torch.equal(s.base[0], s.base[1])

@@ -168,3 +168,25 @@ def test_a_model_config_writes_the_trend_counts_as_integers_and_refuses_bad_ones
     for bad in ("1,5", "10", "10,0", "2.5,3"):
         with pytest.raises(ValueError):
             _flow.model_config("1,1", 0.2, 30.0, 0.0, bad)
+
+
+def test_plain_modes_walk_the_path_without_the_trend_and_need_one():
+    cfg = _flow.model_config("1,1,0.25", 0.2, 30.0, 0.75, "10,5", 2)["scene_flow"]
+    params = _flow.params_from_config(cfg)
+    assert cfg["plain_modes"] == 2 and isinstance(params.plain_modes, int)
+    assert "plain_modes" not in _flow.model_config("1,1", 0.2, 30.0, 0.0, "10,5")["scene_flow"]
+    with pytest.raises(ValueError, match="needs a speed trend"):
+        _flow.model_config("1,1", 0.2, 30.0, 0.0, "", 1)
+    hist = ramp([0.02, -0.01, 0.0])
+    mem = field(0.2)
+    bases = _flow.mode_bases(hist, *mem, 8, params, 3)
+    assert bases.shape == (3,) + flow_extrapolate(hist, *mem, 8, params).shape
+    assert np.array_equal(bases[0], flow_extrapolate(hist, *mem, 8, params))
+    untrended = _flow.flow_path(hist[:, -1], hist[:, -1] - hist[:, -2], *mem, 8, params)
+    assert np.array_equal(bases[1], untrended) and np.array_equal(bases[2], untrended)
+    assert np.abs(bases[0] - bases[1]).max() > 0.05
+    # Without plain modes the one shared path; with as many plain modes as modes, refused.
+    shared = _flow.mode_bases(hist, *mem, 8, _flow.params_from_config(dict(cfg, plain_modes=0)), 3)
+    assert np.array_equal(shared, bases[0])
+    with pytest.raises(ValueError, match="below the 2 modes"):
+        _flow.mode_bases(hist, *mem, 8, params, 2)

@@ -403,7 +403,13 @@ impl ModelConfig {
                 ))
             }
             (Prior::SceneFlow, Some(p)) => {
-                p.validate().map_err(|e| MfpError::config(e.to_string()))?
+                p.validate().map_err(|e| MfpError::config(e.to_string()))?;
+                if p.plain_modes >= self.modes {
+                    return Err(MfpError::config(format!(
+                        "scene_flow.plain_modes = {} leaves no mode with the speed trend ({} modes)",
+                        p.plain_modes, self.modes
+                    )));
+                }
             }
             _ => {}
         }

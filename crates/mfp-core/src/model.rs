@@ -46,7 +46,8 @@ pub struct Encoding {
     pub prior_turn_rate: Vec<f64>,
     /// `[N, fut_steps]` world positions of the scene-flow prior's paths (empty with any other
     /// prior, or when the scene had no memory and the prior no speed trend: constant velocity
-    /// then).
+    /// then); `[2, N, fut_steps]` with modes without the trend (`scene_flow.plain_modes`): the
+    /// trended paths, then the plain ones.
     pub prior_flow: Vec<[f64; 2]>,
     /// `[N, layers·encoder_size]`.
     pub raw_enc: Vec<f32>,
@@ -478,6 +479,7 @@ impl Model {
             turn_rate: &ws.prior_turn_rate,
             flow: &ws.prior_flow,
             frames: &ws.frames,
+            modes: (cfg.modes, cfg.scene_flow.map_or(0, |f| f.plain_modes)),
         };
         base_paths_into(
             cfg.prior,
@@ -549,6 +551,12 @@ impl Model {
             out.pos_enc = None;
         }
         out.gaussians.clear();
+        // The base of mode k starts at k * stride (0: the modes share one).
+        let stride = if ws.prior_base.len() > rows * t_n {
+            rows * t_n
+        } else {
+            0
+        };
         for n in 0..rows {
             for k in 0..k_n {
                 for t in 0..t_n {
@@ -558,7 +566,8 @@ impl Model {
                     out.gaussians.push(match cfg.prior {
                         Prior::None => LocalGaussian::from_raw(raw, ym, cfg.sigma),
                         Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
-                            LocalGaussian::from_raw_base(raw, ws.prior_base[n * t_n + t], cfg.sigma)
+                            let b = ws.prior_base[k * stride + n * t_n + t];
+                            LocalGaussian::from_raw_base(raw, b, cfg.sigma)
                         }
                     });
                 }

@@ -14,7 +14,8 @@
 //! previous step (the reference feeds the residual after `y_mean` was removed back as if it
 //! were a position; reproduced because trained weights expect it), or what `FeedBuffers` (workspace.rs) fix.
 //! With a prior (either), the predicted position in the agent's point of view, `base + mean`
-//! (see [`crate::prior`]; `base` precomputed per prediction), is fed back instead.
+//! (see [`crate::prior`]; `base` precomputed per prediction, one per mode when the scene-flow
+//! prior has modes without its speed trend), is fed back instead.
 
 use crate::attention::{position_feature, PositionInputs};
 use crate::config::{ModelConfig, Prior};
@@ -27,17 +28,19 @@ struct Shared<'a> {
     enc: &'a [f32],
     pos: PositionInputs<'a>,
     feeds: &'a FeedBuffers,
-    /// For models with a prior: `base[n, t]` at `n * fut_steps + t`.
+    /// For models with a prior: mode k's `base[n, t]` at `k * base_stride + n * fut_steps + t`.
     prior_base: Option<&'a [[f64; 2]]>,
+    /// `rows * fut_steps` when every mode has its own base, else 0.
+    base_stride: usize,
 }
 
 impl Shared<'_> {
-    /// What the interactive rollout feeds back for agent n after `step` from its raw outputs.
-    fn fed_back(&self, n: usize, step: usize, raw: &[f32]) -> [f32; 2] {
+    /// What mode k's interactive rollout feeds back for agent n after `step` from its raw outputs.
+    fn fed_back(&self, k: usize, n: usize, step: usize, raw: &[f32]) -> [f32; 2] {
         match self.prior_base {
             None => [raw[0], raw[1]],
             Some(base) => {
-                let b = base[n * self.cfg.fut_steps + step];
+                let b = base[k * self.base_stride + n * self.cfg.fut_steps + step];
                 [(b[0] + raw[0] as f64) as f32, (b[1] + raw[1] as f64) as f32]
             }
         }
@@ -188,7 +191,7 @@ fn whole_mode_task(t: &mut Task, s: &Shared<'_>, rows: usize) {
         step_task(t, step, s, &own);
         for (i, o) in own.iter_mut().enumerate() {
             // The task holds all rows: row i is agent i.
-            *o = s.fed_back(i, step, &t.raw[(step * rows + i) * 5..]);
+            *o = s.fed_back(t.mode, i, step, &t.raw[(step * rows + i) * 5..]);
         }
     }
     t.own_prev = own;
@@ -213,7 +216,8 @@ fn row_block_tasks(
         for t in tasks.iter() {
             for i in 0..t.rows {
                 let n = t.row0 + i;
-                prev[t.mode * rows + n] = s.fed_back(n, step, &t.raw[(step * t.rows + i) * 5..]);
+                prev[t.mode * rows + n] =
+                    s.fed_back(t.mode, n, step, &t.raw[(step * t.rows + i) * 5..]);
             }
         }
     }
@@ -243,9 +247,15 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
     } = ws;
     prev.clear();
     prev.resize(cfg.modes * rows, [0.0; 2]);
+    let base_stride = if prior_base.len() > rows * cfg.fut_steps {
+        rows * cfg.fut_steps
+    } else {
+        0
+    };
     let s = Shared {
         p,
         cfg,
+        base_stride,
         enc,
         pos: PositionInputs {
             atten,

@@ -70,6 +70,10 @@ pub struct FlowParams {
     /// K: future steps the speed trend continues for (then the speed holds).
     #[serde(default, skip_serializing_if = "is_zero_count")]
     pub trend_steps: usize,
+    /// P: the last P modes' base is the path without the speed trend, the others' with it, so
+    /// the mode head picks per agent (0: every mode shares the one path; not written when 0).
+    #[serde(default, skip_serializing_if = "is_zero_count")]
+    pub plain_modes: usize,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -92,6 +96,7 @@ impl FlowParams {
         speed_power: 0.0,
         trend_fit: 0,
         trend_steps: 0,
+        plain_modes: 0,
     };
 
     /// Refuses parameters outside their ranges, naming the field.
@@ -136,6 +141,15 @@ impl FlowParams {
                 format!(
                     "a speed trend needs both trend_fit and trend_steps (got {} and {})",
                     self.trend_fit, self.trend_steps
+                ),
+            ));
+        }
+        if self.plain_modes > 0 && !self.has_trend() {
+            return Err(MfpError::argument(
+                "scene_flow.plain_modes",
+                format!(
+                    "modes without the speed trend need a speed trend (got {} with trend_fit 0)",
+                    self.plain_modes
                 ),
             ));
         }

@@ -5,7 +5,8 @@
 //! least squares, and for the turn rate from the world displacements (the angle between two
 //! displacements does not depend on the point of view); a decaying turn rate's angles by a running
 //! geometric sum, not the engine's closed form. The scene-flow prior: without a memory the
-//! constant-velocity model itself; with one, the memory's flow path.
+//! constant-velocity model itself; with one, the memory's flow path; with a speed trend, the
+//! trended path, in every mode or (`plain_modes`) in the first ones and the plain path in the rest.
 
 use std::sync::Arc;
 
@@ -153,12 +154,17 @@ fn expected_turning(history: &[[f64; 2]], fit: usize, k: usize, decay: f64) -> V
 }
 
 fn max_err(pred: &Prediction, want: &[Vec<[f64; 2]>]) -> f64 {
+    max_err_modes(pred, want, 0..pred.modes())
+}
+
+/// [`max_err`] over the modes `modes` only.
+fn max_err_modes(pred: &Prediction, want: &[Vec<[f64; 2]>], modes: std::ops::Range<usize>) -> f64 {
     let mut worst = 0.0f64;
     for (n, w) in want.iter().enumerate() {
         if pred.is_fixed(n) {
             continue;
         }
-        for k in 0..pred.modes() {
+        for k in modes.clone() {
             for (t, p) in w.iter().enumerate() {
                 let m = pred.mean(n, k, t);
                 worst = worst.max((m.x - p[0]).abs()).max((m.y - p[1]).abs());
@@ -393,13 +399,22 @@ fn a_zero_output_layer_with_a_memory_predicts_the_flow_path() {
 
 #[test]
 fn a_zero_output_layer_with_a_speed_trend_predicts_the_trended_path_with_or_without_a_memory() {
+    for plain_modes in [0, 1, 2] {
+        trended_and_plain_modes(FlowParams {
+            trend_fit: 5,
+            trend_steps: 4,
+            plain_modes,
+            ..flow_params()
+        });
+    }
+}
+
+/// The first `3 - plain_modes` modes of a zero output layer predict the trended path, the others
+/// the path without the trend, in every rollout, with and without a memory.
+fn trended_and_plain_modes(params: FlowParams) {
     let scene = scene();
     let hist = histories(&scene);
-    let params = FlowParams {
-        trend_fit: 5,
-        trend_steps: 4,
-        ..flow_params()
-    };
+    let first_plain = 3 - params.plain_modes;
     // Each agent's own speed trend, from its world history (the engine's definition).
     let trends: Vec<f64> = hist
         .iter()
@@ -417,37 +432,49 @@ fn a_zero_output_layer_with_a_speed_trend_predicts_the_trended_path_with_or_with
         let memory = Arc::new(bent_memory(&hist, 2, params));
         let cv: Vec<_> = hist.iter().map(|h| expected(h, 2)).collect();
         for with_memory in [false, true] {
-            let want: Vec<Vec<[f64; 2]>> = hist
-                .iter()
-                .zip(&trends)
-                .map(|(h, &a)| {
-                    let mut path = vec![[0.0; 2]; T];
-                    if with_memory {
-                        memory.flow_path_trended(h[H - 1], velocity(h, 2), a, &mut path);
-                    } else {
-                        params.trend_path(h[H - 1], velocity(h, 2), a, &mut path);
-                    }
-                    path
-                })
-                .collect();
+            let paths = |trended: bool| -> Vec<Vec<[f64; 2]>> {
+                hist.iter()
+                    .zip(&trends)
+                    .map(|(h, &a)| {
+                        let a = if trended { a } else { 0.0 };
+                        let mut path = vec![[0.0; 2]; T];
+                        if with_memory {
+                            memory.flow_path_trended(h[H - 1], velocity(h, 2), a, &mut path);
+                        } else {
+                            params.trend_path(h[H - 1], velocity(h, 2), a, &mut path);
+                        }
+                        path
+                    })
+                    .collect()
+            };
+            let (want, plain) = (paths(true), paths(false));
             let given = if with_memory {
                 scene.clone().with_memory(Arc::clone(&memory))
             } else {
                 scene.clone()
             };
+            let what_p = format!("plain_modes {}", params.plain_modes);
             for (what, pred) in three_rollouts(&model, &given, &want[0]) {
-                let err = max_err(&pred, &want);
+                let err = max_err_modes(&pred, &want, 0..first_plain);
+                let err_plain = max_err_modes(&pred, &plain, first_plain..3);
                 println!(
-                    "{pov:?} memory {with_memory} {what}: max |mean - trended path| {err:.2e} m"
+                    "{pov:?} {what_p} memory {with_memory} {what}: max |mean - trended path| \
+                     {err:.2e} m, |mean - plain path| {err_plain:.2e} m"
                 );
                 assert!(
-                    err <= 4.0 * TOL,
-                    "{pov:?} {what}: {err:e} m off the trended path"
+                    err <= 4.0 * TOL && err_plain <= 4.0 * TOL,
+                    "{pov:?} {what_p} {what}: {err:e} / {err_plain:e} m off the paths"
                 );
                 assert!(
-                    max_err(&pred, &cv) > 0.05,
+                    max_err_modes(&pred, &cv, 0..first_plain) > 0.05,
                     "{pov:?} {what}: the trend changes nothing"
                 );
+                if params.plain_modes > 0 {
+                    assert!(
+                        max_err_modes(&pred, &want, first_plain..3) > 0.05,
+                        "{pov:?} {what_p} {what}: the plain modes have the trend"
+                    );
+                }
             }
         }
     }

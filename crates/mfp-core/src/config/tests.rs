@@ -301,3 +301,35 @@ fn the_scene_flow_prior_needs_its_parameters_and_only_it_keeps_them() {
         .to_string();
     assert!(err.contains("kappa"), "{err}");
 }
+
+#[test]
+fn modes_without_the_trend_need_a_trend_and_leave_a_mode_with_it() {
+    use crate::scene_flow::FlowParams;
+    let trend = FlowParams {
+        trend_fit: 10,
+        trend_steps: 5,
+        ..FlowParams::PEDESTRIANS
+    };
+    let with = |modes: usize, plain_modes: usize, p: FlowParams| {
+        let c = ModelConfig::reference(modes).with_scene_flow(2, FlowParams { plain_modes, ..p });
+        ModelConfig::from_json(&c.to_json())
+    };
+    for (modes, plain) in [(2, 1), (3, 1), (3, 2)] {
+        let c = with(modes, plain, trend).unwrap();
+        assert_eq!(c.scene_flow.unwrap().plain_modes, plain);
+        assert!(c.to_json().contains(&format!("\"plain_modes\":{plain}")));
+    }
+    // Not written when 0: files without it read and write as before.
+    assert!(!with(3, 0, trend).unwrap().to_json().contains("plain_modes"));
+    for (modes, plain, p, why) in [
+        (3, 3, trend, "leaves no mode"),
+        (2, 5, trend, "leaves no mode"),
+        (3, 1, FlowParams::PEDESTRIANS, "need a speed trend"),
+    ] {
+        let err = with(modes, plain, p).unwrap_err().to_string();
+        assert!(
+            err.contains("scene_flow.plain_modes") && err.contains(why),
+            "{modes} modes, {plain} plain: {err}"
+        );
+    }
+}
