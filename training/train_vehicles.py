@@ -173,7 +173,7 @@ def main(argv=None):
                          "slope of its last L step speeds for K future steps (default: none)")
     ap.add_argument("--scene-flow-plain-modes", type=int, default=0, metavar="P",
                     help="with --scene-flow-trend: the last P modes' base is the flow path without the trend, "
-                         "so the mode head picks per agent (default 0: every mode has the trend)")
+                         "so the mode head can choose per agent (default 0: every mode has the trend)")
     ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
                     help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
                          "remembered speeds along the path to where the agent is, to this power (0: kept)")

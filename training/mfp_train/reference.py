@@ -323,10 +323,11 @@ class MFPNet(nn.Module):
         (used only when remove_y_mean; zeros when None); context: [N, 3, H, W] crops, required
         with use_context. base_world: [N, T, 2] (or [K, N, T, 2], one per mode), with a prior only:
         the path a zero network mean stands for, given in the world frame instead of the prior's
-        own (training precomputes the scene-flow paths so). memory: (positions [M, 2], velocities [M, 2]) world-frame samples
-        of what the scene saw move (numpy), read by the scene_flow prior only: its base is then
-        the flow path of mfp_train/scene_flow.py from each agent's prior velocity and speed
-        trend (without a memory, constant velocity, with the speed trend if the prior has one).
+        own (training precomputes the scene-flow paths so). memory: (positions [M, 2], velocities
+        [M, 2]) world-frame samples of what the scene saw move (numpy), read by the scene_flow
+        prior only: its base is then the flow path of mfp_train/scene_flow.py from each agent's
+        prior velocity and speed trend (without a memory, constant velocity, with the speed trend
+        if the prior has one; with plain_modes, the last modes' without the trend).
         """
         dtype = self.ip_emb.weight.dtype
         hist = hist.to(dtype)

@@ -39,8 +39,9 @@ an empty one the path is constant velocity with the trend.
 
 A trend helps on some streets and hurts on others, so with ``plain_modes`` P >= 1 (a trend
 required, P below the model's mode count) the last P modes' base is the path without the trend
-and only the others' with it: the mixture, whose mode head sees the history, then picks per agent
-(:func:`mode_bases`). P = 0 (the default): every mode shares the one path.
+and only the others' with it, so the mixture can choose per agent (:func:`mode_bases`; measured in
+weights/README.md, "A base per mode": trained models rank one mode first for every agent).
+P = 0 (the default): every mode shares the one path.
 """
 
 from __future__ import annotations
