@@ -26,14 +26,14 @@ sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
 from mfp_train import em  # noqa: E402
-from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
+from mfp_train.recipe import add_recipe_args, add_scene_flow_args, prior_params, recipe_kwargs  # noqa: E402
+from mfp_train.recipe import scene_flow_params  # noqa: E402
 from mfp_train.eth_ucy import (OBS, DT, PRED, default_data_dir, load_windows, radius_neighbours,  # noqa: E402
                                read_file, resample_array, scene_balance_weights, time_scaled_windows,
                                training_scenes, windows_with_memory)
 from mfp_train.reference import MFPNet  # noqa: E402
-from mfp_train.scene_flow import flow_extrapolate  # noqa: E402
+from mfp_train.scene_flow import mode_bases  # noqa: E402
 from mfp_train.scene_flow import params_from_config as flow_params_from_config  # noqa: E402
-from mfp_train.scene_flow import model_config as scene_flow_config  # noqa: E402
 
 
 def to_scenes(windows, radius, bases=None):
@@ -42,11 +42,12 @@ def to_scenes(windows, radius, bases=None):
             for w, b in zip(windows, bases if bases is not None else [None] * len(windows))]
 
 
-def flow_windows(arr, params, seconds, step_seconds):
+def flow_windows(arr, params, seconds, step_seconds, modes):
     """(windows, scene-flow base paths) of one annotation array (windows_from_array's windows),
-    each base from the array's own causal memory of the last ``seconds``."""
+    each base from the array's own causal memory of the last ``seconds`` (one per mode of
+    ``modes`` with plain_modes)."""
     pairs = windows_with_memory(arr, seconds, step_seconds)
-    return [w for w, _ in pairs], [flow_extrapolate(w[:, :OBS], *mem, PRED, params) for w, mem in pairs]
+    return [w for w, _ in pairs], [mode_bases(w[:, :OBS], *mem, PRED, params, modes) for w, mem in pairs]
 
 
 def model_params(args) -> dict:
@@ -80,8 +81,7 @@ def model_params(args) -> dict:
 
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (pedestrians: 0.05 m per 0.4 s step standing)."""
-    return scene_flow_config(args.scene_flow, 0.05, args.scene_flow_seconds, args.scene_flow_speed,
-                             args.scene_flow_trend)
+    return scene_flow_params(args, 0.05)
 
 
 def main(argv=None):
@@ -118,16 +118,7 @@ def main(argv=None):
                          "0.5 square-root balance, 1 every recording alike")
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture): a second stage")
-    ap.add_argument("--scene-flow", default=None, metavar="H,BETA[,KAPPA]",
-                    help="the scene_flow prior: the means are deviations from the scene-flow path "
-                         "(mfp_train/scene_flow.py) of each window's causal memory instead of constant velocity")
-    ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
-    ap.add_argument("--scene-flow-trend", default="", metavar="L,K",
-                    help="the scene_flow prior's speed trend: each moving agent's speed keeps changing by the "
-                         "slope of its last L step speeds for K future steps (default: none)")
-    ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
-                    help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
-                         "remembered speeds along the path to where the agent is, to this power (0: kept)")
+    add_scene_flow_args(ap, "every pair of its file's annotations one step apart")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
     if args.scene_flow and (args.reverse_aug or args.max_train_scenes or not args.prior_cv or args.turn_rate
@@ -171,12 +162,12 @@ def main(argv=None):
             arr = read_file(os.path.join(args.data, "train", f"{rec}_train.txt"))
             for fac in [1.0] + list(args.time_aug):
                 w, b = flow_windows(arr if fac == 1.0 else resample_array(arr, fac), fp, args.scene_flow_seconds,
-                                    fac * DT)
+                                    fac * DT, args.modes)
                 tr += w
                 tr_base += b
                 labels += [rec] * len(w)
             w, b = flow_windows(read_file(os.path.join(args.data, "val", f"{rec}_val.txt")), fp,
-                                args.scene_flow_seconds, DT)
+                                args.scene_flow_seconds, DT, args.modes)
             va += w
             va_base += b
         print(f"scene flow h {fp.radius} m, beta {fp.relax}, memory {args.scene_flow_seconds} s: {len(tr)} train, "

@@ -24,11 +24,11 @@ sys.path.insert(0, HERE)
 
 from export import export_model  # noqa: E402
 from mfp_train import em, nuscenes, vehicle_memory  # noqa: E402
-from mfp_train.recipe import add_recipe_args, prior_params, recipe_kwargs  # noqa: E402
+from mfp_train.recipe import add_recipe_args, add_scene_flow_args, prior_params, recipe_kwargs  # noqa: E402
+from mfp_train.recipe import scene_flow_params  # noqa: E402
 from mfp_train.eth_ucy import radius_neighbours  # noqa: E402
 from mfp_train.reference import MFPNet  # noqa: E402
 from mfp_train.scene_flow import mode_bases, params_from_config  # noqa: E402
-from mfp_train.scene_flow import model_config as scene_flow_config  # noqa: E402
 
 
 def with_neighbours(windows, radius, noise=0.0, seed=0, use_headings=True, flow=None, modes=3):
@@ -79,8 +79,7 @@ def real_windows(split, args, flow):
 
 def flow_config(args) -> dict:
     """The scene_flow config keys of ``--scene-flow H,BETA`` (vehicles slower than 0.2 m per 0.2 s step standing)."""
-    return scene_flow_config(args.scene_flow, 0.2, args.scene_flow_seconds, args.scene_flow_speed,
-                             args.scene_flow_trend, args.scene_flow_plain_modes)
+    return scene_flow_params(args, 0.2)
 
 
 def model_params(args, name):
@@ -164,19 +163,7 @@ def main(argv=None):
     ap.add_argument("--init", default=None,
                     help="start from this checkpoint (a .pth this script wrote, same architecture) instead of "
                          "a fresh network: a second training stage")
-    ap.add_argument("--scene-flow", default=None, metavar="H,BETA[,KAPPA]",
-                    help="the scene_flow prior: the means are deviations from the scene-flow path of each "
-                         "window's causal memory (its scene's vehicle tracks) instead of constant velocity")
-    ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
-    ap.add_argument("--scene-flow-trend", default="", metavar="L,K",
-                    help="the scene_flow prior's speed trend: each moving agent's speed keeps changing by the "
-                         "slope of its last L step speeds for K future steps (default: none)")
-    ap.add_argument("--scene-flow-plain-modes", type=int, default=0, metavar="P",
-                    help="with --scene-flow-trend: the last P modes' base is the flow path without the trend, "
-                         "so the mode head can choose per agent (default 0: every mode has the trend)")
-    ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
-                    help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
-                         "remembered speeds along the path to where the agent is, to this power (0: kept)")
+    add_scene_flow_args(ap, "its scene's vehicle tracks")
     add_recipe_args(ap)
     args = ap.parse_args(argv)
     if args.scene_flow and (not args.prior_cv or args.turn_rate or args.prior_fit_steps != 2):

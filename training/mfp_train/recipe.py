@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from .scene_flow import model_config as scene_flow_config
+
 
 def add_recipe_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--no-prior", dest="prior_cv", action="store_false",
@@ -84,3 +86,28 @@ def recipe_kwargs(args) -> dict:
                 beta_nll=args.beta_nll, nll_means=args.nll_means, spread_grad=args.spread_grad,
                 zero_init=args.prior_cv and not bool(args.remove_y_mean), max_minutes=args.max_minutes,
                 clip=args.clip)
+
+
+def add_scene_flow_args(ap: argparse.ArgumentParser, memory: str) -> None:
+    """The scene_flow prior's options (mfp_train/scene_flow.py); ``memory``: what each training
+    window's causal memory is made of."""
+    ap.add_argument("--scene-flow", default=None, metavar="H,BETA[,KAPPA]",
+                    help="the scene_flow prior: the means are deviations from the scene-flow path of each "
+                         f"window's causal memory ({memory}) instead of constant velocity")
+    ap.add_argument("--scene-flow-seconds", type=float, default=30.0, help="the memory's span (seconds)")
+    ap.add_argument("--scene-flow-trend", default="", metavar="L,K",
+                    help="the scene_flow prior's speed trend: each moving agent's speed keeps changing by the "
+                         "slope of its last L step speeds for K future steps (default: none)")
+    ap.add_argument("--scene-flow-plain-modes", type=int, default=0, metavar="P",
+                    help="with --scene-flow-trend: the last P modes' base is the flow path without the trend, "
+                         "so the mode head can choose per agent (default 0: every mode has the trend)")
+    ap.add_argument("--scene-flow-speed", type=float, default=0.0, metavar="GAMMA",
+                    help="the scene_flow prior's speed_power: the speed follows the ratio of the place's "
+                         "remembered speeds along the path to where the agent is, to this power (0: kept)")
+
+
+def scene_flow_params(args, min_speed: float) -> dict:
+    """The model config's prior keys of :func:`add_scene_flow_args`' options, agents slower than
+    ``min_speed`` metres per step standing."""
+    return scene_flow_config(args.scene_flow, min_speed, args.scene_flow_seconds, args.scene_flow_speed,
+                             args.scene_flow_trend, args.scene_flow_plain_modes)

@@ -18,7 +18,10 @@ use crate::futures::{check_futures, check_path, feed};
 use crate::gaussian::{log_softmax_into, LocalGaussian};
 use crate::pov::{estimate_heading, Frame};
 use crate::prediction::{Likelihood, Prediction};
-use crate::prior::{base_paths_into, flow_paths_into, prior_turn_rate, prior_velocity, PriorState};
+use crate::prior::{
+    base_paths_into, flow_paths_into, mode_base_offset, mode_split, prior_turn_rate,
+    prior_velocity, PriorState,
+};
 use crate::rollout;
 use crate::scene::{Neighbors, Scene};
 use crate::time_correlation::TimeCorrelation;
@@ -479,7 +482,7 @@ impl Model {
             turn_rate: &ws.prior_turn_rate,
             flow: &ws.prior_flow,
             frames: &ws.frames,
-            modes: (cfg.modes, cfg.scene_flow.map_or(0, |f| f.plain_modes)),
+            modes: mode_split(cfg),
         };
         base_paths_into(
             cfg.prior,
@@ -551,12 +554,7 @@ impl Model {
             out.pos_enc = None;
         }
         out.gaussians.clear();
-        // The base of mode k starts at k * stride (0: the modes share one).
-        let stride = if ws.prior_base.len() > rows * t_n {
-            rows * t_n
-        } else {
-            0
-        };
+        let split = mode_split(cfg);
         for n in 0..rows {
             for k in 0..k_n {
                 for t in 0..t_n {
@@ -566,7 +564,8 @@ impl Model {
                     out.gaussians.push(match cfg.prior {
                         Prior::None => LocalGaussian::from_raw(raw, ym, cfg.sigma),
                         Prior::ConstantVelocity | Prior::ConstantTurnRate | Prior::SceneFlow => {
-                            let b = ws.prior_base[k * stride + n * t_n + t];
+                            let at = mode_base_offset(ws.prior_base.len(), rows * t_n, split, k);
+                            let b = ws.prior_base[at + n * t_n + t];
                             LocalGaussian::from_raw_base(raw, b, cfg.sigma)
                         }
                     });

@@ -11,6 +11,7 @@
 
 use nalgebra::Vector2;
 
+use crate::config::ModelConfig;
 use crate::pov::{Frame, MIN_HEADING_DISPLACEMENT};
 use crate::scene_flow::{FlowParams, SceneMemory};
 use crate::variants::Prior;
@@ -175,8 +176,13 @@ pub(crate) fn flow_paths_into<'a>(
             None => params.trend_path(position, velocity, trend, path),
         };
         walk(trend, path);
-        if let Some(path) = plain.get_mut(n * steps..(n + 1) * steps) {
-            walk(0.0, path);
+        if let Some(plain) = plain.get_mut(n * steps..(n + 1) * steps) {
+            // Without a trend (a standing agent, a steady speed) the plain path is this one.
+            if trend == 0.0 {
+                plain.copy_from_slice(path);
+            } else {
+                walk(0.0, plain);
+            }
         }
     }
 }
@@ -203,7 +209,8 @@ fn flow_in_point_of_view(
 
 /// Every agent's base path, `[N, fut_steps]` row-major into `out`, once per prediction, so the
 /// rollout's feedback and the assembled means read it instead of summing rotations per step;
-/// `[modes, N, fut_steps]` when the scene-flow prior has modes without the speed trend.
+/// `[2, N, fut_steps]` (the trended bases, then the plain ones) when the scene-flow prior has
+/// modes without the speed trend: [`mode_base_offset`] says where each mode's starts.
 /// Empty without a prior (the means are then relative to `y_mean` alone). `decay` is the
 /// config's `prior_turn_decay` (only the turn-rate prior turns). Reuses `out`'s buffer: no
 /// allocation once it has seen a scene of this size.
@@ -222,11 +229,10 @@ pub(crate) fn base_paths_into(
     let one = state.velocity.len() * steps;
     let (modes, plain) = state.modes;
     if prior == Prior::SceneFlow && plain > 0 && plain < modes && state.flow.len() == 2 * one {
-        // A base per mode: the first modes walk the trended paths, the last `plain` the others.
-        out.resize(modes * one, [0.0; 2]);
-        for (k, base) in out.chunks_exact_mut(one).enumerate() {
-            let block = usize::from(k >= modes - plain) * one;
-            flow_in_point_of_view(&state.flow[block..block + one], state.frames, y_mean, base);
+        // Two bases: the first modes' (trended paths) and the last `plain` modes'.
+        out.resize(2 * one, [0.0; 2]);
+        for (flow, base) in state.flow.chunks_exact(one).zip(out.chunks_exact_mut(one)) {
+            flow_in_point_of_view(flow, state.frames, y_mean, base);
         }
         return;
     }
@@ -248,6 +254,27 @@ pub(crate) fn base_paths_into(
         };
         base_path(y_mean, *v, w, decay, path);
     }
+}
+
+/// Where mode `k`'s base starts in a [`base_paths_into`] buffer of length `len` for `one` =
+/// N · fut_steps points per base: the plain block for the last `plain` of `modes` modes when the
+/// buffer holds one, else the shared base at 0.
+pub(crate) fn mode_base_offset(
+    len: usize,
+    one: usize,
+    (modes, plain): (usize, usize),
+    k: usize,
+) -> usize {
+    if len >= 2 * one && k + plain >= modes {
+        one
+    } else {
+        0
+    }
+}
+
+/// `(modes, plain_modes)` of a model: what [`PriorState::modes`] and [`mode_base_offset`] read.
+pub(crate) fn mode_split(cfg: &ModelConfig) -> (usize, usize) {
+    (cfg.modes, cfg.scene_flow.map_or(0, |f| f.plain_modes))
 }
 
 #[cfg(test)]

@@ -14,11 +14,12 @@
 //! previous step (the reference feeds the residual after `y_mean` was removed back as if it
 //! were a position; reproduced because trained weights expect it), or what `FeedBuffers` (workspace.rs) fix.
 //! With a prior (either), the predicted position in the agent's point of view, `base + mean`
-//! (see [`crate::prior`]; `base` precomputed per prediction, one per mode when the scene-flow
-//! prior has modes without its speed trend), is fed back instead.
+//! (see [`crate::prior`]; `base` precomputed per prediction, a second one for the modes without
+//! the scene-flow prior's speed trend), is fed back instead.
 
 use crate::attention::{position_feature, PositionInputs};
 use crate::config::{ModelConfig, Prior};
+use crate::prior::{mode_base_offset, mode_split};
 use crate::weights::ModelParams;
 use crate::workspace::{zeroed, FeedBuffers, Task, Threads, Workspace};
 
@@ -28,10 +29,12 @@ struct Shared<'a> {
     enc: &'a [f32],
     pos: PositionInputs<'a>,
     feeds: &'a FeedBuffers,
-    /// For models with a prior: mode k's `base[n, t]` at `k * base_stride + n * fut_steps + t`.
+    /// For models with a prior: `base[n, t]` at `n * fut_steps + t` after mode k's
+    /// [`mode_base_offset`].
     prior_base: Option<&'a [[f64; 2]]>,
-    /// `rows * fut_steps` when every mode has its own base, else 0.
-    base_stride: usize,
+    /// `rows`, and `(modes, plain_modes)` for the offsets.
+    rows: usize,
+    split: (usize, usize),
 }
 
 impl Shared<'_> {
@@ -40,7 +43,9 @@ impl Shared<'_> {
         match self.prior_base {
             None => [raw[0], raw[1]],
             Some(base) => {
-                let b = base[k * self.base_stride + n * self.cfg.fut_steps + step];
+                let steps = self.cfg.fut_steps;
+                let at = mode_base_offset(base.len(), self.rows * steps, self.split, k);
+                let b = base[at + n * steps + step];
                 [(b[0] + raw[0] as f64) as f32, (b[1] + raw[1] as f64) as f32]
             }
         }
@@ -247,15 +252,11 @@ pub fn run(p: &ModelParams, cfg: &ModelConfig, ws: &mut Workspace, rows: usize, 
     } = ws;
     prev.clear();
     prev.resize(cfg.modes * rows, [0.0; 2]);
-    let base_stride = if prior_base.len() > rows * cfg.fut_steps {
-        rows * cfg.fut_steps
-    } else {
-        0
-    };
     let s = Shared {
         p,
         cfg,
-        base_stride,
+        rows,
+        split: mode_split(cfg),
         enc,
         pos: PositionInputs {
             atten,

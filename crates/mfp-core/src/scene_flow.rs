@@ -71,7 +71,7 @@ pub struct FlowParams {
     #[serde(default, skip_serializing_if = "is_zero_count")]
     pub trend_steps: usize,
     /// P: the last P modes' base is the path without the speed trend, the others' with it, so
-    /// the mode head picks per agent (0: every mode shares the one path; not written when 0).
+    /// the mode head can choose per agent (0: every mode shares the one path; not written when 0).
     #[serde(default, skip_serializing_if = "is_zero_count")]
     pub plain_modes: usize,
 }

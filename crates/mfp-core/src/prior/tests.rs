@@ -343,8 +343,8 @@ fn base_paths_follow_the_prior() {
             "{o:?} vs {e:?}"
         );
     }
-    // Two blocks of flow paths and one plain mode of three: modes 0 and 1 walk the first
-    // block, mode 2 the second (here the first block shifted by 1 m along world x).
+    // Two blocks of flow paths and one plain mode of three: modes 0 and 1 read the first
+    // base, mode 2 the second (here the first block shifted by 1 m along world x).
     let mut two = flow.to_vec();
     two.extend(flow.iter().map(|p| [p[0] + 1.0, p[1]]));
     let per_mode = PriorState {
@@ -352,15 +352,19 @@ fn base_paths_follow_the_prior() {
         ..state(&two)
     };
     base_paths_into(Prior::SceneFlow, &y_mean, &per_mode, 0.5, &mut out);
-    assert_eq!(out.len(), 18);
+    assert_eq!(out.len(), 12);
     let shared = {
         let mut o = Vec::new();
         base_paths_into(Prior::SceneFlow, &y_mean, &state(&flow), 0.5, &mut o);
         o
     };
-    assert_eq!((&out[..6], &out[6..12]), (&shared[..], &shared[..]));
+    let base = |k| &out[mode_base_offset(out.len(), 6, (3, 1), k)..][..6];
+    assert_eq!((base(0), base(1)), (&shared[..], &shared[..]));
+    // The shared buffer has one base for every mode.
+    assert!((0..3).all(|k| mode_base_offset(shared.len(), 6, (3, 1), k) == 0));
+    assert!((0..3).all(|k| mode_base_offset(out.len(), 6, (3, 0), k) == 0));
     // World +x is +x in agent 0's point of view and -y in agent 1's (turned a quarter).
-    for (i, (o, s)) in out[12..].iter().zip(&shared).enumerate() {
+    for (i, (o, s)) in base(2).iter().zip(&shared).enumerate() {
         let d = if i < 3 { [1.0, 0.0] } else { [0.0, -1.0] };
         assert!((o[0] - s[0] - d[0]).abs() < 1e-12 && (o[1] - s[1] - d[1]).abs() < 1e-12);
     }
